@@ -1,0 +1,96 @@
+"""Strict construction of frozen config dataclasses from plain mappings.
+
+Unknown keys are errors that name where they came from, the dotted path and the closest
+valid key; nested dataclass fields take nested mappings. The YAML front end of the
+training configs builds on this.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import math
+import typing
+from collections.abc import Mapping
+from typing import Any, TypeVar
+
+T = TypeVar("T")
+
+
+def _unknown_key_message(where: str, path: str, key: str, valid: list[str]) -> str:
+    close = difflib.get_close_matches(key, valid, n=1)
+    hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(valid)}"
+    return f"{where}: unknown key {path!r}{hint}"
+
+
+def build_dataclass(cls: type[T], values: Mapping[str, Any] | None, where: str = "config",
+                    prefix: str = "") -> T:
+    """Build ``cls`` from ``values``, recursing into nested dataclass fields.
+
+    Args:
+        cls: a dataclass type whose fields have defaults.
+        values: the keys to set; anything else keeps its default.
+        where: what to name in errors (a file, a function call).
+        prefix: dotted path of ``values`` inside a larger config, for errors.
+
+    Raises:
+        ValueError: an unknown key, a value of the wrong type, or a non-finite number where
+            a finite one is needed; the message names ``where`` and the dotted key.
+    """
+    values = dict(values or {})
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    hints = typing.get_type_hints(cls)
+    kwargs: dict[str, Any] = {}
+    for key, value in values.items():
+        path = f"{prefix}{key}"
+        if key not in fields:
+            raise ValueError(_unknown_key_message(where, path, key, sorted(fields)))
+        hint = hints[key]
+        if dataclasses.is_dataclass(hint):
+            if isinstance(value, hint):
+                kwargs[key] = value
+                continue
+            if not isinstance(value, Mapping):
+                raise ValueError(f"{where}: {path!r} must be a mapping of "
+                                 f"{hint.__name__} keys, got {value!r}")
+            kwargs[key] = build_dataclass(hint, value, where, prefix=f"{path}.")
+            continue
+        kwargs[key] = _coerce(value, hint, where, path)
+    return cls(**kwargs)
+
+
+def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:
+    origin = typing.get_origin(hint)
+    if hint is bool:
+        if not isinstance(value, bool):
+            raise ValueError(f"{where}: {path!r} must be true or false, got {value!r}")
+        return value
+    if hint is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ValueError(f"{where}: {path!r} must be an integer, got {value!r}")
+        return value
+    if hint is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ValueError(f"{where}: {path!r} must be a number, got {value!r}")
+        if math.isnan(value):
+            raise ValueError(f"{where}: {path!r} must be a number, got NaN")
+        return float(value)
+    if hint is str:
+        if not isinstance(value, str):
+            raise ValueError(f"{where}: {path!r} must be a string, got {value!r}")
+        return value
+    if origin is typing.Literal:
+        choices = typing.get_args(hint)
+        if value not in choices:
+            raise ValueError(f"{where}: {path!r} must be one of {list(choices)}, got {value!r}")
+        return value
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)):
+            raise ValueError(f"{where}: {path!r} must be a list, got {value!r}")
+        args = typing.get_args(hint)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return tuple(_coerce(v, args[0], where, f"{path}[{k}]") for k, v in enumerate(value))
+        if len(value) != len(args):
+            raise ValueError(f"{where}: {path!r} must have {len(args)} entries, got {value!r}")
+        return tuple(_coerce(v, a, where, f"{path}[{k}]") for k, (v, a) in enumerate(zip(value, args)))
+    return value

@@ -1,0 +1,76 @@
+"""Options of the localization environment: episode, rewards, observations, radio."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+from pavrl.config import build_dataclass
+from pavrl.envs.radio import RadioConfig
+
+
+@dataclass(frozen=True)
+class LocalizationConfig:
+    """Every number of the UAV localization task. Rewards are per agent and per step.
+
+    Instrumental reward of agent i at step t -> t+1::
+
+        snr_progress_weight * (SNR_i(t+1) - SNR_i(t)) / 10          (SNR in dB)
+      + contribution_weight * (c_i(t+1) - c_i(t))
+      + success_bonus * [team PEB(t+1) <= peb_threshold_m]
+      - collision_penalty * [agent i collided] - step_penalty
+
+    with c_i = clip(log PEB_without_i - log PEB, 0, contribution_clip), agent i's share of
+    the team's localization. Both progress terms are differences of a potential, so they
+    add up over an episode to (final - initial) and never pay an agent to linger instead
+    of finishing. Cue reward of agent i: ``gate_cue_value`` on entering a gate cell from a
+    non-gate cell, ``gps_denied_cue_value`` on entering a GPS-denied cell from a cell with
+    GPS, ``nlos_cue_value`` on every step that ends out of line of sight of the target.
+    """
+
+    #: Episode length limit (truncation), steps.
+    max_steps: int = 800
+    #: The mission succeeds, and the episode terminates, when team PEB <= this, metres.
+    peb_threshold_m: float = 1.0
+    #: Penalty per collision (with an obstacle, the map edge or another agent).
+    collision_penalty: float = 2.0
+    #: Weight of the SNR progress term (per 10 dB).
+    snr_progress_weight: float = 1.0
+    #: Weight of the localization-contribution progress term.
+    contribution_weight: float = 0.5
+    #: Cap on an agent's contribution c_i (a log-ratio of PEBs).
+    contribution_clip: float = 1.0
+    #: Bonus to every agent at the step the mission succeeds.
+    success_bonus: float = 10.0
+    #: Cost of every step to every agent (0 in the paper).
+    step_penalty: float = 0.0
+    #: Cue reward on entering a gate.
+    gate_cue_value: float = 5.0
+    #: Cue reward on entering a GPS-denied area.
+    gps_denied_cue_value: float = -5.0
+    #: Cue reward on each step out of line of sight.
+    nlos_cue_value: float = -2.0
+    #: Weight of the cue reward inside the single ``reward`` of the PettingZoo, Gymnasium
+    #: and torchrl front ends (0: instrumental only, the paper's condition i; 1: both).
+    #: The engine and every front end's infos report the two apart.
+    cue_reward_weight: float = 0.0
+    #: Side of the egocentric observation patch, cells (odd).
+    patch_size: int = 11
+    #: SNR is observed divided by this, dB.
+    snr_norm_db: float = 60.0
+    #: The radio link budget and localization model.
+    radio: RadioConfig = field(default_factory=RadioConfig)
+
+    def __post_init__(self) -> None:
+        if self.patch_size < 1 or self.patch_size % 2 == 0:
+            raise ValueError(f"patch_size must be a positive odd number, got {self.patch_size}")
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if not self.peb_threshold_m > 0:
+            raise ValueError(f"peb_threshold_m must be > 0, got {self.peb_threshold_m}")
+
+    @classmethod
+    def from_options(cls, options: dict[str, Any] | None = None,
+                     where: str = "options") -> LocalizationConfig:
+        """Build from keyword options (``radio`` may be a nested mapping), strictly."""
+        return build_dataclass(cls, options, where)

@@ -1,0 +1,154 @@
+"""PettingZoo ParallelEnv front end over one env of the batched engine."""
+
+from __future__ import annotations
+
+import functools
+from typing import Any
+
+import gymnasium
+import numpy as np
+import torch
+from pettingzoo import ParallelEnv
+
+from pavrl.envs.config import LocalizationConfig
+from pavrl.envs.engine import VECTOR_FEATURES, BatchedLocalization
+from pavrl.envs.geometry import NUM_ACTIONS
+from pavrl.envs.maps import GridMap, load_map
+from pavrl.envs.render import render_ansi, render_rgb
+
+RENDER_MODES = ("rgb_array", "ansi")
+
+
+def agent_observation_space(config: LocalizationConfig) -> gymnasium.spaces.Dict:
+    """One agent's observation: the uint8 patch and the float32 feature vector."""
+    p = config.patch_size
+    return gymnasium.spaces.Dict(
+        {
+            "patch": gymnasium.spaces.Box(0, 1, shape=(4, p, p), dtype=np.uint8),
+            "vector": gymnasium.spaces.Box(-np.inf, np.inf, shape=(len(VECTOR_FEATURES),),
+                                           dtype=np.float32),
+        }
+    )
+
+
+def agent_infos(step_info: Any, instrumental: np.ndarray, cue: np.ndarray) -> list[dict[str, Any]]:
+    """Per-agent info dicts of env 0 from an engine ``info`` TensorDict and rewards [A]."""
+    info = step_info[0]
+    peb = float(info["peb"])
+    success = bool(info["success"])
+    position = info["position"].cpu().numpy()
+    los = info["los"].cpu().numpy()
+    gps_denied = info["gps_denied"].cpu().numpy()
+    collision = info["collision"].cpu().numpy()
+    events = info["cue_events"].cpu().numpy()
+    return [
+        {
+            "peb": peb,
+            "success": success,
+            "position": position[k].copy(),
+            "los": bool(los[k]),
+            "gps_denied": bool(gps_denied[k]),
+            "collision": bool(collision[k]),
+            "cue_events": events[k].copy(),
+            "instrumental_reward": float(instrumental[k]),
+            "cue_reward": float(cue[k]),
+        }
+        for k in range(position.shape[0])
+    ]
+
+
+class LocalizationParallelEnv(ParallelEnv):
+    """The UAV team as a PettingZoo ParallelEnv; agents ``uav_0`` ... ``uav_{N-1}``.
+
+    Rewards are each agent's instrumental reward plus ``cue_reward_weight`` times its cue
+    reward; infos carry both apart, with the team PEB (m), success, the true position and
+    the LOS, GPS and collision flags, from ``reset()`` on. The episode ends for every agent
+    at once.
+    """
+
+    metadata = {"name": "pavrl_uav_localization_v0", "render_modes": list(RENDER_MODES),
+                "is_parallelizable": True, "render_fps": 8}
+
+    def __init__(self, map: GridMap | str = "paper", render_mode: str | None = None,
+                 device: str = "cpu", config: LocalizationConfig | None = None,
+                 **options: Any) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        if config is not None and options:
+            raise ValueError("give either config or keyword options, not both")
+        self.config = config or LocalizationConfig.from_options(options, "parallel_env()")
+        self.grid_map = map if isinstance(map, GridMap) else load_map(map)
+        self.engine = BatchedLocalization(self.grid_map, num_envs=1, device=device, seed=None,
+                                          config=self.config, auto_reset=False)
+        self.render_mode = render_mode
+        self.possible_agents = [f"uav_{k}" for k in range(self.grid_map.num_agents)]
+        self.agents: list[str] = []
+        self._trails: list[np.ndarray] = []
+
+    @functools.lru_cache(maxsize=None)
+    def observation_space(self, agent: str) -> gymnasium.spaces.Dict:
+        return agent_observation_space(self.config)
+
+    @functools.lru_cache(maxsize=None)
+    def action_space(self, agent: str) -> gymnasium.spaces.Discrete:
+        return gymnasium.spaces.Discrete(NUM_ACTIONS)
+
+    def _observations(self, observation: Any) -> dict[str, dict[str, np.ndarray]]:
+        patch = observation["patch"][0].cpu().numpy()
+        vector = observation["vector"][0].cpu().numpy()
+        return {a: {"patch": patch[k], "vector": vector[k]} for k, a in enumerate(self.possible_agents)}
+
+    def reset(self, seed: int | None = None, options: dict | None = None):
+        if seed is not None:
+            self.engine.seed(seed)
+        out = self.engine.reset()
+        self.agents = list(self.possible_agents)
+        zeros = np.zeros(len(self.agents))
+        infos = agent_infos(out["info"], zeros, zeros)
+        self._trails = [out["info", "position"][0].cpu().numpy()]
+        return self._observations(out["observation"]), dict(zip(self.agents, infos))
+
+    def step(self, actions: dict[str, int]):
+        if not self.agents:
+            raise RuntimeError("step() called on a finished episode; call reset() first")
+        missing = [a for a in self.agents if a not in actions]
+        if missing:
+            raise ValueError(f"actions missing for agents {missing}")
+        team = torch.tensor([[int(actions[a]) for a in self.possible_agents]])
+        out = self.engine.step(team)["next"]
+        instrumental = out["reward", "instrumental"][0].cpu().numpy()
+        cue = out["reward", "cue"][0].cpu().numpy()
+        reward = instrumental + self.config.cue_reward_weight * cue
+        terminated, truncated = bool(out["terminated"][0]), bool(out["truncated"][0])
+        observations = self._observations(out["observation"])
+        infos = dict(zip(self.agents, agent_infos(out["info"], instrumental, cue)))
+        rewards = {a: float(reward[k]) for k, a in enumerate(self.possible_agents)}
+        terminations = dict.fromkeys(self.agents, terminated)
+        truncations = dict.fromkeys(self.agents, truncated)
+        if self.render_mode is not None:
+            self._trails.append(out["info", "position"][0].cpu().numpy())
+        if terminated or truncated:
+            self.agents = []
+        return observations, rewards, terminations, truncations, infos
+
+    def render(self):
+        if self.render_mode is None:
+            gymnasium.logger.warn("render() called without a render_mode")
+            return None
+        positions = self.engine.positions[0].cpu().numpy()
+        if self.render_mode == "ansi":
+            return render_ansi(self.grid_map, positions)
+        return render_rgb(self.grid_map, positions, trails=self._trails[:-1])
+
+    def close(self) -> None:
+        pass
+
+
+def parallel_env(map: GridMap | str = "paper", render_mode: str | None = None,
+                 **options: Any) -> LocalizationParallelEnv:
+    """The PettingZoo ParallelEnv of the task on ``map`` (a name, path or GridMap).
+
+    Keyword options are :class:`~pavrl.envs.config.LocalizationConfig` fields (``radio``
+    as a nested mapping), plus ``device``.
+    """
+    return LocalizationParallelEnv(map=map, render_mode=render_mode, **options)
