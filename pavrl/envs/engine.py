@@ -23,13 +23,14 @@ Layout of what :meth:`BatchedLocalization.step` returns (a TensorDict, batch [nu
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 from tensordict import TensorDict
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
+from pavrl.envs.geometry import ACTION_DELTAS, NUM_ACTIONS
 from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map
-from pavrl.envs.radio import cell_tables, peb_from_fisher
+from pavrl.envs.radio import cell_tables, peb_from_information
 
 #: Names of the entries of the observation vector, in order.
 VECTOR_FEATURES: tuple[str, ...] = (
@@ -51,8 +52,23 @@ PATCH_CHANNELS: tuple[str, ...] = ("obstacle", "gps_denied", "gate", "agent")
 #: Cue events, in the order of ``cue_events`` and of the cue values.
 CUE_EVENTS: tuple[str, ...] = ("entered_gate", "entered_gps_denied", "nlos")
 
-# Bits of the per-cell code.
-_OBSTACLE, _GPS_DENIED, _GATE, _LOS = 1, 2, 4, 8
+#: Largest per-map table of precomputed patches (4 * P * P bytes per cell); bigger maps
+#: gather patches from a strided view of the map instead (same result, slower).
+PATCH_TABLE_MAX_BYTES = 256 * 2**20
+
+def _tensordict(source: dict, num_envs: int, device: torch.device) -> TensorDict:
+    """A TensorDict [num_envs] built without per-entry validation.
+
+    The hot path builds five per step; their shapes hold by construction, and the
+    validating constructor costs about as much as the step's tensor math at 1024 envs.
+    tensordict is pinned, so its internal constructor is stable here.
+    """
+    return TensorDict._new_unsafe(source, batch_size=torch.Size([num_envs]), device=device)
+
+
+# Columns of the per-cell feature table. The first three are observed as they are; gate
+# and GPS-denied are adjacent so that one comparison finds both "entered" events.
+_SNR_OBS, _LOS, _GPS_AVAILABLE, _GATE, _GPS_DENIED, _SNR_DB, _POSITION_STD, _X, _Y = range(9)
 
 
 class BatchedLocalization:
@@ -65,6 +81,10 @@ class BatchedLocalization:
         seed: seed of the engine's random stream (GPS-denied position noise).
         config: task options; defaults to :class:`LocalizationConfig` ().
         auto_reset: reset finished envs inside :meth:`step` (see the module docstring).
+
+    A step costs a fixed number of batched tensor ops (about a hundred), whatever the
+    number of envs and the map size: every per-cell quantity is read from a precomputed
+    table with one gather.
     """
 
     def __init__(self, grid_map: GridMap | str, num_envs: int = 1, device: str | torch.device = "cpu",
@@ -86,40 +106,71 @@ class BatchedLocalization:
         shape = (self.num_envs, self.num_agents)
         self.cell = torch.zeros(shape, dtype=torch.long, device=self.device)
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
-        self._contribution = torch.zeros(shape, dtype=torch.float32, device=self.device)
+        self._features = torch.zeros(*shape, 9, device=self.device)
+        self._contribution = torch.zeros(shape, device=self.device)
         self.reset()
 
     # ------------------------------------------------------------------ static tables
     def _build_static_tables(self) -> None:
         m, cfg, dev = self.map, self.config, self.device
+        num_cells = m.height * m.width
         tables = cell_tables(m, cfg.radio)
-        code = (m.obstacles * _OBSTACLE + m.gps_denied * _GPS_DENIED + m.gates * _GATE
-                + m.los * _LOS).astype("uint8")
-        self._code = torch.from_numpy(code.ravel()).to(dev)
-        self._fisher = torch.from_numpy(tables.fisher.reshape(-1, 3)).to(dev)
-        self._snr_db = torch.from_numpy(tables.snr_db.ravel()).float().to(dev)
-        self._position_std = torch.from_numpy(tables.position_var_m2.ravel() ** 0.5).float().to(dev)
-        # Map codes padded by the patch radius so patches never index off the map;
-        # off-map reads as obstacle.
-        r = self.patch_size // 2
-        padded = torch.full((m.height + 2 * r, m.width + 2 * r), _OBSTACLE, dtype=torch.uint8)
-        padded[r:r + m.height, r:r + m.width] = torch.from_numpy(code)
-        self._padded_code = padded.ravel().to(dev)
-        self._padded_width = m.width + 2 * r
-        rows = torch.arange(self.patch_size, device=dev)
-        dy = r - rows[:, None]  # patch row 0 is the top (+y)
-        dx = rows[None, :] - r
-        self._patch_offsets = (dy * self._padded_width + dx).ravel()
-        self._patch_shifts = torch.tensor([0, 1, 2], dtype=torch.uint8, device=dev)[:, None]
-        self._delta_x = torch.tensor([d[0] for d in ACTION_DELTAS], device=dev)
-        self._delta_y = torch.tensor([d[1] for d in ACTION_DELTAS], device=dev)
+        ys, xs = np.mgrid[0 : m.height, 0 : m.width]
+        features = np.stack(
+            [tables.snr_db / cfg.snr_norm_db, m.los, ~m.gps_denied, m.gates, m.gps_denied,
+             tables.snr_db, np.sqrt(tables.position_var_m2), xs, ys],
+            axis=-1,
+        ).reshape(num_cells, 9)
+        self._cell_features = torch.from_numpy(features).float().to(dev)
+        # Components first, (J_xx, J_xy, J_yy) x cells, so sums over agents are contiguous.
+        self._fisher = torch.from_numpy(tables.fisher.reshape(-1, 3).T.copy()).to(dev)
+        # Successor of every (cell, action), the cell itself where the move is blocked by
+        # an obstacle or the map edge; and whether it was blocked.
+        successor = np.empty((num_cells, NUM_ACTIONS), dtype=np.int64)
+        blocked = np.zeros((num_cells, NUM_ACTIONS), dtype=bool)
+        for a, (dx, dy) in enumerate(ACTION_DELTAS):
+            nx, ny = xs + dx, ys + dy
+            ok = (nx >= 0) & (nx < m.width) & (ny >= 0) & (ny < m.height)
+            ok &= ~m.obstacles[ny.clip(0, m.height - 1), nx.clip(0, m.width - 1)]
+            successor[:, a] = np.where(ok, ny * m.width + nx, ys * m.width + xs).ravel()
+            blocked[:, a] = ~ok.ravel()
+        self._successor = torch.from_numpy(successor.ravel()).to(dev)
+        self._blocked = torch.from_numpy(blocked.ravel()).to(dev)
+        # Patch source: the static channels (obstacle, GPS-denied, gate) and an all-zero
+        # channel for the agents, each padded by the patch radius (off-map reads as
+        # obstacle) and stored top row first. A strided view then holds every possible
+        # patch, indexed by its top-left cell.
+        r, p = self.patch_size // 2, self.patch_size
+        hp, wp = m.height + 2 * r, m.width + 2 * r
+        source = torch.zeros(4, hp, wp, dtype=torch.uint8)
+        source[0] = 1
+        for channel, layer in enumerate((m.obstacles, m.gps_denied, m.gates)):
+            source[channel, r:r + m.height, r:r + m.width] = torch.from_numpy(layer[::-1].copy())
+        self._patch_view = source.to(dev).as_strided(
+            (hp * wp - (p - 1) * (wp + 1), 4, p, p), (1, hp * wp, wp, 1))
+        cells = torch.arange(num_cells)
+        self._patch_top_left = ((m.height - 1 - cells // m.width) * wp + cells % m.width).to(dev)
+        # Where it fits, copy every cell's patch into one contiguous table: gathering
+        # contiguous rows is ~10x faster than gathering from the strided view.
+        table_bytes = num_cells * 4 * p * p
+        self._patch_table = (self._patch_view[self._patch_top_left].contiguous()
+                             if table_bytes <= PATCH_TABLE_MAX_BYTES else None)
         self._start_cells = torch.tensor([y * m.width + x for x, y in m.starts], device=dev)
         self._cue_values = torch.tensor(
             [cfg.gate_cue_value, cfg.gps_denied_cue_value, cfg.nlos_cue_value], device=dev)
-        eye = torch.eye(self.num_agents, dtype=torch.bool, device=dev)
-        self._not_self = ~eye
+        self._map_size = torch.tensor([m.width, m.height], dtype=torch.float32, device=dev)
         self._agent_one_hot = torch.zeros(self.num_agents, MAX_AGENTS, device=dev)
         self._agent_one_hot[torch.arange(self.num_agents), torch.arange(self.num_agents)] = 1.0
+        # Ordered agent pairs (i, j), i != j, grouped by i; pair tensors are laid out
+        # [pair, env] so that gathering a pair is a contiguous row copy.
+        a = self.num_agents
+        pairs = [(i, j) for i in range(a) for j in range(a) if i != j]
+        self._pair_i = torch.tensor([i for i, _ in pairs], dtype=torch.long, device=dev)
+        self._pair_j = torch.tensor([j for _, j in pairs], dtype=torch.long, device=dev)
+        # Flat index, in a batch of patches, of the centre of agent i's agent channel for
+        # the pair (i, j) in env row e: ((e * A + i) * 4 + 3) * P^2 + r * P + r.
+        env_rows = torch.arange(self.num_envs, device=dev)[None, :]
+        self._pair_patch_centre = ((env_rows * a + self._pair_i[:, None]) * 4 + 3) * (p * p) + r * p + r
 
     # ------------------------------------------------------------------ public API
     def seed(self, seed: int | None) -> None:
@@ -139,27 +190,11 @@ class BatchedLocalization:
             env_mask = torch.ones(self.num_envs, dtype=torch.bool, device=self.device)
         self._reset_state(env_mask.to(self.device).reshape(self.num_envs))
         rows = torch.arange(self.num_envs, device=self.device)
+        observation, peb = self._first_observation(rows)
+        collided, events = self._no_events(self.num_envs)
         return TensorDict(
-            {"observation": self._first_observation(rows),
-             "info": self._info(self.cell, *self._no_events(self.num_envs), self._peb(self.cell)[0])},
+            {"observation": observation, "info": self._info(self._features, collided, events, peb)},
             batch_size=[self.num_envs], device=self.device)
-
-    def _reset_state(self, env_mask: torch.Tensor) -> None:
-        self.cell = torch.where(env_mask[:, None], self._start_cells, self.cell)
-        self.steps = torch.where(env_mask, torch.zeros_like(self.steps), self.steps)
-        peb, peb_without = self._peb(self.cell)
-        self._contribution = torch.where(env_mask[:, None], self._contribution_of(peb, peb_without),
-                                         self._contribution)
-
-    def _no_events(self, num_envs: int) -> tuple[torch.Tensor, torch.Tensor]:
-        events = torch.zeros(num_envs, self.num_agents, 3, dtype=torch.bool, device=self.device)
-        return events[..., 0], events
-
-    def _first_observation(self, rows: torch.Tensor) -> TensorDict:
-        """Observation of envs ``rows`` right after their reset."""
-        cell = self.cell[rows]
-        return self._observe(cell, *self._no_events(rows.numel()), self._peb(cell)[0],
-                             self.steps[rows])
 
     def step(self, actions: torch.Tensor) -> TensorDict:
         """Move every agent of every env by ``actions`` (LongTensor [E, A], values 0..4).
@@ -172,59 +207,48 @@ class BatchedLocalization:
         if actions.shape != (self.num_envs, self.num_agents):
             raise ValueError(f"actions must have shape {(self.num_envs, self.num_agents)}, "
                              f"got {tuple(actions.shape)}")
-        actions = actions.long()
-        if bool(((actions < 0) | (actions >= NUM_ACTIONS)).any()):
-            raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}")
-        prev_cell = self.cell
-        cell, collided = self._move(prev_cell, actions)
-        self.cell = cell
+        lowest, highest = torch.aminmax(actions)
+        if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
+            raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
+        prev_features = self._features
+        cell, collided = self._move(self.cell, actions.long())
+        features = self._gather_rows(self._cell_features, cell)  # [E, A, 9]
+        self.cell, self._features = cell, features
         self.steps = self.steps + 1
 
-        code, prev_code = self._code[cell], self._code[prev_cell]
-        entered_gate = ((code & _GATE) > 0) & ((prev_code & _GATE) == 0)
-        entered_gps_denied = ((code & _GPS_DENIED) > 0) & ((prev_code & _GPS_DENIED) == 0)
-        nlos = (code & _LOS) == 0
-        events = torch.stack([entered_gate, entered_gps_denied, nlos], dim=-1)
+        # Flags are 0/1, so "entered" is new > old.
+        entered = features[..., _GATE:_GPS_DENIED + 1] > prev_features[..., _GATE:_GPS_DENIED + 1]
+        events = torch.cat([entered, features[..., _LOS:_LOS + 1] < 0.5], dim=-1)
         cue_reward = events.float() @ self._cue_values
 
-        peb, peb_without = self._peb(cell)
-        contribution = self._contribution_of(peb, peb_without)
+        peb, contribution = self._peb_and_contribution(cell)
         success = peb <= cfg.peb_threshold_m
         instrumental = (
-            cfg.snr_progress_weight * (self._snr_db[cell] - self._snr_db[prev_cell]) / 10.0
+            (cfg.snr_progress_weight / 10.0) * (features[..., _SNR_DB] - prev_features[..., _SNR_DB])
             + cfg.contribution_weight * (contribution - self._contribution)
-            + cfg.success_bonus * success[:, None].float()
             - cfg.collision_penalty * collided.float()
-            - cfg.step_penalty
+            + (cfg.success_bonus * success.float() - cfg.step_penalty)[:, None]
         )
         self._contribution = contribution
         terminated = success
         truncated = (self.steps >= cfg.max_steps) & ~terminated
         done = terminated | truncated
 
-        next_observation = self._observe(cell, collided, events, peb, self.steps)
-        result = TensorDict(
-            {
-                "next": {
-                    "observation": next_observation,
-                    "reward": {"instrumental": instrumental, "cue": cue_reward},
-                    "terminated": terminated,
-                    "truncated": truncated,
-                    "done": done,
-                    "info": self._info(cell, collided, events, peb),
-                },
-                "observation": next_observation,
-            },
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+        next_observation = self._observe(cell, features, collided, events, peb, self.steps)
+        n, dev = self.num_envs, self.device
+        reward = _tensordict({"instrumental": instrumental, "cue": cue_reward}, n, dev)
+        outcome = _tensordict(
+            {"observation": next_observation, "reward": reward, "terminated": terminated,
+             "truncated": truncated, "done": done, "info": self._info(features, collided, events, peb)},
+            n, dev)
+        result = _tensordict({"next": outcome, "observation": next_observation}, n, dev)
         if self.auto_reset and bool(done.any()):
             # Only the finished envs change: reset them and splice their first observation
             # into a copy of the next observation.
             self._reset_state(done)
             rows = done.nonzero().squeeze(-1)
             acting = next_observation.clone()
-            acting[rows] = self._first_observation(rows)
+            acting[rows] = self._first_observation(rows)[0]
             result["observation"] = acting
         return result
 
@@ -233,29 +257,53 @@ class BatchedLocalization:
         """True (x, y) of every agent, LongTensor [E, A, 2]."""
         return torch.stack([self.cell % self.map.width, self.cell // self.map.width], dim=-1)
 
+    # ------------------------------------------------------------------ state
+    @staticmethod
+    def _gather_rows(table: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
+        """``table[cell]`` for a (cells, k) table, as one contiguous-row gather."""
+        return torch.index_select(table, 0, cell.reshape(-1)).view(*cell.shape, table.shape[-1])
+
+    def _reset_state(self, env_mask: torch.Tensor) -> None:
+        self.cell = torch.where(env_mask[:, None], self._start_cells, self.cell)
+        self.steps = torch.where(env_mask, torch.zeros_like(self.steps), self.steps)
+        self._features = self._gather_rows(self._cell_features, self.cell)
+        contribution = self._peb_and_contribution(self.cell)[1]
+        self._contribution = torch.where(env_mask[:, None], contribution, self._contribution)
+
+    def _no_events(self, num_envs: int) -> tuple[torch.Tensor, torch.Tensor]:
+        events = torch.zeros(num_envs, self.num_agents, 3, dtype=torch.bool, device=self.device)
+        return events[..., 0], events
+
+    def _first_observation(self, rows: torch.Tensor) -> tuple[TensorDict, torch.Tensor]:
+        """Observation and PEB of envs ``rows`` right after their reset."""
+        cell = self.cell[rows]
+        peb = self._peb_and_contribution(cell)[0]
+        observation = self._observe(cell, self._features[rows], *self._no_events(rows.numel()), peb,
+                                    self.steps[rows])
+        return observation, peb
+
     # ------------------------------------------------------------------ dynamics
     def _move(self, cell: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Resolve moves: walls and the map edge block; conflicting agents stay.
 
         Returns the new cells [E, A] and which agents collided [E, A].
         """
-        width, height = self.map.width, self.map.height
-        x, y = cell % width, cell // width
-        nx, ny = x + self._delta_x[actions], y + self._delta_y[actions]
-        inside = (nx >= 0) & (nx < width) & (ny >= 0) & (ny < height)
-        wanted = ny.clamp(0, height - 1) * width + nx.clamp(0, width - 1)
-        blocked = ~inside | ((self._code[wanted] & _OBSTACLE) > 0)
-        moving = (actions != HOVER) & ~blocked
-        collided = blocked.clone()
-        target = torch.where(moving, wanted, cell)
+        index = (cell * NUM_ACTIONS + actions).view(-1)
+        target = torch.index_select(self._successor, 0, index).view_as(cell)
+        collided = torch.index_select(self._blocked, 0, index).view_as(cell)
+        moving = target != cell
         # Two agents wanting one cell (a staying agent "wants" its own), or two agents
         # swapping, both stay. A stop can block the agent behind, so repeat: at most one
-        # round per agent, usually none.
+        # round per agent, usually none. Pairs are rows of [A*(A-1), E] tensors.
+        pi, pj = self._pair_i, self._pair_j
+        cell_t = cell.T.contiguous()
+        cell_i, cell_j = cell_t.index_select(0, pi), cell_t.index_select(0, pj)
+        num_envs = cell.shape[0]
         for _ in range(self.num_agents):
-            same = (target[:, :, None] == target[:, None, :]) & self._not_self
-            swap = ((target[:, :, None] == cell[:, None, :])
-                    & (target[:, None, :] == cell[:, :, None]) & self._not_self)
-            conflict = moving & (same | swap).any(dim=-1)
+            target_t = target.T.contiguous()
+            target_i, target_j = target_t.index_select(0, pi), target_t.index_select(0, pj)
+            clash = (target_i == target_j) | ((target_i == cell_j) & (target_j == cell_i))
+            conflict = moving & clash.view(self.num_agents, self.num_agents - 1, num_envs).any(1).T
             if not bool(conflict.any()):
                 break
             moving = moving & ~conflict
@@ -263,73 +311,66 @@ class BatchedLocalization:
             target = torch.where(moving, target, cell)
         return target, collided
 
-    def _peb(self, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Team PEB [E] and the PEB without each agent [E, A], metres."""
-        per_agent = self._fisher[cell]  # [E, A, 3], float64
-        team = per_agent.sum(dim=1)
-        max_peb = self.config.radio.max_peb_m
-        peb = peb_from_fisher(team, max_peb)
-        peb_without = peb_from_fisher(team[:, None, :] - per_agent, max_peb)
-        return peb.float(), peb_without.float()
+    def _peb_and_contribution(self, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Team PEB [E] in metres and each agent's contribution c_i [E, A].
 
-    def _contribution_of(self, peb: torch.Tensor, peb_without: torch.Tensor) -> torch.Tensor:
-        share = torch.log(peb_without) - torch.log(peb)[:, None]
-        return share.clamp(0.0, self.config.contribution_clip)
+        c_i = clip(log PEB_without_i - log PEB, 0, contribution_clip).
+        """
+        per_agent = torch.index_select(self._fisher, 1, cell.reshape(-1)).view(3, *cell.shape)
+        team = per_agent.sum(dim=-1, keepdim=True)  # [3, E, 1], float64
+        # Column 0: the team; column 1 + i: the team without agent i.
+        fisher = torch.cat([team, team - per_agent], dim=-1)  # [3, E, 1 + A]
+        peb = peb_from_information(fisher[0], fisher[1], fisher[2], self.config.radio.max_peb_m)
+        log_peb = torch.log(peb).float()
+        contribution = (log_peb[:, 1:] - log_peb[:, :1]).clamp_(0.0, self.config.contribution_clip)
+        return peb[:, 0].float(), contribution
 
     # ------------------------------------------------------------------ observations
-    def _observe(self, cell: torch.Tensor, collided: torch.Tensor, events: torch.Tensor,
-                 peb: torch.Tensor, steps: torch.Tensor) -> TensorDict:
-        width, height = self.map.width, self.map.height
+    def _observe(self, cell: torch.Tensor, features: torch.Tensor, collided: torch.Tensor,
+                 events: torch.Tensor, peb: torch.Tensor, steps: torch.Tensor) -> TensorDict:
         num_envs, num_agents = cell.shape
-        p, r = self.patch_size, self.patch_size // 2
-        x, y = cell % width, cell // width
-        centre = (y + r) * self._padded_width + (x + r)
-        codes = self._padded_code[centre[..., None] + self._patch_offsets]  # [E, A, P*P]
-        static = (codes[:, :, None, :] >> self._patch_shifts) & 1  # [E, A, 3, P*P]
-        # Other agents: offsets of agent j seen from agent i, scattered into i's patch.
-        dx = x[:, None, :] - x[:, :, None]
-        dy = y[:, None, :] - y[:, :, None]
-        seen = (dx.abs() <= r) & (dy.abs() <= r) & self._not_self
-        index = ((r - dy) * p + (dx + r)).clamp(0, p * p - 1)
-        agents = torch.zeros(num_envs, num_agents, p * p, dtype=torch.uint8, device=self.device)
-        agents.scatter_add_(2, index, seen.to(torch.uint8))
-        patch = torch.cat([static, agents[:, :, None, :]], dim=2).view(num_envs, num_agents, 4, p, p)
+        p = self.patch_size
+        flat = cell.reshape(-1)
+        if self._patch_table is not None:
+            patch = torch.index_select(self._patch_table, 0, flat)  # [E*A, 4, P, P]
+        else:
+            patch = torch.index_select(self._patch_view, 0, self._patch_top_left[flat])
+        # Other agents: agent j at offset (dx, dy) from agent i is a one in i's agent
+        # channel (patch row r - dy, column r + dx); agents stand in distinct cells, so
+        # plain assignment is exact.
+        xy = features[..., _X:_Y + 1].long()  # [E, A, 2]
+        xy_t = xy.transpose(0, 1).contiguous()  # [A, E, 2]
+        offset = xy_t.index_select(0, self._pair_j) - xy_t.index_select(0, self._pair_i)
+        seen = offset.abs().amax(dim=-1) <= p // 2  # [A*(A-1), E]
+        where = self._pair_patch_centre[:, :num_envs] - offset[..., 1] * p + offset[..., 0]
+        patch.view(-1)[where[seen]] = 1
+        patch = patch.view(num_envs, num_agents, 4, p, p)
 
-        std = self._position_std[cell]
         noise = torch.randn(num_envs, num_agents, 2, generator=self.generator, device=self.device)
-        code = self._code[cell]
-        vector = torch.cat(
-            [
-                ((x.float() + noise[..., 0] * std) / width)[..., None],
-                ((y.float() + noise[..., 1] * std) / height)[..., None],
-                (self._snr_db[cell] / self.config.snr_norm_db)[..., None],
-                ((code & _LOS) > 0).float()[..., None],
-                ((code & _GPS_DENIED) == 0).float()[..., None],
-                events.float(),
-                collided.float()[..., None],
-                (torch.log10(peb) / 3.0)[:, None, None].expand(num_envs, num_agents, 1),
-                (steps.float() / self.config.max_steps)[:, None, None].expand(num_envs, num_agents, 1),
-                self._agent_one_hot.expand(num_envs, num_agents, MAX_AGENTS),
-            ],
-            dim=-1,
-        )
-        return TensorDict({"patch": patch, "vector": vector}, batch_size=[num_envs],
-                          device=self.device)
+        position = features[..., _X:_Y + 1] + noise * features[..., _POSITION_STD, None]
+        # Written column block by column block into one buffer (cheaper than a cat).
+        vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)
+        torch.div(position, self._map_size, out=vector[..., 0:2])
+        vector[..., 2:5] = features[..., :_GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
+        vector[..., 5:8] = events
+        vector[..., 8] = collided
+        vector[..., 9] = (torch.log10(peb) / 3.0)[:, None]
+        vector[..., 10] = (steps.float() / self.config.max_steps)[:, None]
+        vector[..., 11:] = self._agent_one_hot
+        return _tensordict({"patch": patch, "vector": vector}, num_envs, self.device)
 
-    def _info(self, cell: torch.Tensor, collided: torch.Tensor, events: torch.Tensor,
+    def _info(self, features: torch.Tensor, collided: torch.Tensor, events: torch.Tensor,
               peb: torch.Tensor) -> TensorDict:
-        code = self._code[cell]
-        return TensorDict(
+        # self.steps is replaced, never modified in place, so it needs no copy.
+        return _tensordict(
             {
                 "peb": peb,
                 "success": peb <= self.config.peb_threshold_m,
-                "steps": self.steps.clone(),
-                "position": torch.stack([cell % self.map.width, cell // self.map.width], dim=-1),
-                "los": (code & _LOS) > 0,
-                "gps_denied": (code & _GPS_DENIED) > 0,
+                "steps": self.steps,
+                "position": features[..., _X:_Y + 1].long(),
+                "los": features[..., _LOS] > 0.5,
+                "gps_denied": features[..., _GPS_DENIED] > 0.5,
                 "collision": collided,
                 "cue_events": events,
             },
-            batch_size=[self.num_envs],
-            device=self.device,
-        )
+            self.num_envs, self.device)

@@ -138,19 +138,24 @@ def cell_tables(grid_map: GridMap, radio: RadioConfig) -> CellTables:
     return CellTables(snr_db=snr, range_std_m=std, position_var_m2=position_var, fisher=fisher)
 
 
-def peb_from_fisher(fisher: torch.Tensor, max_peb_m: float) -> torch.Tensor:
-    """PEB sqrt(tr(J^-1)) in metres from (..., 3) packed (J_xx, J_xy, J_yy).
+def peb_from_information(jxx: torch.Tensor, jxy: torch.Tensor, jyy: torch.Tensor,
+                         max_peb_m: float) -> torch.Tensor:
+    """PEB sqrt(tr(J^-1)) in metres from the entries of J = [[jxx, jxy], [jxy, jyy]] (1/m^2).
 
     Returns ``max_peb_m`` where J is singular (fewer than two independent bearings) and
     never more than it.
     """
-    jxx, jxy, jyy = fisher.unbind(-1)
     trace = jxx + jyy
     det = jxx * jyy - jxy * jxy
     # Relative test: det vanishes against trace^2 when all bearings are collinear.
     singular = det <= 1e-12 * trace * trace
     peb = torch.sqrt(trace / torch.where(singular, torch.ones_like(det), det))
     return torch.where(singular | (peb > max_peb_m), torch.full_like(peb, max_peb_m), peb)
+
+
+def peb_from_fisher(fisher: torch.Tensor, max_peb_m: float) -> torch.Tensor:
+    """:func:`peb_from_information` of (..., 3) packed (J_xx, J_xy, J_yy)."""
+    return peb_from_information(*fisher.unbind(-1), max_peb_m)
 
 
 def team_peb(grid_map: GridMap, positions: list[tuple[int, int]] | np.ndarray,

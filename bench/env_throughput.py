@@ -1,0 +1,97 @@
+"""Throughput of the batched engine against the PettingZoo front end, and big-map memory.
+
+Usage: python bench/env_throughput.py [--steps 200] [--envs 1 64 1024 4096] [--threads N]
+
+Prints agent-steps/s (one agent moving one step, observations included) of
+BatchedLocalization on the paper map at each number of envs, of the PettingZoo front end
+(one env, dict actions), their ratio, and the peak resident memory of a process running
+64 envs of a generated 1024 x 1024 map.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import subprocess
+import sys
+import time
+
+import torch
+
+from pavrl.envs import BatchedLocalization, parallel_env
+
+
+def engine_rate(num_envs: int, steps: int, device: str) -> float:
+    engine = BatchedLocalization("paper", num_envs=num_envs, device=device, seed=0)
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
+    for t in range(min(20, steps)):  # warm-up
+        engine.step(actions[t])
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    start = time.perf_counter()
+    for t in range(steps):
+        engine.step(actions[t])
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+    return steps * num_envs * engine.num_agents / (time.perf_counter() - start)
+
+
+def pettingzoo_rate(steps: int) -> float:
+    env = parallel_env("paper")
+    env.reset(seed=0)
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 5, (steps, len(env.possible_agents)), generator=generator).tolist()
+    start = time.perf_counter()
+    agent_steps = 0
+    for t in range(steps):
+        if not env.agents:
+            env.reset()
+        env.step(dict(zip(env.possible_agents, actions[t])))
+        agent_steps += len(env.possible_agents)
+    return agent_steps / (time.perf_counter() - start)
+
+
+_MEMORY_PROBE = """
+import json, resource, time, torch
+from pavrl.envs import BatchedLocalization, generate_map
+t0 = time.perf_counter()
+grid_map = generate_map(1024, 1024, seed=0)
+engine = BatchedLocalization(grid_map, num_envs=64, device={device!r}, seed=0)
+setup = time.perf_counter() - t0
+actions = torch.randint(0, 5, (64, engine.num_agents))
+t0 = time.perf_counter()
+for _ in range(50):
+    engine.step(actions.to({device!r}))
+rate = 50 * 64 * engine.num_agents / (time.perf_counter() - t0)
+print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+                  "setup_s": setup, "agent_steps_per_s": rate}}))
+"""
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--steps", type=int, default=200, help="timed steps per setting")
+    parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
+    parser.add_argument("--device", default="cpu")
+    parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, device {args.device}")
+    pz = pettingzoo_rate(args.steps * 5)
+    print(f"PettingZoo front end (1 env):      {pz:>12,.0f} agent-steps/s")
+    for num_envs in args.envs:
+        rate = engine_rate(num_envs, args.steps, args.device)
+        print(f"BatchedLocalization {num_envs:>5} envs:   {rate:>12,.0f} agent-steps/s  "
+              f"({rate / pz:,.1f}x PettingZoo)")
+    probe = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(device=args.device)],
+                           capture_output=True, text=True, check=True)
+    mem = json.loads(probe.stdout.strip().splitlines()[-1])
+    print(f"64 envs of a generated 1024x1024 map: peak RSS {mem['peak_rss_mb']:,.0f} MB, "
+          f"setup (generate + LOS + tables) {mem['setup_s']:.2f} s, "
+          f"{mem['agent_steps_per_s']:,.0f} agent-steps/s")
+
+
+if __name__ == "__main__":
+    main()
