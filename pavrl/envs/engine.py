@@ -108,7 +108,9 @@ class BatchedLocalization:
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         self._features = torch.zeros(*shape, 9, device=self.device)
         self._contribution = torch.zeros(shape, device=self.device)
-        self.reset()
+        # State only: drawing no noise here makes (seed, reset) reproduce what
+        # constructing with that seed and resetting gives.
+        self._reset_state(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
 
     # ------------------------------------------------------------------ static tables
     def _build_static_tables(self) -> None:

@@ -215,10 +215,10 @@ def _wall_lines(length: int, rng: np.random.Generator, lo: int, hi: int) -> list
     """Positions of full-length walls along one axis, the borders included, spaced lo..hi."""
     lines = [0]
     while (length - 1) - lines[-1] > hi:
-        lines.append(lines[-1] + int(rng.integers(lo, hi + 1)))
+        remaining = (length - 1) - lines[-1]
+        # Leave at least lo for the rest, so no room comes out narrower than lo.
+        lines.append(lines[-1] + int(rng.integers(lo, max(lo, min(hi, remaining - lo)) + 1)))
     lines.append(length - 1)
-    if len(lines) > 2 and lines[-1] - lines[-2] < lo:
-        del lines[-2]
     return lines
 
 
@@ -293,6 +293,9 @@ def generate_map(
     xs = _wall_lines(width, rng, lo, hi)
     ys = _wall_lines(height, rng, lo, hi)
     nx, ny = len(xs) - 1, len(ys) - 1
+    if nx * ny < 2:
+        raise ValueError(f"generate_map: room_size={room_size} leaves a single room on a "
+                         f"{width} x {height} map; lower its maximum")
     obstacles = np.zeros((height, width), dtype=bool)
     obstacles[:, xs] = True
     obstacles[ys, :] = True
@@ -384,6 +387,9 @@ def generate_map(
         cy, cx = np.nonzero(candidates)
         order = np.argsort(-dist[cy, cx], kind="stable")[:num_agents]
         cy, cx = cy[order], cx[order]
+    if cx.size < num_agents:
+        raise ValueError(f"generate_map: only {cx.size} start cells for {num_agents} agents on a "
+                         f"{width} x {height} map")
     pick = rng.choice(cx.size, size=num_agents, replace=False)
     starts = tuple((int(cx[k]), int(cy[k])) for k in pick)
     gps_denied[target[1], target[0]] = False

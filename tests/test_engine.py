@@ -1,0 +1,276 @@
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from pavrl.envs import BatchedLocalization, LocalizationConfig, RadioConfig, parse_map, team_peb
+from pavrl.envs import engine as engine_module
+from pavrl.envs.engine import VECTOR_FEATURES
+from pavrl.envs.policies import RandomPolicy, ShortestPathPolicy
+
+UP, DOWN, LEFT, RIGHT, HOVER = range(5)
+
+CORRIDOR = """\
+##########
+#1.2.3...#
+#........#
+#.......T#
+##########
+"""
+
+
+def make(text, num_envs=1, **options):
+    return BatchedLocalization(parse_map(text), num_envs=num_envs, seed=0,
+                               config=LocalizationConfig(**options), auto_reset=False)
+
+
+def step(engine, *actions):
+    return engine.step(torch.tensor([actions]))["next"]
+
+
+def positions(out):
+    return [tuple(p) for p in out["info", "position"][0].tolist()]
+
+
+def test_wall_and_map_edge_block_with_a_collision():
+    engine = make(CORRIDOR)
+    out = step(engine, UP, HOVER, HOVER)  # (1, 3) -> wall at y = 4
+    assert positions(out)[0] == (1, 3)
+    assert out["info", "collision"][0].tolist() == [True, False, False]
+    no_walls = make("1..\n...\n.T.\n")
+    out = step(no_walls, LEFT)  # (0, 2) -> off the map
+    assert positions(out)[0] == (0, 2) and bool(out["info", "collision"][0, 0])
+    out = step(no_walls, UP)
+    assert bool(out["info", "collision"][0, 0])
+
+
+def test_two_agents_into_one_cell_both_stay():
+    engine = make(CORRIDOR)
+    out = step(engine, RIGHT, LEFT, HOVER)  # both want (2, 3)
+    assert positions(out) == [(1, 3), (3, 3), (5, 3)]
+    assert out["info", "collision"][0].tolist() == [True, True, False]
+
+
+def test_swap_both_stay():
+    engine = make("#######\n#12..T#\n#######\n")
+    out = step(engine, RIGHT, LEFT)
+    assert positions(out) == [(1, 1), (2, 1)]
+    assert out["info", "collision"][0].tolist() == [True, True]
+
+
+def test_moving_into_a_staying_agent_and_cascades():
+    engine = make("########\n#123#.T#\n#....#.#\n#......#\n########\n")
+    # 3 is blocked by the wall, so 2 cannot enter 3's cell, so 1 cannot enter 2's cell.
+    out = step(engine, RIGHT, RIGHT, RIGHT)
+    assert positions(out) == [(1, 3), (2, 3), (3, 3)]
+    assert out["info", "collision"][0].tolist() == [True, True, True]
+    # A hovering agent is not penalised for being bumped.
+    out = step(engine, HOVER, LEFT, HOVER)
+    assert out["info", "collision"][0].tolist() == [False, True, False]
+
+
+def test_following_and_rotating_agents_move_freely():
+    engine = make(CORRIDOR)
+    out = step(engine, RIGHT, RIGHT, RIGHT)  # a line moving together
+    assert positions(out) == [(2, 3), (4, 3), (6, 3)]
+    engine = make("######\n#12..#\n#43.T#\n######\n")
+    out = step(engine, RIGHT, DOWN, LEFT, UP)  # a 2 x 2 rotation
+    assert positions(out) == [(2, 2), (2, 1), (1, 1), (1, 2)]
+    assert not out["info", "collision"].any()
+
+
+def test_cue_rewards():
+    text = "#########\n#1G.~~..#\n#.....#.#\n#.....#T#\n#########\n"
+    engine = make(text, gate_cue_value=5.0, gps_denied_cue_value=-5.0, nlos_cue_value=-2.0)
+    # Along y = 3 from x = 1: enter the gate (NLOS), NLOS, enter GPS-denied (NLOS), stay in
+    # GPS-denied (NLOS: no new entry), NLOS, then line of sight above the target.
+    cues = [float(step(engine, RIGHT)["reward", "cue"][0, 0]) for _ in range(6)]
+    assert cues == [3.0, -2.0, -7.0, -2.0, -2.0, 0.0]
+    out = step(engine, LEFT)  # (6, 3): NLOS only
+    assert float(out["reward", "cue"][0, 0]) == -2.0
+    assert out["info", "cue_events"][0, 0].tolist() == [False, False, True]
+    out = step(engine, LEFT)  # (5, 3): back into the GPS-denied patch, a new entry
+    assert out["info", "cue_events"][0, 0].tolist() == [False, True, True]
+
+
+def _contribution(grid_map, cells, k, radio):
+    others = [c for i, c in enumerate(cells) if i != k]
+    share = math.log(team_peb(grid_map, others, radio)) - math.log(team_peb(grid_map, cells, radio))
+    return min(max(share, 0.0), 1.0)
+
+
+def test_instrumental_reward_adds_up_to_its_potentials(paper_map):
+    radio = RadioConfig()
+    config = LocalizationConfig()
+    engine = BatchedLocalization(paper_map, num_envs=1, config=config, auto_reset=False)
+    policy = ShortestPathPolicy(paper_map)
+    total = np.zeros(paper_map.num_agents)
+    collisions = np.zeros(paper_map.num_agents)
+    while True:
+        out = engine.step(policy(engine.cell))["next"]
+        total += out["reward", "instrumental"][0].numpy()
+        collisions += out["info", "collision"][0].numpy()
+        if bool(out["done"][0]):
+            break
+    assert bool(out["terminated"][0]) and bool(out["info", "success"][0])
+    start, end = list(paper_map.starts), positions(out)
+    from pavrl.envs.radio import cell_tables
+
+    snr = cell_tables(paper_map, radio).snr_db
+    for k in range(paper_map.num_agents):
+        expected = (
+            config.snr_progress_weight * (snr[end[k][1], end[k][0]] - snr[start[k][1], start[k][0]]) / 10
+            + config.contribution_weight * (_contribution(paper_map, end, k, radio)
+                                            - _contribution(paper_map, start, k, radio))
+            + config.success_bonus
+            - config.collision_penalty * collisions[k]
+        )
+        assert total[k] == pytest.approx(expected, abs=1e-4)
+
+
+def test_shortest_path_team_beats_a_random_team(paper_map):
+    engine = BatchedLocalization(paper_map, num_envs=1, auto_reset=False)
+    policy = ShortestPathPolicy(paper_map)
+    for t in range(1, 801):
+        out = engine.step(policy(engine.cell))["next"]
+        if bool(out["done"][0]):
+            break
+    assert bool(out["terminated"][0])
+    scripted_steps = t
+    assert scripted_steps < 35, "well under 45 steps"
+    num_envs = 16
+    engine = BatchedLocalization(paper_map, num_envs=num_envs, auto_reset=False)
+    random_policy = RandomPolicy(seed=0)
+    finished = torch.full((num_envs,), 800)
+    for t in range(1, 801):
+        out = engine.step(random_policy(engine.cell))["next"]
+        newly = out["terminated"] & (finished == 800)
+        finished[newly] = t
+    assert finished.float().mean() > 10 * scripted_steps
+
+
+def test_termination_truncation_and_auto_reset():
+    text = "#######\n#1...T#\n#######\n"
+    engine = BatchedLocalization(parse_map(text), num_envs=2, config=LocalizationConfig(max_steps=3))
+    for t in range(1, 4):
+        out = engine.step(torch.full((2, 1), HOVER))
+        assert out["next", "info", "steps"].tolist() == [t, t]
+    assert out["next", "truncated"].all() and not out["next", "terminated"].any()
+    time_col = VECTOR_FEATURES.index("time_fraction")
+    assert out["next", "observation", "vector"][:, 0, time_col].tolist() == [1.0, 1.0]
+    assert out["observation", "vector"][:, 0, time_col].tolist() == [0.0, 0.0]
+    assert engine.steps.tolist() == [0, 0]
+    # One agent can never localize (rank-one FIM), so nothing terminates here.
+    assert not out["next", "info", "success"].any()
+
+
+def test_only_finished_envs_reset():
+    engine = BatchedLocalization("paper", num_envs=2, config=LocalizationConfig(max_steps=50))
+    policy = ShortestPathPolicy(engine.map)
+    hover = torch.full((1, 4), HOVER)
+    for _ in range(40):
+        actions = torch.cat([policy(engine.cell[:1]), hover])
+        out = engine.step(actions)
+        if bool(out["next", "done"][0]):
+            break
+    assert bool(out["next", "terminated"][0]) and not bool(out["next", "done"][1])
+    assert engine.steps[0] == 0 and engine.steps[1] > 0
+    start_cells = torch.tensor([y * 37 + x for x, y in engine.map.starts])
+    assert torch.equal(engine.cell[0], start_cells)
+    assert torch.equal(out["observation", "patch"][1], out["next", "observation", "patch"][1])
+
+
+def test_patches_match_the_map(paper_map):
+    engine = BatchedLocalization(paper_map, num_envs=6, seed=1)
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(25):
+        out = engine.step(torch.randint(0, 5, (6, 4), generator=generator))
+    patch = out["next", "observation", "patch"].numpy()
+    pos = out["next", "info", "position"].numpy()
+    r = engine.patch_size // 2
+    for e in range(6):
+        others = {tuple(p) for p in pos[e]}
+        for k in range(4):
+            x, y = pos[e, k]
+            for i in range(engine.patch_size):
+                for j in range(engine.patch_size):
+                    cx, cy = x + j - r, y + r - i
+                    inside = 0 <= cx < paper_map.width and 0 <= cy < paper_map.height
+                    expected = [
+                        not inside or paper_map.obstacles[cy, cx],
+                        inside and paper_map.gps_denied[cy, cx],
+                        inside and paper_map.gates[cy, cx],
+                        (cx, cy) in others and (cx, cy) != (x, y),
+                    ]
+                    assert patch[e, k, :, i, j].astype(bool).tolist() == expected
+
+
+def test_strided_patch_path_equals_the_table_path(paper_map, monkeypatch):
+    fast = BatchedLocalization(paper_map, num_envs=4, seed=3)
+    monkeypatch.setattr(engine_module, "PATCH_TABLE_MAX_BYTES", 0)
+    slow = BatchedLocalization(paper_map, num_envs=4, seed=3)
+    assert fast._patch_table is not None and slow._patch_table is None
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(10):
+        actions = torch.randint(0, 5, (4, 4), generator=generator)
+        a, b = fast.step(actions), slow.step(actions)
+        assert (a == b).all()
+
+
+def test_observation_hides_the_target():
+    left = "########\n#1.....#\n#2...T.#\n########\n"
+    right = "########\n#1.....#\n#2....T#\n########\n"
+    a = make(left).reset()["observation"]
+    b = make(right).reset()["observation"]
+    assert torch.equal(a["patch"], b["patch"])
+    radio_columns = {VECTOR_FEATURES.index(n) for n in ("snr", "los", "log10_team_peb")}
+    other = [c for c in range(len(VECTOR_FEATURES)) if c not in radio_columns]
+    assert torch.equal(a["vector"][..., other], b["vector"][..., other])
+
+
+def test_observation_layout_and_noise(paper_map):
+    engine = BatchedLocalization(paper_map, num_envs=3, seed=5)
+    obs = engine.reset()["observation"]
+    assert obs["patch"].shape == (3, 4, 4, 11, 11) and obs["patch"].dtype == torch.uint8
+    assert obs["vector"].shape == (3, 4, len(VECTOR_FEATURES)) and obs["vector"].dtype == torch.float32
+    agent_id = obs["vector"][0, :, VECTOR_FEATURES.index("agent_id_0"):]
+    assert torch.equal(agent_id[:, :4], torch.eye(4))
+    # The starts have GPS: the position estimate is exact there.
+    x_col = VECTOR_FEATURES.index("position_estimate_x")
+    assert obs["vector"][0, 0, x_col] == pytest.approx(10 / 37)
+    # In a GPS-denied cell the estimate is noisy, reproducibly for a seed.
+    text = "#######\n#1~~.T#\n#2....#\n#######\n"
+    estimates = []
+    for seed in (0, 0, 1):
+        e = BatchedLocalization(parse_map(text), num_envs=1, seed=seed)
+        estimates.append(e.step(torch.tensor([[RIGHT, HOVER]]))["next", "observation", "vector"][0, 0, x_col])
+    assert estimates[0] == estimates[1] != estimates[2]
+    assert estimates[0] != pytest.approx(2 / 7)
+
+
+def test_bad_actions_are_rejected(paper_map):
+    engine = BatchedLocalization(paper_map, num_envs=2)
+    with pytest.raises(ValueError, match="shape"):
+        engine.step(torch.zeros(2, 3, dtype=torch.long))
+    with pytest.raises(ValueError, match="0..4"):
+        engine.step(torch.full((2, 4), 5))
+
+
+def test_static_map_is_shared_not_copied(paper_map):
+    small = BatchedLocalization(paper_map, num_envs=1)
+    large = BatchedLocalization(paper_map, num_envs=512)
+    assert small._patch_table.shape == large._patch_table.shape
+    assert small._cell_features.shape == large._cell_features.shape
+
+
+@pytest.mark.skipif(not torch.cuda.is_available(), reason="no CUDA device")
+def test_cuda_matches_cpu(paper_map):
+    cpu = BatchedLocalization(paper_map, num_envs=8, device="cpu")
+    gpu = BatchedLocalization(paper_map, num_envs=8, device="cuda")
+    generator = torch.Generator().manual_seed(0)
+    for _ in range(30):
+        actions = torch.randint(0, 5, (8, 4), generator=generator)
+        a, b = cpu.step(actions)["next"], gpu.step(actions.cuda())["next"]
+        assert torch.equal(a["info", "position"], b["info", "position"].cpu())
+        assert torch.allclose(a["reward", "instrumental"], b["reward", "instrumental"].cpu(), atol=1e-5)
