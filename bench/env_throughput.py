@@ -47,7 +47,7 @@ def pettingzoo_rate(steps: int) -> float:
     for t in range(steps):
         if not env.agents:
             env.reset()
-        env.step(dict(zip(env.possible_agents, actions[t])))
+        env.step(dict(zip(env.possible_agents, actions[t], strict=True)))
         agent_steps += len(env.possible_agents)
     return agent_steps / (time.perf_counter() - start)
 
@@ -70,7 +70,8 @@ print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_ma
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--steps", type=int, default=200, help="timed steps per setting")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--device", default="cpu")

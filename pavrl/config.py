@@ -92,5 +92,6 @@ def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:
             return tuple(_coerce(v, args[0], where, f"{path}[{k}]") for k, v in enumerate(value))
         if len(value) != len(args):
             raise ValueError(f"{where}: {path!r} must have {len(args)} entries, got {value!r}")
-        return tuple(_coerce(v, a, where, f"{path}[{k}]") for k, (v, a) in enumerate(zip(value, args)))
+        pairs = enumerate(zip(value, args, strict=True))
+        return tuple(_coerce(v, a, where, f"{path}[{k}]") for k, (v, a) in pairs)
     return value

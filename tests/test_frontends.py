@@ -118,7 +118,7 @@ def test_same_seed_same_trajectory_in_every_front_end(paper_map):
     obs, _ = pz.reset(seed=seed)
     assert np.array_equal(obs["uav_2"]["vector"], reference[0][0][2])
     for t, a in enumerate(actions, start=1):
-        obs, rewards, _, _, infos = pz.step(dict(zip(pz.possible_agents, a)))
+        obs, rewards, _, _, infos = pz.step(dict(zip(pz.possible_agents, a, strict=True)))
         vec, patch, instrumental, position = reference[t]
         for k, agent in enumerate(pz.possible_agents):
             assert np.array_equal(obs[agent]["vector"], vec[k])

@@ -27,7 +27,8 @@ def test_paper_map_matches_reference(paper_map):
         array = getattr(paper_map, name)
         assert array.shape == (25, 37) and array.dtype == bool
     assert paper_map.gates.sum() == 4
-    assert [tuple(p) for p in np.argwhere(paper_map.gates)[:, ::-1]] == [(26, 10), (26, 11), (26, 15), (26, 16)]
+    gates = [tuple(p) for p in np.argwhere(paper_map.gates)[:, ::-1]]
+    assert gates == [(26, 10), (26, 11), (26, 15), (26, 16)]
     if REFERENCE.exists():
         rows = json.loads(REFERENCE.read_text())["rows_top_to_bottom"]
         assert paper_map.to_text() == "".join(r + "\n" for r in rows)

@@ -41,8 +41,11 @@ _MAX_FILE_BYTES = MAX_MAP_SIDE * (MAX_MAP_SIDE + 2)
 
 
 def maps_dir() -> Path:
-    """The folder holding the named maps (``configs/maps`` of the pavrl checkout)."""
-    return Path(__file__).resolve().parents[2] / "configs" / "maps"
+    """The folder of the named maps: ``configs/maps`` of a source checkout, else the copy
+    that an installed wheel carries as ``pavrl/_configs/maps``."""
+    package = Path(__file__).resolve().parents[1]
+    checkout = package.parent / "configs" / "maps"
+    return checkout if checkout.is_dir() else package / "_configs" / "maps"
 
 
 @dataclass(frozen=True, eq=False)
@@ -168,7 +171,7 @@ def parse_map(text: str, source: str = "<string>", name: str = "custom") -> Grid
 
     def where(ch: str) -> list[tuple[int, int]]:
         ys, xs = np.nonzero(chars == ch)
-        return sorted(zip(xs.tolist(), ys.tolist()), key=lambda p: (-p[1], p[0]))
+        return sorted(zip(xs.tolist(), ys.tolist(), strict=True), key=lambda p: (-p[1], p[0]))
 
     def at(p: tuple[int, int]) -> str:
         return f"{source}:{height - p[1]}:{p[0] + 1}"
@@ -354,7 +357,7 @@ def generate_map(
     bx = rng.integers(1, width - 1, size=num_blocks)
     by = rng.integers(1, height - 1, size=num_blocks)
     bs = rng.integers(1, 3, size=num_blocks)
-    for x, y, s in zip(bx.tolist(), by.tolist(), bs.tolist()):
+    for x, y, s in zip(bx.tolist(), by.tolist(), bs.tolist(), strict=True):
         ring = (slice(max(y - 1, 0), y + s + 1), slice(max(x - 1, 0), x + s + 1))
         # The ring must be free and away from walls, so the block touches nothing.
         outer = (slice(max(y - 2, 0), y + s + 2), slice(max(x - 2, 0), x + s + 2))
@@ -370,7 +373,7 @@ def generate_map(
     py = rng.integers(1, height - 1, size=num_patches)
     pw = rng.integers(2, 7, size=num_patches)
     ph = rng.integers(2, 7, size=num_patches)
-    for x, y, w, h in zip(px.tolist(), py.tolist(), pw.tolist(), ph.tolist()):
+    for x, y, w, h in zip(px.tolist(), py.tolist(), pw.tolist(), ph.tolist(), strict=True):
         gps_denied[y:y + h, x:x + w] = True
     gps_denied &= ~obstacles & ~gates & ~in_target_room
 

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 from typing import Any
 
 import gymnasium
@@ -83,15 +82,16 @@ class LocalizationParallelEnv(ParallelEnv):
         self.render_mode = render_mode
         self.possible_agents = [f"uav_{k}" for k in range(self.grid_map.num_agents)]
         self.agents: list[str] = []
+        # One space object per agent, so that seeding one agent's space leaves the others.
+        self._observation_spaces = {a: agent_observation_space(self.config) for a in self.possible_agents}
+        self._action_spaces = {a: gymnasium.spaces.Discrete(NUM_ACTIONS) for a in self.possible_agents}
         self._trails: list[np.ndarray] = []
 
-    @functools.lru_cache(maxsize=None)
     def observation_space(self, agent: str) -> gymnasium.spaces.Dict:
-        return agent_observation_space(self.config)
+        return self._observation_spaces[agent]
 
-    @functools.lru_cache(maxsize=None)
     def action_space(self, agent: str) -> gymnasium.spaces.Discrete:
-        return gymnasium.spaces.Discrete(NUM_ACTIONS)
+        return self._action_spaces[agent]
 
     def _observations(self, observation: Any) -> dict[str, dict[str, np.ndarray]]:
         patch = observation["patch"][0].cpu().numpy()
@@ -106,7 +106,7 @@ class LocalizationParallelEnv(ParallelEnv):
         zeros = np.zeros(len(self.agents))
         infos = agent_infos(out["info"], zeros, zeros)
         self._trails = [out["info", "position"][0].cpu().numpy()]
-        return self._observations(out["observation"]), dict(zip(self.agents, infos))
+        return self._observations(out["observation"]), dict(zip(self.agents, infos, strict=True))
 
     def step(self, actions: dict[str, int]):
         if not self.agents:
@@ -121,7 +121,7 @@ class LocalizationParallelEnv(ParallelEnv):
         reward = instrumental + self.config.cue_reward_weight * cue
         terminated, truncated = bool(out["terminated"][0]), bool(out["truncated"][0])
         observations = self._observations(out["observation"])
-        infos = dict(zip(self.agents, agent_infos(out["info"], instrumental, cue)))
+        infos = dict(zip(self.agents, agent_infos(out["info"], instrumental, cue), strict=True))
         rewards = {a: float(reward[k]) for k, a in enumerate(self.possible_agents)}
         terminations = dict.fromkeys(self.agents, terminated)
         truncations = dict.fromkeys(self.agents, truncated)
