@@ -15,9 +15,9 @@ from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap, load_map
-from pavrl.envs.pettingzoo_env import RENDER_MODES, agent_infos, agent_observation_space
+from pavrl.envs.pettingzoo_env import agent_infos, agent_observation_space
 from pavrl.envs.policies import HoverPolicy, ShortestPathPolicy
-from pavrl.envs.render import render_ansi, render_rgb
+from pavrl.envs.render import RENDER_MODES, EpisodeRenderer
 
 TEAMMATE_POLICIES = ("shortest_path", "hover")
 
@@ -38,8 +38,6 @@ class UAVLocalizationEnv(gymnasium.Env):
     def __init__(self, map: GridMap | str = "paper", agent_index: int = 0,
                  teammates: str = "shortest_path", render_mode: str | None = None,
                  device: str = "cpu", **options: Any) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
         if teammates not in TEAMMATE_POLICIES:
             raise ValueError(f"teammates must be one of {TEAMMATE_POLICIES}, got {teammates!r}")
         self.config = LocalizationConfig.from_options(options, "UAVLocalization-v0")
@@ -52,10 +50,10 @@ class UAVLocalizationEnv(gymnasium.Env):
                                           config=self.config, auto_reset=False)
         self.teammate_policy = (ShortestPathPolicy(self.grid_map, device=device)
                                 if teammates == "shortest_path" else HoverPolicy())
+        self._renderer = EpisodeRenderer(self.grid_map, render_mode)
         self.render_mode = render_mode
         self.observation_space = agent_observation_space(self.config)
         self.action_space = gymnasium.spaces.Discrete(NUM_ACTIONS)
-        self._trails: list[np.ndarray] = []
 
     def _observation(self, observation: Any) -> dict[str, np.ndarray]:
         k = self.agent_index
@@ -67,7 +65,7 @@ class UAVLocalizationEnv(gymnasium.Env):
         if seed is not None:
             self.engine.seed(seed)
         out = self.engine.reset()
-        self._trails = [out["info", "position"][0].cpu().numpy()]
+        self._renderer.start(out["info", "position"][0].cpu().numpy())
         zeros = np.zeros(self.grid_map.num_agents)
         info = agent_infos(out["info"], zeros, zeros)[self.agent_index]
         return self._observation(out["observation"]), info
@@ -83,19 +81,12 @@ class UAVLocalizationEnv(gymnasium.Env):
         k = self.agent_index
         reward = float(instrumental[k] + self.config.cue_reward_weight * cue[k])
         info = agent_infos(out["info"], instrumental, cue)[k]
-        if self.render_mode is not None:
-            self._trails.append(out["info", "position"][0].cpu().numpy())
+        self._renderer.record(out["info", "position"][0].cpu().numpy())
         return (self._observation(out["observation"]), reward, bool(out["terminated"][0]),
                 bool(out["truncated"][0]), info)
 
     def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode")
-            return None
-        positions = self.engine.positions[0].cpu().numpy()
-        if self.render_mode == "ansi":
-            return render_ansi(self.grid_map, positions)
-        return render_rgb(self.grid_map, positions, trails=self._trails[:-1])
+        return self._renderer.render()
 
 
 def register() -> None:

@@ -13,9 +13,7 @@ from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import VECTOR_FEATURES, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap, load_map
-from pavrl.envs.render import render_ansi, render_rgb
-
-RENDER_MODES = ("rgb_array", "ansi")
+from pavrl.envs.render import RENDER_MODES, EpisodeRenderer
 
 
 def agent_observation_space(config: LocalizationConfig) -> gymnasium.spaces.Dict:
@@ -71,21 +69,19 @@ class LocalizationParallelEnv(ParallelEnv):
     def __init__(self, map: GridMap | str = "paper", render_mode: str | None = None,
                  device: str = "cpu", config: LocalizationConfig | None = None,
                  **options: Any) -> None:
-        if render_mode is not None and render_mode not in RENDER_MODES:
-            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
         if config is not None and options:
             raise ValueError("give either config or keyword options, not both")
         self.config = config or LocalizationConfig.from_options(options, "parallel_env()")
         self.grid_map = map if isinstance(map, GridMap) else load_map(map)
         self.engine = BatchedLocalization(self.grid_map, num_envs=1, device=device, seed=None,
                                           config=self.config, auto_reset=False)
+        self._renderer = EpisodeRenderer(self.grid_map, render_mode)
         self.render_mode = render_mode
         self.possible_agents = [f"uav_{k}" for k in range(self.grid_map.num_agents)]
         self.agents: list[str] = []
         # One space object per agent, so that seeding one agent's space leaves the others.
         self._observation_spaces = {a: agent_observation_space(self.config) for a in self.possible_agents}
         self._action_spaces = {a: gymnasium.spaces.Discrete(NUM_ACTIONS) for a in self.possible_agents}
-        self._trails: list[np.ndarray] = []
 
     def observation_space(self, agent: str) -> gymnasium.spaces.Dict:
         return self._observation_spaces[agent]
@@ -105,7 +101,7 @@ class LocalizationParallelEnv(ParallelEnv):
         self.agents = list(self.possible_agents)
         zeros = np.zeros(len(self.agents))
         infos = agent_infos(out["info"], zeros, zeros)
-        self._trails = [out["info", "position"][0].cpu().numpy()]
+        self._renderer.start(out["info", "position"][0].cpu().numpy())
         return self._observations(out["observation"]), dict(zip(self.agents, infos, strict=True))
 
     def step(self, actions: dict[str, int]):
@@ -125,20 +121,13 @@ class LocalizationParallelEnv(ParallelEnv):
         rewards = {a: float(reward[k]) for k, a in enumerate(self.possible_agents)}
         terminations = dict.fromkeys(self.agents, terminated)
         truncations = dict.fromkeys(self.agents, truncated)
-        if self.render_mode is not None:
-            self._trails.append(out["info", "position"][0].cpu().numpy())
+        self._renderer.record(out["info", "position"][0].cpu().numpy())
         if terminated or truncated:
             self.agents = []
         return observations, rewards, terminations, truncations, infos
 
     def render(self):
-        if self.render_mode is None:
-            gymnasium.logger.warn("render() called without a render_mode")
-            return None
-        positions = self.engine.positions[0].cpu().numpy()
-        if self.render_mode == "ansi":
-            return render_ansi(self.grid_map, positions)
-        return render_rgb(self.grid_map, positions, trails=self._trails[:-1])
+        return self._renderer.render()
 
     def close(self) -> None:
         pass

@@ -6,6 +6,8 @@ import numpy as np
 
 from pavrl.envs.maps import GridMap
 
+RENDER_MODES = ("rgb_array", "ansi")
+
 FREE_RGB = (255, 255, 255)
 OBSTACLE_RGB = (0, 0, 0)
 GPS_DENIED_RGB = (170, 170, 170)
@@ -75,3 +77,34 @@ def render_ansi(grid_map: GridMap, positions: np.ndarray | None = None) -> str:
         for k, (x, y) in enumerate(np.asarray(positions).reshape(-1, 2)):
             rows[grid_map.height - 1 - int(y)][int(x)] = str(k + 1)
     return "\n".join("".join(line) for line in rows) + "\n"
+
+
+class EpisodeRenderer:
+    """The ``render()`` of a one-env front end: the team now, and its trail this episode."""
+
+    def __init__(self, grid_map: GridMap, render_mode: str | None) -> None:
+        if render_mode is not None and render_mode not in RENDER_MODES:
+            raise ValueError(f"render_mode must be one of {RENDER_MODES} or None, got {render_mode!r}")
+        self.grid_map = grid_map
+        self.render_mode = render_mode
+        self._trail: list[np.ndarray] = []
+
+    def start(self, positions: np.ndarray) -> None:
+        """A new episode begins with the team at ``positions`` (A, 2)."""
+        self._trail = [positions]
+
+    def record(self, positions: np.ndarray) -> None:
+        """The team moved to ``positions`` (kept only when rendering)."""
+        if self.render_mode is not None:
+            self._trail.append(positions)
+
+    def render(self) -> np.ndarray | str | None:
+        if self.render_mode is None:
+            import gymnasium
+
+            gymnasium.logger.warn("render() called without a render_mode")
+            return None
+        positions = self._trail[-1]
+        if self.render_mode == "ansi":
+            return render_ansi(self.grid_map, positions)
+        return render_rgb(self.grid_map, positions, trails=self._trail[:-1])
