@@ -147,3 +147,14 @@ def test_same_seed_same_trajectory_in_every_front_end(paper_map):
         obs, reward, *_ = env.step(a[0])
         assert np.array_equal(obs["vector"], reference[t][0][0])
         assert reward == pytest.approx(float(reference[t][2][0]))
+
+
+def test_pettingzoo_env_runs_inside_torchrls_wrapper():
+    from torchrl.envs.libs.pettingzoo import PettingZooWrapper
+    from torchrl.envs.utils import check_env_specs
+
+    env = PettingZooWrapper(parallel_env("paper", max_steps=20), use_mask=True, done_on_any=False)
+    assert env.group_map == {"uav": ["uav_0", "uav_1", "uav_2", "uav_3"]}
+    check_env_specs(env)
+    rollout = env.rollout(25, break_when_any_done=False)
+    assert rollout["next", "uav", "info", "peb"].shape == (25, 4)
