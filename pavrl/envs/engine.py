@@ -169,10 +169,14 @@ class BatchedLocalization:
         pairs = [(i, j) for i in range(a) for j in range(a) if i != j]
         self._pair_i = torch.tensor([i for i, _ in pairs], dtype=torch.long, device=dev)
         self._pair_j = torch.tensor([j for _, j in pairs], dtype=torch.long, device=dev)
-        # Flat index, in a batch of patches, of the centre of agent i's agent channel for
-        # the pair (i, j) in env row e: ((e * A + i) * 4 + 3) * P^2 + r * P + r.
-        env_rows = torch.arange(self.num_envs, device=dev)[None, :]
-        self._pair_patch_centre = ((env_rows * a + self._pair_i[:, None]) * 4 + 3) * (p * p) + r * p + r
+        self._pair_patch_centre = self._patch_centres(self.num_envs)
+
+    def _patch_centres(self, rows: int) -> torch.Tensor:
+        """Flat index, in a batch of ``rows`` envs' patches, of the centre of agent i's
+        agent channel for each pair (i, j) and env row e: ((e * A + i) * 4 + 3) * P^2 + r * P + r."""
+        p, r, a = self.patch_size, self.patch_size // 2, self.num_agents
+        env_rows = torch.arange(rows, device=self.device)[None, :]
+        return ((env_rows * a + self._pair_i[:, None]) * 4 + 3) * (p * p) + r * p + r
 
     # ------------------------------------------------------------------ public API
     def seed(self, seed: int | None) -> None:
@@ -259,6 +263,56 @@ class BatchedLocalization:
         """True (x, y) of every agent, LongTensor [E, A, 2]."""
         return torch.stack([self.cell % self.map.width, self.cell // self.map.width], dim=-1)
 
+    def successor_observations(self) -> TensorDict:
+        """What each agent would observe after each of its actions, the others staying.
+
+        The one-step model of known kinematics: agent k's successor cell under action a is
+        exact (blocked moves stay), and its observation there is rendered from the map, with
+        the arrival's cue events, the team PEB with k moved, and the mean position
+        estimate (no noise is drawn, so the env's random stream is untouched).
+
+        Returns:
+            TensorDict [E, 5, A]: entry (e, a, k) is agent k's observation after action a.
+        """
+        e, a, n = self.num_envs, self.num_agents, NUM_ACTIONS
+        cell = self.cell
+        successor = self._successor.view(-1, n)[cell]  # [E, A, 5]
+        blocked = self._blocked.view(-1, n)[cell]
+        # Worlds (e, action, k): env e with agent k moved by the action: [E, 5, A(k), A].
+        worlds = cell[:, None, None, :].expand(e, n, a, a).clone()
+        mover = torch.arange(a, device=self.device)
+        worlds[:, :, mover, mover] = successor.permute(0, 2, 1)
+        flat = worlds.reshape(-1, a)
+        features = self._gather_rows(self._cell_features, flat)
+        # Agent k's own features in its world, [E, 5, A].
+        own = features.view(e, n, a, a, -1)[:, :, mover, mover]
+        now = self._features[:, None, :, :]
+        entered = own[..., _GATE:_GPS_DENIED + 1] > now[..., _GATE:_GPS_DENIED + 1]
+        events = torch.cat([entered, own[..., _LOS:_LOS + 1] < 0.5], dim=-1)  # [E, 5, A, 3]
+        world_events = torch.zeros(e, n, a, a, 3, dtype=torch.bool, device=self.device)
+        world_events[:, :, mover, mover] = events
+        world_collided = torch.zeros(e, n, a, a, dtype=torch.bool, device=self.device)
+        world_collided[:, :, mover, mover] = blocked.permute(0, 2, 1)
+        peb = self._peb_and_contribution(flat)[0]
+        steps = (self.steps + 1)[:, None, None].expand(e, n, a).reshape(-1)
+        observation = self._observe(flat, features, world_collided.view(-1, a),
+                                    world_events.view(-1, a, 3), peb, steps, noise=False)
+        picked = {key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
+                  for key, value in observation.items()}
+        return TensorDict(picked, batch_size=[e, n, a], device=self.device)
+
+    def state_dict(self) -> dict:
+        """The engine's dynamic state (positions, counters, random stream)."""
+        return {"cell": self.cell, "steps": self.steps, "features": self._features,
+                "contribution": self._contribution, "generator": self.generator.get_state()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.cell = state["cell"].to(self.device)
+        self.steps = state["steps"].to(self.device)
+        self._features = state["features"].to(self.device)
+        self._contribution = state["contribution"].to(self.device)
+        self.generator.set_state(state["generator"])
+
     # ------------------------------------------------------------------ state
     @staticmethod
     def _gather_rows(table: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
@@ -329,7 +383,8 @@ class BatchedLocalization:
 
     # ------------------------------------------------------------------ observations
     def _observe(self, cell: torch.Tensor, features: torch.Tensor, collided: torch.Tensor,
-                 events: torch.Tensor, peb: torch.Tensor, steps: torch.Tensor) -> TensorDict:
+                 events: torch.Tensor, peb: torch.Tensor, steps: torch.Tensor,
+                 noise: bool = True) -> TensorDict:
         num_envs, num_agents = cell.shape
         p = self.patch_size
         flat = cell.reshape(-1)
@@ -344,12 +399,16 @@ class BatchedLocalization:
         xy_t = xy.transpose(0, 1).contiguous()  # [A, E, 2]
         offset = xy_t.index_select(0, self._pair_j) - xy_t.index_select(0, self._pair_i)
         seen = offset.abs().amax(dim=-1) <= p // 2  # [A*(A-1), E]
-        where = self._pair_patch_centre[:, :num_envs] - offset[..., 1] * p + offset[..., 0]
+        centres = (self._pair_patch_centre if num_envs <= self.num_envs
+                   else self._patch_centres(num_envs))[:, :num_envs]
+        where = centres - offset[..., 1] * p + offset[..., 0]
         patch.view(-1)[where[seen]] = 1
         patch = patch.view(num_envs, num_agents, 4, p, p)
 
-        noise = torch.randn(num_envs, num_agents, 2, generator=self.generator, device=self.device)
-        position = features[..., _X:_Y + 1] + noise * features[..., _POSITION_STD, None]
+        position = features[..., _X:_Y + 1]
+        if noise:
+            draw = torch.randn(num_envs, num_agents, 2, generator=self.generator, device=self.device)
+            position = position + draw * features[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)
         torch.div(position, self._map_size, out=vector[..., 0:2])

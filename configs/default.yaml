@@ -1,0 +1,176 @@
+# pavrl: every config key at its default, with its meaning. Generated from
+# pavrl/training/config.py by `python -m pavrl.training.config > configs/default.yaml`
+# (a test keeps the two equal). Other configs set only what differs from this.
+# The world the agents train in.
+env:
+  # Map name (configs/maps/NAME.txt), map file path, or "generated:WxH:SEED".
+  map: paper
+  # Envs stepped together by the batched engine.
+  num_envs: 16
+  # Options of the task (rewards, episode length, radio model...).
+  task:
+    # Episode length limit (truncation), steps.
+    max_steps: 800
+    # The mission succeeds, and the episode terminates, when team PEB <= this, metres.
+    peb_threshold_m: 1.0
+    # Penalty per collision (with an obstacle, the map edge or another agent).
+    collision_penalty: 2.0
+    # Weight of the SNR progress term (per 10 dB).
+    snr_progress_weight: 1.0
+    # Weight of the localization-contribution progress term.
+    contribution_weight: 0.5
+    # Cap on an agent's contribution c_i (a log-ratio of PEBs).
+    contribution_clip: 1.0
+    # Bonus to every agent at the step the mission succeeds.
+    success_bonus: 10.0
+    # Cost of every step to every agent (0 in the paper).
+    step_penalty: 0.0
+    # Cue reward on entering a gate.
+    gate_cue_value: 5.0
+    # Cue reward on entering a GPS-denied area.
+    gps_denied_cue_value: -5.0
+    # Cue reward on each step out of line of sight.
+    nlos_cue_value: -2.0
+    # Weight of the cue reward inside the single ``reward`` of the PettingZoo, Gymnasium and torchrl
+    # front ends (0: instrumental only, the paper's condition i; 1: both). The engine and every front
+    # end's infos report the two apart.
+    cue_reward_weight: 0.0
+    # Side of the egocentric observation patch, cells (odd).
+    patch_size: 11
+    # SNR is observed divided by this, dB.
+    snr_norm_db: 60.0
+    # The radio link budget and localization model.
+    radio:
+      # Target beacon transmit power, dBm.
+      tx_power_dbm: -10.0
+      # Transmit antenna gain, dBi.
+      tx_gain_dbi: 2.0
+      # Receive antenna gain, dBi.
+      rx_gain_dbi: 2.0
+      # Carrier frequency, Hz.
+      carrier_hz: 2400000000.0
+      # Signal bandwidth, Hz.
+      bandwidth_hz: 1000000.0
+      # Receiver noise figure, dB.
+      noise_figure_db: 10.0
+      # Path-loss exponent in line of sight.
+      path_loss_exponent_los: 2.0
+      # Path-loss exponent without line of sight.
+      path_loss_exponent_nlos: 3.5
+      # Distances are clamped to at least this, metres (the reference distance).
+      min_distance_m: 1.0
+      # Range measurements below this SNR are dropped, dB.
+      min_snr_db: 0.0
+      # Range measurements with a larger standard deviation are dropped, metres.
+      max_range_std_m: .inf
+      # Own-position error variance per coordinate in GPS-denied cells, m^2.
+      gps_denied_position_var_m2: 100.0
+      # Own-position error variance per coordinate elsewhere, m^2.
+      gps_position_var_m2: 0.0
+      # PEB reported when the team's information matrix is singular, metres.
+      max_peb_m: 1000.0
+# The learning agent.
+agent:
+  # The shared observation encoder and the heads on its latent.
+  network:
+    # Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
+    conv_channels: [8, 16]
+    # Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
+    hidden: 64
+    # Size of the latent shared by the instrumental and Pavlovian heads.
+    latent: 64
+    # One set of parameters for all agents (the agent id is in the observation), or one each.
+    share_parameters: true
+  # Dueling Double DQN on the instrumental reward.
+  dqn:
+    # Discount of the instrumental return.
+    gamma: 0.99
+    # n-step returns (1: one-step TD).
+    n_step: 3
+    # Adam learning rate.
+    lr: 0.0005
+    # Gradient-norm clip of each update (0: no clipping).
+    grad_clip: 10.0
+    # Huber loss threshold.
+    huber_delta: 1.0
+    # "soft": Polyak averaging after every update with ``tau``; "hard": copy every ``target_period``
+    # updates.
+    target_update: soft
+    # Polyak rate of soft target updates.
+    tau: 0.005
+    # Updates between hard target copies.
+    target_period: 1000
+  # The Pavlovian value network V_P and its bias on action selection.
+  pavlovian:
+    # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
+    weight: 1.0
+    # Discount of the Pavlovian value (short: the system is reflexive).
+    gamma: 0.7
+    # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
+    lr: 0.0005
+    # Stop V_P's gradient at the shared encoder's latent.
+    detach_encoder: true
+    # Add potential-based shaping gamma * V_P(s') - V_P(s) to the instrumental reward.
+    shaping: false
+    # Cue values.
+    cues:
+      # "learned": Rescorla-Wagner association of each cue with the instrumental outcome that follows
+      # it (algorithm_notes section 3); "fixed": the paper's values below.
+      mode: learned
+      # The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
+      fixed_values: [5.0, -5.0, -2.0]
+      # Fraction of the training episodes during which cue values are learned (then frozen).
+      learning_fraction: 0.1
+      # Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H
+      # steps.
+      horizon: 20
+      # Rescorla-Wagner learning rate.
+      learning_rate: 0.05
+      # Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
+      baseline_rate: 0.05
+      # Cue value = clip(scale * association, -max_abs, max_abs).
+      scale: 1.0
+      # Bound on a learned cue value's magnitude.
+      max_abs: 5.0
+  # Softmax policy temperature, per finished episode e: max(floor, start * decay**e).
+  exploration:
+    # Temperature at episode 0.
+    start: 1.0
+    # Multiplicative decay per finished episode (the paper: 0.999).
+    decay: 0.99
+    # Lowest temperature (the paper: 0.08).
+    floor: 0.08
+# Budgets, replay and bookkeeping.
+train:
+  # Run name: results go to ``<runs_dir>/<name>``.
+  name: default
+  # Folder of run folders.
+  runs_dir: runs
+  # Seed of everything (networks, engine, sampling).
+  seed: 0
+  # Torch device ("cpu", "cuda", "cuda:1", ...).
+  device: cpu
+  # Finished episodes to train for (over all envs).
+  episodes: 200
+  # Replay capacity, in team transitions (one env step of all agents).
+  buffer_size: 50000
+  # Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.
+  prioritized: false
+  # Team transitions per gradient update.
+  batch_size: 64
+  # Gradient updates per env step (of all envs).
+  updates_per_step: 0.5
+  # Env steps collected before the first update.
+  learning_starts: 500
+  # Checkpoint every this many finished episodes (and at the end).
+  checkpoint_every: 50
+  # Keep this many latest checkpoints (the best by greedy success is kept apart).
+  keep_checkpoints: 3
+  # Save the replay buffer in checkpoints (large; resume then continues exactly).
+  save_buffer: false
+  # Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).
+  eval_episodes: 8
+  # Print a progress line every this many seconds (0: never).
+  progress_seconds: 5.0
+  # Torch intra-op threads (0: torch's default).
+  threads: 0

@@ -1,0 +1,164 @@
+"""The Pavlovian-instrumental agent: Dueling Double DQN plus a Pavlovian value network.
+
+Policy (per agent, softmax over the 5 actions):
+
+    pi(a | s) ∝ exp((Q(s, a) + w_P * B_P(s, a)) / tau),
+    B_P(s, a) = V_P(s'_a) - V_P(s'_hover),
+
+where s'_a is the successor under action a given by a one-step model (the engine's known
+kinematics, :meth:`BatchedLocalization.successor_observations`). Hover and blocked moves
+have s'_a = s'_hover, hence zero bias; a state-only term would cancel in the softmax.
+
+Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`):
+
+* instrumental: Huber(Q(s, a) - y), y = R + gamma^K * Qbar(s', argmax_a' Q(s', a'))
+  (Double DQN with a target network), optionally with potential-based shaping
+  gamma^K V_P(s') - V_P(s);
+* Pavlovian: Huber(V_P(s) - y_P), y_P = counts . v + gamma_P^K * Vbar_P(s'), with v the
+  cue values (learned or fixed), by TD on the cue reward.
+"""
+
+from __future__ import annotations
+
+import copy
+
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from pavrl.envs.geometry import HOVER, NUM_ACTIONS
+from pavrl.models.networks import AgentNetwork
+from pavrl.training.config import AgentConfig
+
+
+def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: float):
+    """Softmax temperature after ``episode`` finished episodes: max(floor, start * decay**episode)."""
+    if isinstance(episode, torch.Tensor):
+        return (start * decay ** episode.float()).clamp(min=floor)
+    return max(floor, start * decay**episode)
+
+
+def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
+    """B_P [..., A, 5] from V_P of the successors [..., 5, A]: each relative to hovering."""
+    values = successor_values.transpose(-1, -2)  # [..., A, 5]
+    return values - values[..., HOVER:HOVER + 1]
+
+
+class PavlovianAgent(nn.Module):
+    """Networks, target networks and the update rule of one learning team.
+
+    Args:
+        num_agents, patch_size, num_vector_features: observation layout of the engine.
+        config: the agent's options.
+    """
+
+    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int,
+                 config: AgentConfig) -> None:
+        super().__init__()
+        self.config = config
+        self.network = AgentNetwork(num_agents, patch_size, num_vector_features, NUM_ACTIONS,
+                                    config.network, detach_pavlovian=config.pavlovian.detach_encoder)
+        self.target_network = copy.deepcopy(self.network).requires_grad_(False)
+        pavlovian = list(self.network.pavlovian.parameters())
+        pavlovian_ids = {id(p) for p in pavlovian}
+        instrumental = [p for p in self.network.parameters() if id(p) not in pavlovian_ids]
+        self.optimizer = torch.optim.Adam([
+            {"params": instrumental, "lr": config.dqn.lr},
+            {"params": pavlovian, "lr": config.pavlovian.lr},
+        ])
+        self.updates = 0
+
+    # ------------------------------------------------------------------ acting
+    @torch.no_grad()
+    def action_preferences(self, observation: TensorDict,
+                           successors: TensorDict | None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Q [E, A, 5] and w_P * B_P [E, A, 5] (zeros without successors or with w_P = 0)."""
+        q, _ = self.network(observation["patch"], observation["vector"])
+        weight = self.config.pavlovian.weight
+        if successors is None or weight == 0.0:
+            return q, torch.zeros_like(q)
+        latent = self.network.encoder(successors["patch"], successors["vector"])
+        values = self.network.pavlovian_value(latent)  # [E, 5, A]
+        return q, weight * pavlovian_bias(values)
+
+    @torch.no_grad()
+    def act(self, observation: TensorDict, successors: TensorDict | None,
+            tau: float | torch.Tensor | None, generator: torch.Generator | None = None) -> torch.Tensor:
+        """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
+        q, bias = self.action_preferences(observation, successors)
+        preference = q + bias
+        if tau is None:
+            return preference.argmax(dim=-1)
+        if isinstance(tau, torch.Tensor):
+            tau = tau.view(-1, *([1] * (preference.dim() - 1)))
+        probs = torch.softmax(preference / tau, dim=-1)
+        flat = probs.reshape(-1, NUM_ACTIONS)
+        return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
+
+    # ------------------------------------------------------------------ learning
+    def losses(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
+        """Instrumental and Pavlovian losses of a batch of n-step team transitions [B]."""
+        cfg = self.config
+        obs, nxt = batch["observation"], batch["next_observation"]
+        q, v_pavlovian = self.network(obs["patch"], obs["vector"])
+        q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
+        with torch.no_grad():
+            q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
+            q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
+            best = q_next_online.argmax(dim=-1, keepdim=True)
+            bootstrap = batch["bootstrap_discount"][:, None]
+            reward = batch["reward"]
+            if cfg.pavlovian.shaping:
+                _, v_now_target = self.target_network(obs["patch"], obs["vector"])
+                # Phi(terminal) = 0: the bootstrap discount is 0 there.
+                reward = reward + bootstrap * v_next_target - v_now_target
+            target = reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
+            pavlovian_target = (batch["cue_counts"] @ cue_values
+                                + batch["pavlovian_discount"][:, None] * v_next_target)
+        delta = cfg.dqn.huber_delta
+        td_error = q_taken - target
+        weights = batch.get("_weight", None)
+        instrumental = nn.functional.huber_loss(q_taken, target, delta=delta, reduction="none").mean(-1)
+        if weights is not None:
+            instrumental = instrumental * weights
+        pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=delta)
+        return {"instrumental": instrumental.mean(), "pavlovian": pavlovian,
+                "td_error": td_error.detach().abs().amax(dim=-1)}
+
+    def update(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
+        """One gradient step on both losses, then the target-network update."""
+        losses = self.losses(batch, cue_values)
+        total = losses["instrumental"] + losses["pavlovian"]
+        if not torch.isfinite(total):
+            raise FloatingPointError(
+                f"non-finite loss at update {self.updates}: instrumental "
+                f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}")
+        self.optimizer.zero_grad(set_to_none=True)
+        total.backward()
+        if self.config.dqn.grad_clip > 0:
+            nn.utils.clip_grad_norm_(self.network.parameters(), self.config.dqn.grad_clip)
+        self.optimizer.step()
+        self.updates += 1
+        self._update_target()
+        return losses
+
+    @torch.no_grad()
+    def _update_target(self) -> None:
+        dqn = self.config.dqn
+        online = list(self.network.parameters())
+        target = list(self.target_network.parameters())
+        if dqn.target_update == "soft":
+            torch._foreach_lerp_(target, online, dqn.tau)
+        elif self.updates % dqn.target_period == 0:
+            torch._foreach_copy_(target, online)
+
+    # ------------------------------------------------------------------ state
+    def training_state(self) -> dict:
+        return {"network": self.network.state_dict(), "target_network": self.target_network.state_dict(),
+                "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+
+    def load_training_state(self, state: dict) -> None:
+        self.network.load_state_dict(state["network"])
+        self.target_network.load_state_dict(state["target_network"])
+        self.optimizer.load_state_dict(state["optimizer"])
+        self.updates = int(state["updates"])

@@ -1,0 +1,114 @@
+"""n-step transitions from batched env steps, with the Pavlovian cue counts alongside.
+
+A window of the last n steps of every env is kept in preallocated tensors; each new step
+emits the transition that starts at the window's oldest step, with
+
+* ``reward``: sum_k gamma^k r_(t+k+1) over the steps k < K before the first episode end
+  in the window (K <= n), per agent;
+* ``next_observation``: the observation after those K steps (the final one if the
+  episode ended), and ``bootstrap_discount`` = gamma^K, or 0 if the episode terminated;
+* ``cue_counts``: sum_k gamma_P^k x(o_(t+k)) of the cue events in the observations
+  (arrival events), plus gamma_P^K x(o_(t+K)) when o_(t+K) is terminal, so that the
+  Pavlovian target is cue_counts . v + pavlovian_discount * V_P(next_observation) for any
+  cue values v; ``pavlovian_discount`` = gamma_P^K, or 0 if terminated.
+
+Every step's transition is emitted exactly once, when it becomes the oldest in the window;
+episodes never mix, so nothing needs flushing at episode ends.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+
+#: Columns of the cue events inside the observation vector (see VECTOR_FEATURES).
+CUE_COLUMNS = slice(5, 8)
+
+
+class NStepWindow:
+    """Turns a stream of batched steps into n-step team transitions (TensorDict [E])."""
+
+    def __init__(self, n: int, gamma: float, pavlovian_gamma: float) -> None:
+        self.n = n
+        self.gamma = gamma
+        self.pavlovian_gamma = pavlovian_gamma
+        self._window: TensorDict | None = None
+        self._count = 0
+
+    def state_dict(self) -> dict:
+        return {"count": self._count, "window": None if self._window is None else self._window.to_dict()}
+
+    def load_state_dict(self, state: dict) -> None:
+        self._count = int(state["count"])
+        window = state["window"]
+        if window is None:
+            self._window = None
+        else:
+            self._window = TensorDict(window, batch_size=window["action"].shape[:2])
+
+    def push(self, observation: TensorDict, action: torch.Tensor, reward: torch.Tensor,
+             next_observation: TensorDict, terminated: torch.Tensor, done: torch.Tensor) -> TensorDict | None:
+        """Add one batched step; return the n-step transitions now complete, or None.
+
+        Args:
+            observation: acted-on observation, TensorDict [E] (patch, vector with agent dim).
+            action: [E, A] actions taken.
+            reward: [E, A] instrumental reward of the step.
+            next_observation: TensorDict [E], the observation after the step (final if done).
+            terminated, done: [E] team flags of the step.
+        """
+        step = TensorDict(
+            {"observation": observation, "action": action, "reward": reward,
+             "next_observation": next_observation, "terminated": terminated, "done": done},
+            batch_size=[action.shape[0]])
+        if self._window is None:
+            self._window = step.unsqueeze(0).expand(self.n, *step.batch_size).clone()
+        self._window[self._count % self.n] = step
+        self._count += 1
+        if self._count < self.n:
+            return None
+        oldest = self._count % self.n
+        order = (torch.arange(self.n, device=action.device) + oldest) % self.n
+        window = self._window[order]  # [n, E], oldest first
+        return self._transitions(window)
+
+    def _transitions(self, window: TensorDict) -> TensorDict:
+        n, num_envs = window.batch_size
+        device = window.device
+        done = window["done"]  # [n, E]
+        terminated = window["terminated"]
+        # alive[k]: no episode end strictly before step k.
+        ended_before = torch.cumsum(done.long(), dim=0) - done.long()
+        alive = ended_before == 0
+        last = torch.where(done.any(dim=0), done.long().argmax(dim=0), torch.full_like(done[0], n - 1,
+                                                                                       dtype=torch.long))
+        horizon = last + 1  # K per env
+        envs = torch.arange(num_envs, device=device)
+        k = torch.arange(n, device=device, dtype=torch.float32)[:, None]
+        discounts = (self.gamma ** k) * alive  # [n, E]
+        reward = (window["reward"] * discounts[..., None]).sum(dim=0)  # [E, A]
+        final_terminated = terminated[last, envs]
+        steps = horizon.float()
+        bootstrap = torch.where(final_terminated, torch.zeros_like(steps), self.gamma ** steps)
+        # Cue counts of the observations o_t .. o_(t+K-1), and of o_(t+K) if terminal.
+        cues = window["observation", "vector"][..., CUE_COLUMNS]  # [n, E, A, 3]
+        p_discounts = (self.pavlovian_gamma ** k) * alive
+        cue_counts = (cues * p_discounts[..., None, None]).sum(dim=0)
+        next_observation = window["next_observation"][last, envs]
+        terminal_cues = next_observation["vector"][..., CUE_COLUMNS]
+        p_tail = self.pavlovian_gamma ** steps
+        cue_counts = cue_counts + (final_terminated.float() * p_tail)[:, None, None] * terminal_cues
+        pavlovian_discount = torch.where(final_terminated, torch.zeros_like(steps), p_tail)
+        first = window[0]
+        return TensorDict(
+            {
+                "observation": first["observation"],
+                "action": first["action"],
+                "reward": reward,
+                "next_observation": next_observation,
+                "bootstrap_discount": bootstrap,
+                "cue_counts": cue_counts,
+                "pavlovian_discount": pavlovian_discount,
+            },
+            batch_size=[num_envs],
+        )

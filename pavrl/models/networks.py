@@ -1,0 +1,78 @@
+"""The agent's networks: a shared observation encoder, dueling Q heads, a Pavlovian value head.
+
+All modules take inputs with any leading batch dims and an agent dim: patch
+[..., A, 4, P, P] uint8, vector [..., A, F]. They are built on torchrl's multi-agent
+modules, so one flag switches between parameters shared by all agents (the agent id is in
+the observation) and one set per agent (vmapped, no Python loop over agents).
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
+
+from pavrl.training.config import NetworkConfig
+
+
+class ObservationEncoder(nn.Module):
+    """CNN over the local patch plus an MLP over [CNN features, vector]: one latent per agent."""
+
+    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int,
+                 config: NetworkConfig) -> None:
+        super().__init__()
+        c1, c2 = config.conv_channels
+        self.conv = MultiAgentConvNet(
+            n_agents=num_agents, centralized=False, share_params=config.share_parameters,
+            in_features=4, num_cells=[c1, c2], kernel_sizes=3, strides=[1, 2], paddings=[1, 1],
+            activation_class=nn.ReLU)
+        side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
+        self.mlp = MultiAgentMLP(
+            n_agent_inputs=c2 * side * side + num_vector_features, n_agent_outputs=config.latent,
+            n_agents=num_agents, centralized=False, share_params=config.share_parameters,
+            depth=1, num_cells=config.hidden, activation_class=nn.ReLU)
+        self.latent_size = config.latent
+
+    def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        lead = patch.shape[:-4]
+        num_agents = patch.shape[-4]
+        # MultiAgentConvNet wants exactly [B, A, C, H, W].
+        image = patch.reshape(-1, num_agents, *patch.shape[-3:]).float()
+        features = self.conv(image).reshape(*lead, num_agents, -1)
+        return torch.relu(self.mlp(torch.cat([features, vector], dim=-1)))
+
+
+class AgentNetwork(nn.Module):
+    """Encoder + dueling instrumental Q head + Pavlovian state-value head.
+
+    ``forward(patch, vector)`` returns ``(q [..., A, 5], v_pavlovian [..., A])``.
+    """
+
+    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int, num_actions: int,
+                 config: NetworkConfig, detach_pavlovian: bool = True) -> None:
+        super().__init__()
+        self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config)
+
+        def head(outputs: int) -> MultiAgentMLP:
+            return MultiAgentMLP(
+                n_agent_inputs=config.latent, n_agent_outputs=outputs, n_agents=num_agents,
+                centralized=False, share_params=config.share_parameters, depth=1,
+                num_cells=config.hidden, activation_class=nn.ReLU)
+
+        self.value = head(1)
+        self.advantage = head(num_actions)
+        self.pavlovian = head(1)
+        self.detach_pavlovian = detach_pavlovian
+
+    def q_values(self, latent: torch.Tensor) -> torch.Tensor:
+        """Dueling combination V + A - mean(A), [..., A, actions]."""
+        advantage = self.advantage(latent)
+        return self.value(latent) + advantage - advantage.mean(dim=-1, keepdim=True)
+
+    def pavlovian_value(self, latent: torch.Tensor) -> torch.Tensor:
+        """V_P [..., A]; the encoder gets no gradient from it when ``detach_pavlovian``."""
+        return self.pavlovian(latent.detach() if self.detach_pavlovian else latent).squeeze(-1)
+
+    def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        latent = self.encoder(patch, vector)
+        return self.q_values(latent), self.pavlovian_value(latent)

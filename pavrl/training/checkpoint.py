@@ -1,0 +1,105 @@
+"""Checkpoints: one ``.pt`` file of plain data, written atomically, loaded with weights_only.
+
+A checkpoint is a dict of tensors, numbers, strings, lists and dicts only (no pickled
+objects), so ``torch.load(path, weights_only=True)`` reads it without running code:
+
+* ``format``, ``version``, ``library`` (versions of pavrl, torch, torchrl, tensordict);
+* ``config``: the resolved run config as plain data;
+* ``agent``: networks, target networks, optimizer, update count;
+* ``cues``: the cue learner; ``counters``; ``rng`` (torch's global stream and the
+  agent's sampling stream); ``engine`` and ``collector`` state (envs mid-episode, the
+  n-step window, per-episode accumulators); optionally ``replay``.
+
+Writes go to a temporary file in the same folder, then ``os.replace``: a crash mid-write
+leaves the previous checkpoint intact. :class:`CheckpointManager` keeps the last few and
+the best.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import tensordict
+import torch
+import torchrl
+
+import pavrl
+
+FORMAT = "pavrl-checkpoint"
+VERSION = 1
+
+
+class CheckpointError(ValueError):
+    """A checkpoint that is missing, unreadable or does not fit."""
+
+
+def library_versions() -> dict[str, str]:
+    return {"pavrl": str(pavrl.__version__), "torch": str(torch.__version__),
+            "torchrl": str(torchrl.__version__), "tensordict": str(tensordict.__version__)}
+
+
+def save_checkpoint(payload: dict[str, Any], path: str | Path) -> Path:
+    """Write ``payload`` (plain data) atomically to ``path``."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"format": FORMAT, "version": VERSION, "library": library_versions(), **payload}
+    temporary = path.with_name(f".{path.name}.tmp")
+    torch.save(data, temporary)
+    os.replace(temporary, path)
+    return path
+
+
+def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
+    """Read a checkpoint safely; raise CheckpointError saying what is wrong."""
+    path = Path(path)
+    if path.is_dir():
+        candidates = [path / "checkpoints" / "last.pt", path / "last.pt"]
+        found = next((c for c in candidates if c.is_file()), None)
+        if found is None:
+            raise CheckpointError(f"{path}: no checkpoint found (looked for checkpoints/last.pt)")
+        path = found
+    if not path.is_file():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    try:
+        data = torch.load(path, map_location=map_location, weights_only=True)
+    except Exception as error:  # noqa: BLE001 - any unreadable file is reported the same way
+        raise CheckpointError(f"{path}: not a readable checkpoint ({type(error).__name__}: {error})") from None
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise CheckpointError(f"{path}: not a pavrl checkpoint")
+    if data.get("version") != VERSION:
+        raise CheckpointError(f"{path}: checkpoint version {data.get('version')} is not {VERSION}")
+    for key in ("config", "agent", "observation_shapes"):
+        if key not in data:
+            raise CheckpointError(f"{path}: checkpoint is incomplete (no {key!r})")
+    data["path"] = str(path)
+    return data
+
+
+class CheckpointManager:
+    """``checkpoints/ckpt_<episodes>.pt`` rotated to the last ``keep``, plus ``best.pt`` and ``last.pt``."""
+
+    def __init__(self, folder: str | Path, keep: int) -> None:
+        self.folder = Path(folder)
+        self.keep = keep
+        self.best_score: float | None = None
+
+    def save(self, payload: dict[str, Any], episodes: int, score: float | None) -> Path:
+        path = save_checkpoint(payload, self.folder / f"ckpt_{episodes:07d}.pt")
+        self._link(path, "last.pt")
+        if score is not None and (self.best_score is None or score >= self.best_score):
+            self.best_score = score
+            self._link(path, "best.pt")
+        numbered = sorted(p for p in self.folder.glob("ckpt_*.pt") if re.fullmatch(r"ckpt_\d+\.pt", p.name))
+        for old in numbered[: -self.keep]:
+            old.unlink()
+        return path
+
+    def _link(self, path: Path, name: str) -> None:
+        """Point ``name`` at ``path``'s data (a hard link, swapped in atomically)."""
+        temporary = self.folder / f".{name}.tmp"
+        temporary.unlink(missing_ok=True)
+        os.link(path, temporary)
+        os.replace(temporary, self.folder / name)

@@ -1,0 +1,373 @@
+"""The run configuration: frozen dataclasses, loaded strictly from YAML plus overrides.
+
+Every key is documented here, where it is defined, and again in ``configs/default.yaml``.
+``load_config("configs/x.yaml", ["agent.lr=1e-3"])`` reads a file (unknown keys are
+errors naming the file, the dotted key and the closest valid one), applies ``a.b=value``
+overrides (values parsed as YAML) and validates ranges.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import yaml
+
+from pavrl.config import build_dataclass
+from pavrl.envs.config import LocalizationConfig
+
+
+class ConfigError(ValueError):
+    """A configuration that cannot be used; the message says what and where."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """The world the agents train in."""
+
+    #: Map name (configs/maps/NAME.txt), map file path, or "generated:WxH:SEED".
+    map: str = "paper"
+    #: Envs stepped together by the batched engine.
+    num_envs: int = 16
+    #: Options of the task (rewards, episode length, radio model...).
+    task: LocalizationConfig = field(default_factory=LocalizationConfig)
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """The shared observation encoder and the heads on its latent."""
+
+    #: Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
+    conv_channels: tuple[int, int] = (8, 16)
+    #: Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
+    hidden: int = 64
+    #: Size of the latent shared by the instrumental and Pavlovian heads.
+    latent: int = 64
+    #: One set of parameters for all agents (the agent id is in the observation), or one each.
+    share_parameters: bool = True
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Dueling Double DQN on the instrumental reward."""
+
+    #: Discount of the instrumental return.
+    gamma: float = 0.99
+    #: n-step returns (1: one-step TD).
+    n_step: int = 3
+    #: Adam learning rate.
+    lr: float = 5e-4
+    #: Gradient-norm clip of each update (0: no clipping).
+    grad_clip: float = 10.0
+    #: Huber loss threshold.
+    huber_delta: float = 1.0
+    #: "soft": Polyak averaging after every update with ``tau``; "hard": copy every ``target_period`` updates.
+    target_update: Literal["soft", "hard"] = "soft"
+    #: Polyak rate of soft target updates.
+    tau: float = 0.005
+    #: Updates between hard target copies.
+    target_period: int = 1000
+
+
+@dataclass(frozen=True)
+class CueConfig:
+    """How the Pavlovian system values the radio cues (entered gate, entered GPS-denied, NLOS)."""
+
+    #: "learned": Rescorla-Wagner association of each cue with the instrumental outcome that
+    #: follows it (algorithm_notes section 3); "fixed": the paper's values below.
+    mode: Literal["learned", "fixed"] = "learned"
+    #: The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
+    fixed_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
+    #: Fraction of the training episodes during which cue values are learned (then frozen).
+    learning_fraction: float = 0.1
+    #: Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H steps.
+    horizon: int = 20
+    #: Rescorla-Wagner learning rate.
+    learning_rate: float = 0.05
+    #: Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
+    baseline_rate: float = 0.05
+    #: Cue value = clip(scale * association, -max_abs, max_abs).
+    scale: float = 1.0
+    #: Bound on a learned cue value's magnitude.
+    max_abs: float = 5.0
+
+
+@dataclass(frozen=True)
+class PavlovianConfig:
+    """The Pavlovian value network V_P and its bias on action selection."""
+
+    #: Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
+    weight: float = 1.0
+    #: Discount of the Pavlovian value (short: the system is reflexive).
+    gamma: float = 0.7
+    #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
+    lr: float = 5e-4
+    #: Stop V_P's gradient at the shared encoder's latent.
+    detach_encoder: bool = True
+    #: Add potential-based shaping gamma * V_P(s') - V_P(s) to the instrumental reward.
+    shaping: bool = False
+    #: Cue values.
+    cues: CueConfig = field(default_factory=CueConfig)
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """Softmax policy temperature, per finished episode e: max(floor, start * decay**e)."""
+
+    #: Temperature at episode 0.
+    start: float = 1.0
+    #: Multiplicative decay per finished episode (the paper: 0.999).
+    decay: float = 0.99
+    #: Lowest temperature (the paper: 0.08).
+    floor: float = 0.08
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The learning agent."""
+
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    pavlovian: PavlovianConfig = field(default_factory=PavlovianConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+
+
+@dataclass(frozen=True)
+class TrainConfig:
+    """Budgets, replay and bookkeeping."""
+
+    #: Run name: results go to ``<runs_dir>/<name>``.
+    name: str = "default"
+    #: Folder of run folders.
+    runs_dir: str = "runs"
+    #: Seed of everything (networks, engine, sampling).
+    seed: int = 0
+    #: Torch device ("cpu", "cuda", "cuda:1", ...).
+    device: str = "cpu"
+    #: Finished episodes to train for (over all envs).
+    episodes: int = 200
+    #: Replay capacity, in team transitions (one env step of all agents).
+    buffer_size: int = 50_000
+    #: Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.
+    prioritized: bool = False
+    #: Team transitions per gradient update.
+    batch_size: int = 64
+    #: Gradient updates per env step (of all envs).
+    updates_per_step: float = 0.5
+    #: Env steps collected before the first update.
+    learning_starts: int = 500
+    #: Checkpoint every this many finished episodes (and at the end).
+    checkpoint_every: int = 50
+    #: Keep this many latest checkpoints (the best by greedy success is kept apart).
+    keep_checkpoints: int = 3
+    #: Save the replay buffer in checkpoints (large; resume then continues exactly).
+    save_buffer: bool = False
+    #: Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).
+    eval_episodes: int = 8
+    #: Print a progress line every this many seconds (0: never).
+    progress_seconds: float = 5.0
+    #: Torch intra-op threads (0: torch's default).
+    threads: int = 0
+
+
+@dataclass(frozen=True)
+class Config:
+    """A whole run."""
+
+    env: EnvConfig = field(default_factory=EnvConfig)
+    agent: AgentConfig = field(default_factory=AgentConfig)
+    train: TrainConfig = field(default_factory=TrainConfig)
+
+
+_RANGES: dict[str, tuple[float, float]] = {
+    "env.num_envs": (1, 65536),
+    "agent.dqn.gamma": (0.0, 1.0),
+    "agent.dqn.n_step": (1, 100),
+    "agent.dqn.lr": (1e-8, 1.0),
+    "agent.dqn.grad_clip": (0.0, 1e9),
+    "agent.dqn.huber_delta": (1e-6, 1e9),
+    "agent.dqn.tau": (1e-6, 1.0),
+    "agent.dqn.target_period": (1, 10**9),
+    "agent.pavlovian.gamma": (0.0, 1.0),
+    "agent.pavlovian.lr": (1e-8, 1.0),
+    "agent.pavlovian.weight": (0.0, 1e6),
+    "agent.pavlovian.cues.learning_fraction": (0.0, 1.0),
+    "agent.pavlovian.cues.horizon": (1, 10_000),
+    "agent.pavlovian.cues.learning_rate": (1e-8, 1.0),
+    "agent.pavlovian.cues.baseline_rate": (1e-8, 1.0),
+    "agent.pavlovian.cues.max_abs": (0.0, 1e6),
+    "agent.exploration.start": (1e-6, 1e6),
+    "agent.exploration.decay": (1e-6, 1.0),
+    "agent.exploration.floor": (1e-6, 1e6),
+    "agent.network.hidden": (1, 65536),
+    "agent.network.latent": (1, 65536),
+    "train.episodes": (1, 10**9),
+    "train.buffer_size": (1, 10**9),
+    "train.batch_size": (1, 10**7),
+    "train.updates_per_step": (0.0, 1000.0),
+    "train.learning_starts": (0, 10**12),
+    "train.checkpoint_every": (1, 10**9),
+    "train.keep_checkpoints": (1, 1000),
+    "train.eval_episodes": (0, 10**6),
+    "train.progress_seconds": (0.0, 1e9),
+    "train.threads": (0, 1024),
+}
+
+
+def _get(config: Any, dotted: str) -> Any:
+    for part in dotted.split("."):
+        config = getattr(config, part)
+    return config
+
+
+def validate(config: Config, where: str) -> Config:
+    """Check value ranges; raise ConfigError showing the value and the allowed range."""
+    for key, (lo, hi) in _RANGES.items():
+        value = _get(config, key)
+        if not lo <= value <= hi:
+            raise ConfigError(f"{where}: {key} = {value!r} is outside the allowed range [{lo}, {hi}]")
+    for channels in config.agent.network.conv_channels:
+        if channels < 1:
+            raise ConfigError(f"{where}: agent.network.conv_channels = "
+                              f"{list(config.agent.network.conv_channels)}: channels must be >= 1")
+    if config.agent.exploration.floor > config.agent.exploration.start:
+        raise ConfigError(f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
+                          f"agent.exploration.start = {config.agent.exploration.start}")
+    if not config.train.name or "/" in config.train.name:
+        raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")
+    return config
+
+
+def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    node = tree
+    for part in parts[:-1]:
+        child = node.get(part)
+        if child is None:
+            child = node[part] = {}
+        if not isinstance(child, dict):
+            raise ConfigError(f"override {dotted}: {part!r} is a value, not a section")
+        node = child
+    node[parts[-1]] = value
+
+
+def parse_override(text: str) -> tuple[str, Any]:
+    """``"a.b=value"`` -> ("a.b", value parsed as YAML)."""
+    key, sep, raw = text.partition("=")
+    key = key.strip()
+    if not sep or not key or any(not part.isidentifier() for part in key.split(".")):
+        raise ConfigError(f"malformed override {text!r}: expected dotted.key=value")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as error:
+        raise ConfigError(f"override {text!r}: the value is not valid YAML ({error})") from None
+    return key, value
+
+
+def config_from_dict(tree: dict[str, Any] | None, where: str) -> Config:
+    """Build and validate a Config from a nested mapping."""
+    try:
+        config = build_dataclass(Config, tree or {}, where)
+    except (ValueError, TypeError) as error:
+        raise ConfigError(str(error)) from None
+    return validate(config, where)
+
+
+def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str, ...] = ()) -> Config:
+    """Read a YAML config (None: all defaults) and apply ``dotted.key=value`` overrides."""
+    tree: dict[str, Any] = {}
+    where = "defaults"
+    if path is not None:
+        path = Path(path)
+        where = str(path)
+        if not path.is_file():
+            raise ConfigError(f"config file not found: {path}")
+        try:
+            loaded = yaml.safe_load(path.read_text())
+        except yaml.YAMLError as error:
+            raise ConfigError(f"{path}: not valid YAML ({error})") from None
+        if loaded is not None and not isinstance(loaded, dict):
+            raise ConfigError(f"{path}: the top level must be a mapping of sections")
+        tree = loaded or {}
+    for text in overrides:
+        key, value = parse_override(text)
+        _set_dotted(tree, key, value)
+    if overrides:
+        where = f"{where} with overrides {' '.join(overrides)}"
+    return config_from_dict(tree, where)
+
+
+def to_dict(config: Any) -> Any:
+    """Plain data (dicts, lists, numbers, strings) of a config dataclass."""
+    if dataclasses.is_dataclass(config):
+        return {f.name: to_dict(getattr(config, f.name)) for f in dataclasses.fields(config)}
+    if isinstance(config, tuple):
+        return [to_dict(v) for v in config]
+    return config
+
+
+def save_config(config: Config, path: str | Path) -> None:
+    """Write the resolved config as YAML."""
+    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
+
+
+def _field_comments(cls: type) -> dict[str, str]:
+    """The ``#:`` comment lines above each field of a dataclass, from its source."""
+    import inspect
+
+    comments: dict[str, str] = {}
+    pending: list[str] = []
+    for line in inspect.getsource(cls).splitlines():
+        text = line.strip()
+        if text.startswith("#:"):
+            pending.append(text[2:].strip())
+        elif ":" in text and not text.startswith(("#", '"', "def", "class", "@")) and pending:
+            comments[text.split(":")[0].strip()] = " ".join(pending)
+            pending = []
+        elif not text.startswith("#:"):
+            pending = []
+    return comments
+
+
+DEFAULT_YAML_HEADER = """\
+# pavrl: every config key at its default, with its meaning. Generated from
+# pavrl/training/config.py by `python -m pavrl.training.config > configs/default.yaml`
+# (a test keeps the two equal). Other configs set only what differs from this.
+"""
+
+
+def render_defaults(cls: type = Config, indent: int = 0) -> str:
+    """YAML of every key of ``cls`` at its default, each with its documentation as a comment."""
+    import typing
+
+    lines: list[str] = []
+    comments = _field_comments(cls)
+    hints = typing.get_type_hints(cls)
+    instance = cls()
+    pad = " " * indent
+    for f in dataclasses.fields(cls):
+        doc = comments.get(f.name) or (hints[f.name].__doc__ or "").strip().splitlines()[0]
+        for chunk in _wrap(doc, 100 - indent):
+            lines.append(f"{pad}# {chunk}")
+        value = getattr(instance, f.name)
+        if dataclasses.is_dataclass(value):
+            lines.append(f"{pad}{f.name}:")
+            lines.append(render_defaults(type(value), indent + 2))
+        else:
+            dumped = yaml.safe_dump(to_dict(value), default_flow_style=True).strip()
+            if dumped.endswith("\n..."):
+                dumped = dumped[:-4].strip()
+            lines.append(f"{pad}{f.name}: {dumped.removesuffix('...').strip()}")
+    return "\n".join(lines)
+
+
+def _wrap(text: str, width: int) -> list[str]:
+    import textwrap
+
+    return textwrap.wrap(text, width) or [""]
+
+
+if __name__ == "__main__":
+    print(DEFAULT_YAML_HEADER + render_defaults())

@@ -1,0 +1,144 @@
+"""Inference without training machinery, and greedy evaluation.
+
+``load_agent(path)`` rebuilds the networks of a checkpoint (no optimizer, no buffers, no
+target networks); ``evaluate_greedy`` runs greedy episodes, all envs in one batched
+engine, and reports success rate, steps to mission, final PEB, collisions and steps in
+GPS-denied areas.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import pavlovian_bias
+from pavrl.envs.config import LocalizationConfig
+from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.geometry import NUM_ACTIONS
+from pavrl.envs.maps import GridMap
+from pavrl.models.networks import AgentNetwork
+from pavrl.training.checkpoint import CheckpointError, load_checkpoint
+from pavrl.training.config import AgentConfig, Config, ConfigError, config_from_dict
+
+
+class InferenceAgent:
+    """A trained team's greedy policy: argmax over Q + w_P * B_P."""
+
+    def __init__(self, network: AgentNetwork, pavlovian_weight: float, config: Config | None = None,
+                 observation_shapes: dict | None = None) -> None:
+        self.network = network.eval()
+        self.pavlovian_weight = pavlovian_weight
+        self.config = config
+        self.observation_shapes = observation_shapes
+
+    @torch.no_grad()
+    def act(self, observation: TensorDict, successors: TensorDict | None = None) -> torch.Tensor:
+        """Greedy actions [E, A] for observations [E] (and successor observations [E, 5, A])."""
+        q, _ = self.network(observation["patch"], observation["vector"])
+        if successors is not None and self.pavlovian_weight:
+            values = self.network.pavlovian_value(self.network.encoder(successors["patch"], successors["vector"]))
+            q = q + self.pavlovian_weight * pavlovian_bias(values)
+        return q.argmax(dim=-1)
+
+    @property
+    def uses_successors(self) -> bool:
+        return bool(self.pavlovian_weight)
+
+
+def _network_from(agent_config: AgentConfig, shapes: dict) -> AgentNetwork:
+    num_agents, _, patch_size, _ = shapes["patch"]
+    return AgentNetwork(num_agents, patch_size, shapes["vector"][-1], NUM_ACTIONS, agent_config.network,
+                        detach_pavlovian=agent_config.pavlovian.detach_encoder)
+
+
+def load_agent(path: str | Path, device: str | torch.device = "cpu") -> InferenceAgent:
+    """The greedy policy of a checkpoint file (or of a run folder's last checkpoint)."""
+    state = load_checkpoint(path, map_location=device)
+    try:
+        config = config_from_dict(state["config"], f"{state['path']} (stored config)")
+    except ConfigError as error:
+        raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
+    network = _network_from(config.agent, state["observation_shapes"]).to(device)
+    try:
+        network.load_state_dict(state["agent"]["network"])
+    except (RuntimeError, KeyError) as error:
+        raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
+    shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
+    return InferenceAgent(network, config.agent.pavlovian.weight, config, shapes)
+
+
+def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:
+    """Raise CheckpointError when the agent's observation shapes do not fit ``engine``'s."""
+    want = {"patch": [engine.num_agents, 4, engine.patch_size, engine.patch_size],
+            "vector": [engine.num_agents, engine.num_vector_features]}
+    if agent.observation_shapes != want:
+        raise CheckpointError(
+            f"{source}: the checkpoint's observations {agent.observation_shapes} do not fit map "
+            f"'{engine.map.name}' with this task's options {want}")
+
+
+@torch.no_grad()
+def evaluate_greedy(agent: Any, grid_map: GridMap, task: LocalizationConfig, episodes: int, seed: int = 0,
+                    device: str | torch.device = "cpu", pavlovian_weight: float | None = None,
+                    record: bool = False) -> dict[str, Any]:
+    """Run ``episodes`` greedy episodes at once; return the summary (and trajectories if ``record``).
+
+    ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
+    (0: the instrumental values alone).
+    """
+    network = agent.network
+    weight = agent.config.pavlovian.weight if isinstance(agent.config, AgentConfig) else agent.pavlovian_weight
+    if pavlovian_weight is not None:
+        weight = pavlovian_weight
+    policy = InferenceAgent(network, weight)
+    was_training = network.training
+    engine = BatchedLocalization(grid_map, num_envs=episodes, device=device, seed=seed, config=task,
+                                 auto_reset=False)
+    observation = engine.reset()["observation"]
+    finished = torch.zeros(episodes, dtype=torch.bool, device=device)
+    steps = torch.zeros(episodes, dtype=torch.long, device=device)
+    success = torch.zeros_like(finished)
+    final_peb = torch.zeros(episodes, device=device)
+    collisions = torch.zeros(episodes, device=device)
+    gps_denied = torch.zeros(episodes, device=device)
+    trajectories = [engine.positions.cpu().numpy()] if record else None
+    while not bool(finished.all()):
+        successors = engine.successor_observations() if policy.uses_successors else None
+        out = engine.step(policy.act(observation, successors))["next"]
+        live = ~finished
+        collisions += out["info", "collision"].sum(-1) * live
+        gps_denied += out["info", "gps_denied"].sum(-1) * live
+        ended = out["done"] & live
+        steps = torch.where(ended, out["info", "steps"], steps)
+        success |= ended & out["terminated"]
+        final_peb = torch.where(ended, out["info", "peb"], final_peb)
+        finished |= ended
+        if record:
+            trajectories.append(out["info", "position"].cpu().numpy())
+        observation = out["observation"]
+    network.train(was_training)
+    report: dict[str, Any] = {
+        "episodes": episodes,
+        "pavlovian_weight": weight,
+        "success_rate": float(success.float().mean()),
+        "mean_steps": float(steps.float().mean()),
+        "mean_steps_to_mission": float(steps[success].float().mean()) if bool(success.any()) else None,
+        "mean_final_peb_m": float(final_peb.mean()),
+        "mean_collisions": float(collisions.mean()),
+        "mean_gps_denied_steps": float(gps_denied.mean()),
+    }
+    if record:
+        stacked = np.stack(trajectories)  # [T + 1, E, A, 2]
+        report["trajectories"] = [stacked[: int(steps[e]) + 1, e] for e in range(episodes)]
+    return report
+
+
+def write_report(report: dict[str, Any], path: str | Path) -> None:
+    """``eval.json`` without the raw trajectories."""
+    plain = {k: v for k, v in report.items() if k != "trajectories"}
+    Path(path).write_text(json.dumps(plain, indent=2) + "\n")

@@ -1,0 +1,76 @@
+"""Per-episode metrics: ``metrics.csv`` (one row per finished episode) and TensorBoard scalars."""
+
+from __future__ import annotations
+
+import csv
+from collections import deque
+from pathlib import Path
+
+#: Columns of metrics.csv, in order.
+EPISODE_COLUMNS: tuple[str, ...] = (
+    "episode",  # finished episodes so far, over all envs
+    "env_steps",  # env steps so far (one env, one step), over all envs
+    "steps_to_mission",  # steps of this episode if it succeeded, else empty
+    "success",  # 1 if the team's PEB reached the threshold
+    "episode_steps",  # steps of this episode
+    "team_return",  # sum over agents of instrumental + cue rewards
+    "instrumental_return",  # sum over agents of instrumental rewards
+    "cue_return",  # sum over agents of the env's cue rewards
+    "final_peb_m",  # team PEB at the last step, metres
+    "collisions",  # agent collisions
+    "gps_denied_steps",  # agent-steps in GPS-denied cells
+    "nlos_steps",  # agent-steps out of line of sight
+    "temperature",  # softmax temperature of the episode's last step
+    "loss_instrumental",  # mean instrumental loss since the previous row
+    "loss_pavlovian",  # mean Pavlovian loss since the previous row
+    "cue_value_gate",  # the agent's cue values (learned or fixed)
+    "cue_value_gps_denied",
+    "cue_value_nlos",
+)
+
+
+class MetricsLogger:
+    """Appends rows to ``<run>/metrics.csv`` and scalars to ``<run>/tensorboard``.
+
+    On resume, rows past ``resume_rows`` (written after the checkpoint by a run that was
+    killed) are dropped so that the curve continues without duplicates.
+    """
+
+    def __init__(self, run_dir: Path, resume_rows: int = 0) -> None:
+        self.path = run_dir / "metrics.csv"
+        rows: list[dict] = []
+        if resume_rows and self.path.exists():
+            with self.path.open(newline="") as handle:
+                rows = [r for r in csv.DictReader(handle) if int(r["episode"]) <= resume_rows]
+        self._file = self.path.open("w", newline="")
+        self._writer = csv.DictWriter(self._file, fieldnames=EPISODE_COLUMNS)
+        self._writer.writeheader()
+        self._writer.writerows(rows)
+        self._recent = deque((int(r["success"]) for r in rows[-50:]), maxlen=50)
+        try:
+            from torch.utils.tensorboard import SummaryWriter
+
+            self._tensorboard = SummaryWriter(str(run_dir / "tensorboard"), purge_step=resume_rows or None)
+        except ImportError:  # tensorboard is a dependency; tolerate its absence
+            self._tensorboard = None
+
+    def log_episode(self, row: dict) -> None:
+        self._writer.writerow(row)
+        self._recent.append(int(row["success"]))
+        if self._tensorboard is not None:
+            step = row["episode"]
+            for key in ("success", "episode_steps", "team_return", "instrumental_return", "cue_return",
+                        "final_peb_m", "collisions", "gps_denied_steps", "temperature"):
+                self._tensorboard.add_scalar(f"charts/{key}", row[key], step)
+            for key in ("loss_instrumental", "loss_pavlovian"):
+                self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)
+            for key in ("cue_value_gate", "cue_value_gps_denied", "cue_value_nlos"):
+                self._tensorboard.add_scalar(f"cues/{key[10:]}", row[key], step)
+
+    def recent_success(self) -> float:
+        return sum(self._recent) / len(self._recent) if self._recent else 0.0
+
+    def close(self) -> None:
+        self._file.close()
+        if self._tensorboard is not None:
+            self._tensorboard.close()

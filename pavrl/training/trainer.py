@@ -1,0 +1,256 @@
+"""The training loop, readable top to bottom: act, step, store, learn cues, update, log, save.
+
+``Trainer(config).train()`` runs a fresh run into ``<runs_dir>/<name>``;
+``Trainer.resume(run_dir)`` continues one from its last checkpoint, exactly: networks,
+optimizer, cue values, counters, envs mid-episode, the n-step window and the random
+streams are all restored (the replay buffer too when it was saved).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
+
+from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.cues import CueAssociation
+from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
+from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.maps import GridMap, generate_map, load_map
+from pavrl.training.checkpoint import CheckpointManager, load_checkpoint
+from pavrl.training.config import Config, config_from_dict, save_config, to_dict
+from pavrl.training.evaluate import evaluate_greedy
+from pavrl.training.metrics import MetricsLogger
+
+
+def resolve_map(text: str) -> GridMap:
+    """A map from a config string: a name, a path, or ``generated:WxH:SEED``."""
+    if text.startswith("generated:"):
+        try:
+            _, size, seed = text.split(":")
+            width, height = (int(v) for v in size.lower().split("x"))
+        except ValueError:
+            raise ValueError(f"map {text!r}: expected 'generated:WxH:SEED'") from None
+        return generate_map(width, height, seed=int(seed))
+    return load_map(text)
+
+
+def make_replay(config: Config, device: torch.device) -> ReplayBuffer:
+    train = config.train
+    storage = LazyTensorStorage(train.buffer_size, device=device)
+    if train.prioritized:
+        return TensorDictPrioritizedReplayBuffer(alpha=0.6, beta=0.4, priority_key="td_error",
+                                                 storage=storage, batch_size=train.batch_size)
+    return ReplayBuffer(storage=storage, batch_size=train.batch_size)
+
+
+class Trainer:
+    """One training run."""
+
+    def __init__(self, config: Config, run_dir: str | Path | None = None) -> None:
+        self.config = config
+        train = config.train
+        if train.threads:
+            torch.set_num_threads(train.threads)
+        self.device = torch.device(train.device)
+        self.run_dir = Path(run_dir) if run_dir else Path(train.runs_dir) / train.name
+        torch.manual_seed(train.seed)
+        self.grid_map = resolve_map(config.env.map)
+        self.engine = BatchedLocalization(self.grid_map, num_envs=config.env.num_envs, device=self.device,
+                                          seed=train.seed, config=config.env.task)
+        self.agent = PavlovianAgent(self.engine.num_agents, self.engine.patch_size,
+                                    self.engine.num_vector_features, config.agent).to(self.device)
+        self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
+        self.replay = make_replay(config, self.device)
+        dqn, pav = config.agent.dqn, config.agent.pavlovian
+        self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
+        self.cues = CueAssociation(pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device)
+        self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
+        self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
+        # Counters.
+        self.episodes = 0
+        self.env_steps = 0
+        self.update_credit = 0.0
+        self.observation: TensorDict | None = None
+        self._episode = self._fresh_accumulators()
+        self._losses = {"instrumental": 0.0, "pavlovian": 0.0, "count": 0}
+
+    # ------------------------------------------------------------------ the loop
+    def train(self) -> Path:
+        """Train until ``train.episodes`` episodes have finished; return the run folder."""
+        cfg = self.config
+        if self.observation is None:
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            save_config(cfg, self.run_dir / "config.yaml")
+            self.observation = self.engine.reset()["observation"]
+        logger = MetricsLogger(self.run_dir, resume_rows=self.episodes)
+        exploration = cfg.agent.exploration
+        use_bias = cfg.agent.pavlovian.weight > 0
+        started, last_print, steps_at_start = time.perf_counter(), time.perf_counter(), self.env_steps
+        next_checkpoint = (self.episodes // cfg.train.checkpoint_every + 1) * cfg.train.checkpoint_every
+        try:
+            while self.episodes < cfg.train.episodes:
+                # 1. Act: softmax over Q plus the Pavlovian bias, at this episode's temperature.
+                tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
+                successors = self.engine.successor_observations() if use_bias else None
+                actions = self.agent.act(self.observation, successors, tau, self.generator)
+                # 2. Step every env; finished envs restart on their own.
+                out = self.engine.step(actions)
+                nxt = out["next"]
+                self.env_steps += 1
+                # 3. Store n-step transitions.
+                transitions = self.window.push(self.observation, actions, nxt["reward", "instrumental"],
+                                               nxt["observation"], nxt["terminated"], nxt["done"])
+                if transitions is not None:
+                    self.replay.extend(transitions)
+                # 4. Associate cues with what follows them, during the cue phase.
+                if self.episodes < self.cue_learning_episodes:
+                    cues = nxt["observation", "vector"][..., CUE_COLUMNS]
+                    self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
+                else:
+                    self.cues.frozen = True
+                # 5. Bookkeeping of finished episodes.
+                self._accumulate(nxt)
+                for row in self._finished_episodes(nxt, tau):
+                    logger.log_episode(row)
+                self.observation = out["observation"]
+                # 6. Gradient updates, at updates_per_step on average.
+                if self.env_steps >= cfg.train.learning_starts and len(self.replay) >= cfg.train.batch_size:
+                    self.update_credit += cfg.train.updates_per_step
+                    while self.update_credit >= 1.0:
+                        self.update_credit -= 1.0
+                        self._update()
+                # 7. Checkpoint (and evaluate) every checkpoint_every episodes.
+                if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes:
+                    self.save()
+                    next_checkpoint += cfg.train.checkpoint_every
+                now = time.perf_counter()
+                if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
+                    rate = (self.env_steps - steps_at_start) * cfg.env.num_envs / (now - started)
+                    print(f"\r[{cfg.train.name}] episode {self.episodes}/{cfg.train.episodes}  "
+                          f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  "
+                          f"{rate:,.0f} env-steps/s", end="", file=sys.stderr, flush=True)
+                    last_print = now
+        finally:
+            logger.close()
+        if cfg.train.progress_seconds:
+            print(file=sys.stderr)
+        return self.run_dir
+
+    def _update(self) -> None:
+        batch = self.replay.sample()
+        losses = self.agent.update(batch, self.cues.values())
+        if self.config.train.prioritized:
+            batch.set("td_error", losses["td_error"])
+            self.replay.update_tensordict_priority(batch)
+        self._losses["instrumental"] += losses["instrumental"].item()
+        self._losses["pavlovian"] += losses["pavlovian"].item()
+        self._losses["count"] += 1
+
+    # ------------------------------------------------------------------ episode metrics
+    def _fresh_accumulators(self) -> dict[str, torch.Tensor]:
+        e = self.config.env.num_envs
+        zeros = lambda: torch.zeros(e, device=self.device)  # noqa: E731
+        return {"instrumental": zeros(), "cue": zeros(), "collisions": zeros(), "gps_denied_steps": zeros(),
+                "nlos_steps": zeros()}
+
+    def _accumulate(self, nxt: TensorDict) -> None:
+        acc = self._episode
+        acc["instrumental"] += nxt["reward", "instrumental"].sum(-1)
+        acc["cue"] += nxt["reward", "cue"].sum(-1)
+        acc["collisions"] += nxt["info", "collision"].sum(-1)
+        acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
+        acc["nlos_steps"] += (~nxt["info", "los"]).sum(-1)
+
+    def _finished_episodes(self, nxt: TensorDict, tau: float) -> list[dict]:
+        done = nxt["done"]
+        if not bool(done.any()):
+            return []
+        rows = []
+        cue_values = self.cues.values().tolist()
+        count = max(1, self._losses["count"])
+        for e in done.nonzero().squeeze(-1).tolist():
+            self.episodes += 1
+            success = bool(nxt["terminated"][e])
+            steps = int(nxt["info", "steps"][e])
+            acc = {k: float(v[e]) for k, v in self._episode.items()}
+            rows.append({
+                "episode": self.episodes, "env_steps": self.env_steps * self.config.env.num_envs,
+                "steps_to_mission": steps if success else "", "success": int(success), "episode_steps": steps,
+                "team_return": acc["instrumental"] + acc["cue"], "instrumental_return": acc["instrumental"],
+                "cue_return": acc["cue"], "final_peb_m": float(nxt["info", "peb"][e]),
+                "collisions": int(acc["collisions"]), "gps_denied_steps": int(acc["gps_denied_steps"]),
+                "nlos_steps": int(acc["nlos_steps"]), "temperature": tau,
+                "loss_instrumental": self._losses["instrumental"] / count,
+                "loss_pavlovian": self._losses["pavlovian"] / count,
+                "cue_value_gate": cue_values[0], "cue_value_gps_denied": cue_values[1],
+                "cue_value_nlos": cue_values[2],
+            })
+            for v in self._episode.values():
+                v[e] = 0.0
+        self._losses = {"instrumental": 0.0, "pavlovian": 0.0, "count": 0}
+        return rows
+
+    # ------------------------------------------------------------------ checkpoints
+    def save(self) -> Path:
+        """Checkpoint the whole run (after a greedy evaluation that scores it)."""
+        score = None
+        if self.config.train.eval_episodes:
+            report = evaluate_greedy(self.agent, self.grid_map, self.config.env.task,
+                                     self.config.train.eval_episodes, seed=self.config.train.seed + 2,
+                                     device=self.device)
+            score = report["success_rate"] - 1e-3 * report["mean_steps"]
+        payload = {
+            "config": to_dict(self.config),
+            "observation_shapes": {"patch": list(self.observation["patch"].shape[1:]),
+                                   "vector": list(self.observation["vector"].shape[1:])},
+            "agent": self.agent.training_state(),
+            "cues": self.cues.state_dict(),
+            "counters": {"episodes": self.episodes, "env_steps": self.env_steps,
+                         "update_credit": self.update_credit},
+            "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
+            "engine": self.engine.state_dict(),
+            "collector": {"observation": self.observation.to_dict(), "episode": dict(self._episode),
+                          "window": self.window.state_dict(), "losses": dict(self._losses)},
+        }
+        if self.config.train.save_buffer:
+            payload["replay"] = self.replay.state_dict()
+        return self.checkpoints.save(payload, self.episodes, score)
+
+    @classmethod
+    def resume(cls, run_dir: str | Path, overrides: dict | None = None) -> Trainer:
+        """Continue the run in ``run_dir`` from its last checkpoint (``overrides``: e.g. a longer budget)."""
+        run_dir = Path(run_dir)
+        state = load_checkpoint(run_dir)
+        tree = state["config"]
+        for dotted, value in (overrides or {}).items():
+            node = tree
+            *parents, leaf = dotted.split(".")
+            for part in parents:
+                node = node.setdefault(part, {})
+            node[leaf] = value
+        config = config_from_dict(tree, f"{state['path']} (resumed)")
+        trainer = cls(config, run_dir=run_dir)
+        trainer.agent.load_training_state(state["agent"])
+        trainer.cues.load_state_dict(state["cues"])
+        counters = state["counters"]
+        trainer.episodes = int(counters["episodes"])
+        trainer.env_steps = int(counters["env_steps"])
+        trainer.update_credit = float(counters["update_credit"])
+        torch.set_rng_state(state["rng"]["torch"])
+        trainer.generator.set_state(state["rng"]["agent"])
+        trainer.engine.load_state_dict(state["engine"])
+        collector = state["collector"]
+        trainer.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(trainer.device)
+        trainer._episode = {k: v.to(trainer.device) for k, v in collector["episode"].items()}
+        trainer.window.load_state_dict(collector["window"])
+        trainer._losses = dict(collector["losses"])
+        if "replay" in state:
+            trainer.replay.load_state_dict(state["replay"])
+        save_config(config, run_dir / "config.yaml")
+        return trainer

@@ -1,0 +1,114 @@
+"""Train, resume or evaluate a pavrl agent.
+
+    python train.py --config configs/paper_pavlovian.yaml [dotted.key=value ...]
+    python train.py --resume runs/paper_pavlovian [train.episodes=400 ...]
+    python train.py --evaluate runs/paper_pavlovian/checkpoints/best.pt [--episodes 16]
+                    [--render trajectories.png] [--pavlovian-weight 0] [env.map=...]
+
+Bad input (config keys, values, overrides, maps, checkpoints) is reported on one line,
+before any compute, with exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="train.py", description=__doc__,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--config", help="YAML config to train with (default: all defaults)")
+    mode.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
+    mode.add_argument("--evaluate", metavar="CHECKPOINT", help="greedy evaluation of a checkpoint or run folder")
+    parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
+    parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
+    parser.add_argument("--pavlovian-weight", type=float, default=None,
+                        help="evaluate with this w_P instead of the trained one (0: instrumental values only)")
+    parser.add_argument("--out", help="where to write eval.json (default: beside the checkpoint's run)")
+    parser.add_argument("overrides", nargs="*", metavar="dotted.key=value", help="config overrides")
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    # Heavy imports after argument parsing, so that --help and usage errors are instant.
+    from pavrl.training.checkpoint import CheckpointError
+    from pavrl.training.config import ConfigError, load_config, parse_override
+
+    try:
+        if args.evaluate:
+            return _evaluate(args)
+        from pavrl.training.trainer import Trainer
+
+        if args.resume:
+            run_dir = Path(args.resume)
+            if not run_dir.is_dir():
+                raise CheckpointError(f"--resume: run folder not found: {run_dir}")
+            overrides = dict(parse_override(text) for text in args.overrides)
+            trainer = Trainer.resume(run_dir, overrides)
+        else:
+            config = load_config(args.config, args.overrides)
+            trainer = Trainer(config)
+        run_dir = trainer.train()
+        print(f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}")
+        return 0
+    except (ConfigError, CheckpointError, FileNotFoundError, ValueError) as error:
+        print(f"train.py: error: {error}", file=sys.stderr)
+        return 2
+    except FloatingPointError as error:
+        print(f"train.py: training stopped: {error}; the last good checkpoint is kept", file=sys.stderr)
+        return 1
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from pavrl.envs.engine import BatchedLocalization
+    from pavrl.envs.show import save_figure
+    from pavrl.training.config import config_from_dict, parse_override, to_dict
+    from pavrl.training.evaluate import check_fits, evaluate_greedy, load_agent, write_report
+    from pavrl.training.trainer import resolve_map
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    for text in args.overrides:
+        key, _ = parse_override(text)
+        if not key.startswith("env."):
+            raise ValueError(f"with --evaluate only env.* overrides apply, got {text!r}")
+    if args.render and not Path(args.render).resolve().parent.is_dir():
+        raise ValueError(f"--render: folder {Path(args.render).parent} does not exist")
+    agent = load_agent(args.evaluate)
+    tree = to_dict(agent.config)
+    for text in args.overrides:
+        key, value = parse_override(text)
+        node = tree
+        *parents, leaf = key.split(".")
+        for part in parents:
+            node = node.setdefault(part, {})
+        node[leaf] = value
+    config = config_from_dict(tree, f"{args.evaluate} with {' '.join(args.overrides) or 'no overrides'}")
+    grid_map = resolve_map(config.env.map)
+    probe = BatchedLocalization(grid_map, num_envs=1, config=config.env.task)
+    check_fits(agent, probe, str(args.evaluate))
+    report = evaluate_greedy(agent, grid_map, config.env.task, args.episodes, seed=config.train.seed,
+                             pavlovian_weight=args.pavlovian_weight, record=bool(args.render))
+    report["checkpoint"] = str(args.evaluate)
+    report["map"] = config.env.map
+    source = Path(args.evaluate)
+    out = Path(args.out) if args.out else (source if source.is_dir() else source.parent.parent) / "eval.json"
+    write_report(report, out)
+    if args.render:
+        trail = list(report["trajectories"][0])
+        save_figure(grid_map, args.render, trail, title=f"greedy trajectories, {source.name} "
+                    f"({report['success_rate']:.0%} success)")
+    shown = {k: v for k, v in report.items() if k != "trajectories"}
+    print(json.dumps(shown, indent=2))
+    print(f"wrote {out}" + (f" and {args.render}" if args.render else ""))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
