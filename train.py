@@ -18,16 +18,25 @@ from pathlib import Path
 
 
 def _parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="train.py", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        prog="train.py", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     mode = parser.add_mutually_exclusive_group()
     mode.add_argument("--config", help="YAML config to train with (default: all defaults)")
-    mode.add_argument("--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint")
-    mode.add_argument("--evaluate", metavar="CHECKPOINT", help="greedy evaluation of a checkpoint or run folder")
+    mode.add_argument(
+        "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint"
+    )
+    mode.add_argument(
+        "--evaluate", metavar="CHECKPOINT", help="greedy evaluation of a checkpoint or run folder"
+    )
     parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
     parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
-    parser.add_argument("--pavlovian-weight", type=float, default=None,
-                        help="evaluate with this w_P instead of the trained one (0: instrumental values only)")
+    parser.add_argument(
+        "--pavlovian-weight",
+        type=float,
+        default=None,
+        help="evaluate with this w_P instead of the trained one (0: instrumental values only)",
+    )
     parser.add_argument("--out", help="where to write eval.json (default: beside the checkpoint's run)")
     parser.add_argument("overrides", nargs="*", metavar="dotted.key=value", help="config overrides")
     return parser
@@ -55,7 +64,9 @@ def main(argv: list[str] | None = None) -> int:
             config = load_config(args.config, args.overrides)
             trainer = Trainer(config)
         run_dir = trainer.train()
-        print(f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}")
+        print(
+            f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"
+        )
         return 0
     except (ConfigError, CheckpointError, FileNotFoundError, ValueError) as error:
         print(f"train.py: error: {error}", file=sys.stderr)
@@ -93,8 +104,15 @@ def _evaluate(args: argparse.Namespace) -> int:
     grid_map = resolve_map(config.env.map)
     probe = BatchedLocalization(grid_map, num_envs=1, config=config.env.task)
     check_fits(agent, probe, str(args.evaluate))
-    report = evaluate_greedy(agent, grid_map, config.env.task, args.episodes, seed=config.train.seed,
-                             pavlovian_weight=args.pavlovian_weight, record=bool(args.render))
+    report = evaluate_greedy(
+        agent,
+        grid_map,
+        config.env.task,
+        args.episodes,
+        seed=config.train.seed,
+        pavlovian_weight=args.pavlovian_weight,
+        record=bool(args.render),
+    )
     report["checkpoint"] = str(args.evaluate)
     report["map"] = config.env.map
     source = Path(args.evaluate)
@@ -102,8 +120,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     write_report(report, out)
     if args.render:
         trail = list(report["trajectories"][0])
-        save_figure(grid_map, args.render, trail, title=f"greedy trajectories, {source.name} "
-                    f"({report['success_rate']:.0%} success)")
+        save_figure(
+            grid_map,
+            args.render,
+            trail,
+            title=f"greedy trajectories, {source.name} ({report['success_rate']:.0%} success)",
+        )
     shown = {k: v for k, v in report.items() if k != "trajectories"}
     print(json.dumps(shown, indent=2))
     print(f"wrote {out}" + (f" and {args.render}" if args.render else ""))

@@ -41,7 +41,7 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
 def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
     """B_P [..., A, 5] from V_P of the successors [..., 5, A]: each relative to hovering."""
     values = successor_values.transpose(-1, -2)  # [..., A, 5]
-    return values - values[..., HOVER:HOVER + 1]
+    return values - values[..., HOVER : HOVER + 1]
 
 
 class PavlovianAgent(nn.Module):
@@ -52,26 +52,36 @@ class PavlovianAgent(nn.Module):
         config: the agent's options.
     """
 
-    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int,
-                 config: AgentConfig) -> None:
+    def __init__(
+        self, num_agents: int, patch_size: int, num_vector_features: int, config: AgentConfig
+    ) -> None:
         super().__init__()
         self.config = config
-        self.network = AgentNetwork(num_agents, patch_size, num_vector_features, NUM_ACTIONS,
-                                    config.network, detach_pavlovian=config.pavlovian.detach_encoder)
+        self.network = AgentNetwork(
+            num_agents,
+            patch_size,
+            num_vector_features,
+            NUM_ACTIONS,
+            config.network,
+            detach_pavlovian=config.pavlovian.detach_encoder,
+        )
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
         pavlovian = list(self.network.pavlovian.parameters())
         pavlovian_ids = {id(p) for p in pavlovian}
         instrumental = [p for p in self.network.parameters() if id(p) not in pavlovian_ids]
-        self.optimizer = torch.optim.Adam([
-            {"params": instrumental, "lr": config.dqn.lr},
-            {"params": pavlovian, "lr": config.pavlovian.lr},
-        ])
+        self.optimizer = torch.optim.Adam(
+            [
+                {"params": instrumental, "lr": config.dqn.lr},
+                {"params": pavlovian, "lr": config.pavlovian.lr},
+            ]
+        )
         self.updates = 0
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
-    def action_preferences(self, observation: TensorDict,
-                           successors: TensorDict | None) -> tuple[torch.Tensor, torch.Tensor]:
+    def action_preferences(
+        self, observation: TensorDict, successors: TensorDict | None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Q [E, A, 5] and w_P * B_P [E, A, 5] (zeros without successors or with w_P = 0)."""
         q, _ = self.network(observation["patch"], observation["vector"])
         weight = self.config.pavlovian.weight
@@ -82,8 +92,13 @@ class PavlovianAgent(nn.Module):
         return q, weight * pavlovian_bias(values)
 
     @torch.no_grad()
-    def act(self, observation: TensorDict, successors: TensorDict | None,
-            tau: float | torch.Tensor | None, generator: torch.Generator | None = None) -> torch.Tensor:
+    def act(
+        self,
+        observation: TensorDict,
+        successors: TensorDict | None,
+        tau: float | torch.Tensor | None,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
         q, bias = self.action_preferences(observation, successors)
         preference = q + bias
@@ -96,34 +111,42 @@ class PavlovianAgent(nn.Module):
         return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
 
     # ------------------------------------------------------------------ learning
+    @torch.no_grad()
+    def targets(self, batch: TensorDict, cue_values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Double DQN targets y [B, A] and Pavlovian TD targets y_P [B, A] of a batch."""
+        obs, nxt = batch["observation"], batch["next_observation"]
+        q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
+        q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
+        best = q_next_online.argmax(dim=-1, keepdim=True)  # chosen online, valued by the target
+        bootstrap = batch["bootstrap_discount"][:, None]
+        reward = batch["reward"]
+        if self.config.pavlovian.shaping:
+            _, v_now_target = self.target_network(obs["patch"], obs["vector"])
+            # Potential-based shaping; Phi(terminal) = 0 since the bootstrap discount is 0 there.
+            reward = reward + bootstrap * v_next_target - v_now_target
+        target = reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
+        pavlovian_target = (
+            batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * v_next_target
+        )
+        return target, pavlovian_target
+
     def losses(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
         """Instrumental and Pavlovian losses of a batch of n-step team transitions [B]."""
-        cfg = self.config
-        obs, nxt = batch["observation"], batch["next_observation"]
+        obs = batch["observation"]
         q, v_pavlovian = self.network(obs["patch"], obs["vector"])
         q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
-        with torch.no_grad():
-            q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
-            q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
-            best = q_next_online.argmax(dim=-1, keepdim=True)
-            bootstrap = batch["bootstrap_discount"][:, None]
-            reward = batch["reward"]
-            if cfg.pavlovian.shaping:
-                _, v_now_target = self.target_network(obs["patch"], obs["vector"])
-                # Phi(terminal) = 0: the bootstrap discount is 0 there.
-                reward = reward + bootstrap * v_next_target - v_now_target
-            target = reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
-            pavlovian_target = (batch["cue_counts"] @ cue_values
-                                + batch["pavlovian_discount"][:, None] * v_next_target)
-        delta = cfg.dqn.huber_delta
-        td_error = q_taken - target
-        weights = batch.get("_weight", None)
+        target, pavlovian_target = self.targets(batch, cue_values)
+        delta = self.config.dqn.huber_delta
         instrumental = nn.functional.huber_loss(q_taken, target, delta=delta, reduction="none").mean(-1)
+        weights = batch.get("_weight", None)  # importance weights of prioritized replay
         if weights is not None:
             instrumental = instrumental * weights
         pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=delta)
-        return {"instrumental": instrumental.mean(), "pavlovian": pavlovian,
-                "td_error": td_error.detach().abs().amax(dim=-1)}
+        return {
+            "instrumental": instrumental.mean(),
+            "pavlovian": pavlovian,
+            "td_error": (q_taken - target).detach().abs().amax(dim=-1),
+        }
 
     def update(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
         """One gradient step on both losses, then the target-network update."""
@@ -132,7 +155,8 @@ class PavlovianAgent(nn.Module):
         if not torch.isfinite(total):
             raise FloatingPointError(
                 f"non-finite loss at update {self.updates}: instrumental "
-                f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}")
+                f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}"
+            )
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.config.dqn.grad_clip > 0:
@@ -154,8 +178,12 @@ class PavlovianAgent(nn.Module):
 
     # ------------------------------------------------------------------ state
     def training_state(self) -> dict:
-        return {"network": self.network.state_dict(), "target_network": self.target_network.state_dict(),
-                "optimizer": self.optimizer.state_dict(), "updates": self.updates}
+        return {
+            "network": self.network.state_dict(),
+            "target_network": self.target_network.state_dict(),
+            "optimizer": self.optimizer.state_dict(),
+            "updates": self.updates,
+        }
 
     def load_training_state(self, state: dict) -> None:
         self.network.load_state_dict(state["network"])

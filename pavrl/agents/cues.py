@@ -25,8 +25,9 @@ NUM_CUES = 3
 class CueAssociation:
     """Batched Rescorla-Wagner cue learner over E envs x A agents, with an H-step window."""
 
-    def __init__(self, config: CueConfig, num_envs: int, num_agents: int, gamma: float,
-                 device: torch.device) -> None:
+    def __init__(
+        self, config: CueConfig, num_envs: int, num_agents: int, gamma: float, device: torch.device
+    ) -> None:
         self.config = config
         self.gamma = gamma
         h = config.horizon
@@ -50,24 +51,23 @@ class CueAssociation:
         if self.frozen:
             return
         h = self.config.horizon
-        # Earlier exposures still open collect this reward, discounted by their age.
-        age = self.count.float()
-        self.outcome += self.open[..., None] * (self.gamma ** age)[..., None] * reward
+        # Open exposures collect this reward, discounted by how many they already hold.
+        self.outcome += self.open[..., None] * (self.gamma ** self.count.float())[..., None] * reward
         self.count += self.open.long()
-        # The oldest slot has H rewards now (or is closed): close it and reuse it.
-        closing = self.open & (self.count >= h)
+        self._close(self.open & (self.count >= h))
+        # This arrival is a new exposure; its outcome starts with the arriving step's reward.
+        # Exposures close after at most H steps, so the slot written H steps ago is free.
         self.slot = (self.slot + 1) % h
-        closing[self.slot] |= self.open[self.slot]
-        self._learn(closing)
-        self.open &= ~closing
         self.exposure[self.slot] = cues
         self.outcome[self.slot] = reward
         self.count[self.slot] = 1
         self.open[self.slot] = True
-        # An episode end closes every exposure of that env, truncated.
-        ended = self.open & done[None, :]
-        self._learn(ended)
-        self.open &= ~ended
+        # Complete ones (H = 1) and, at an episode's end, every exposure of that env, truncated.
+        self._close(self.open & ((self.count >= h) | done[None, :]))
+
+    def _close(self, closing: torch.Tensor) -> None:
+        self._learn(closing)
+        self.open &= ~closing
 
     def _learn(self, closing: torch.Tensor) -> None:
         if not bool(closing.any()):
@@ -83,9 +83,16 @@ class CueAssociation:
         self.baseline += self.config.baseline_rate * (outcome.mean() - self.baseline)
 
     def state_dict(self) -> dict:
-        return {"weights": self.weights, "baseline": self.baseline, "exposure": self.exposure,
-                "outcome": self.outcome, "count": self.count, "open": self.open, "slot": self.slot,
-                "frozen": self.frozen}
+        return {
+            "weights": self.weights,
+            "baseline": self.baseline,
+            "exposure": self.exposure,
+            "outcome": self.outcome,
+            "count": self.count,
+            "open": self.open,
+            "slot": self.slot,
+            "frozen": self.frozen,
+        }
 
     def load_state_dict(self, state: dict) -> None:
         for key in ("weights", "baseline", "exposure", "outcome", "count", "open"):

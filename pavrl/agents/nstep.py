@@ -46,8 +46,15 @@ class NStepWindow:
         else:
             self._window = TensorDict(window, batch_size=window["action"].shape[:2])
 
-    def push(self, observation: TensorDict, action: torch.Tensor, reward: torch.Tensor,
-             next_observation: TensorDict, terminated: torch.Tensor, done: torch.Tensor) -> TensorDict | None:
+    def push(
+        self,
+        observation: TensorDict,
+        action: torch.Tensor,
+        reward: torch.Tensor,
+        next_observation: TensorDict,
+        terminated: torch.Tensor,
+        done: torch.Tensor,
+    ) -> TensorDict | None:
         """Add one batched step; return the n-step transitions now complete, or None.
 
         Args:
@@ -58,9 +65,16 @@ class NStepWindow:
             terminated, done: [E] team flags of the step.
         """
         step = TensorDict(
-            {"observation": observation, "action": action, "reward": reward,
-             "next_observation": next_observation, "terminated": terminated, "done": done},
-            batch_size=[action.shape[0]])
+            {
+                "observation": observation,
+                "action": action,
+                "reward": reward,
+                "next_observation": next_observation,
+                "terminated": terminated,
+                "done": done,
+            },
+            batch_size=[action.shape[0]],
+        )
         if self._window is None:
             self._window = step.unsqueeze(0).expand(self.n, *step.batch_size).clone()
         self._window[self._count % self.n] = step
@@ -80,23 +94,24 @@ class NStepWindow:
         # alive[k]: no episode end strictly before step k.
         ended_before = torch.cumsum(done.long(), dim=0) - done.long()
         alive = ended_before == 0
-        last = torch.where(done.any(dim=0), done.long().argmax(dim=0), torch.full_like(done[0], n - 1,
-                                                                                       dtype=torch.long))
+        last = torch.where(
+            done.any(dim=0), done.long().argmax(dim=0), torch.full_like(done[0], n - 1, dtype=torch.long)
+        )
         horizon = last + 1  # K per env
         envs = torch.arange(num_envs, device=device)
         k = torch.arange(n, device=device, dtype=torch.float32)[:, None]
-        discounts = (self.gamma ** k) * alive  # [n, E]
+        discounts = (self.gamma**k) * alive  # [n, E]
         reward = (window["reward"] * discounts[..., None]).sum(dim=0)  # [E, A]
         final_terminated = terminated[last, envs]
         steps = horizon.float()
-        bootstrap = torch.where(final_terminated, torch.zeros_like(steps), self.gamma ** steps)
+        bootstrap = torch.where(final_terminated, torch.zeros_like(steps), self.gamma**steps)
         # Cue counts of the observations o_t .. o_(t+K-1), and of o_(t+K) if terminal.
         cues = window["observation", "vector"][..., CUE_COLUMNS]  # [n, E, A, 3]
-        p_discounts = (self.pavlovian_gamma ** k) * alive
+        p_discounts = (self.pavlovian_gamma**k) * alive
         cue_counts = (cues * p_discounts[..., None, None]).sum(dim=0)
         next_observation = window["next_observation"][last, envs]
         terminal_cues = next_observation["vector"][..., CUE_COLUMNS]
-        p_tail = self.pavlovian_gamma ** steps
+        p_tail = self.pavlovian_gamma**steps
         cue_counts = cue_counts + (final_terminated.float() * p_tail)[:, None, None] * terminal_cues
         pavlovian_discount = torch.where(final_terminated, torch.zeros_like(steps), p_tail)
         first = window[0]

@@ -267,9 +267,9 @@ class BatchedLocalization:
         """What each agent would observe after each of its actions, the others staying.
 
         The one-step model of known kinematics: agent k's successor cell under action a is
-        exact (blocked moves stay), and its observation there is rendered from the map, with
-        the arrival's cue events, the team PEB with k moved, and the mean position
-        estimate (no noise is drawn, so the env's random stream is untouched).
+        exact (a blocked move stays, like hovering), and its observation there is rendered
+        from the map, with the arrival's cue events, the team PEB with k moved, and the mean
+        position estimate (no noise is drawn, so the env's random stream is untouched).
 
         Returns:
             TensorDict [E, 5, A]: entry (e, a, k) is agent k's observation after action a.
@@ -277,7 +277,6 @@ class BatchedLocalization:
         e, a, n = self.num_envs, self.num_agents, NUM_ACTIONS
         cell = self.cell
         successor = self._successor.view(-1, n)[cell]  # [E, A, 5]
-        blocked = self._blocked.view(-1, n)[cell]
         # Worlds (e, action, k): env e with agent k moved by the action: [E, 5, A(k), A].
         worlds = cell[:, None, None, :].expand(e, n, a, a).clone()
         mover = torch.arange(a, device=self.device)
@@ -291,11 +290,11 @@ class BatchedLocalization:
         events = torch.cat([entered, own[..., _LOS:_LOS + 1] < 0.5], dim=-1)  # [E, 5, A, 3]
         world_events = torch.zeros(e, n, a, a, 3, dtype=torch.bool, device=self.device)
         world_events[:, :, mover, mover] = events
-        world_collided = torch.zeros(e, n, a, a, dtype=torch.bool, device=self.device)
-        world_collided[:, :, mover, mover] = blocked.permute(0, 2, 1)
+        # A blocked move leaves the agent where hovering does, with the same observation.
+        no_collision = torch.zeros(e * n * a, a, dtype=torch.bool, device=self.device)
         peb = self._peb_and_contribution(flat)[0]
         steps = (self.steps + 1)[:, None, None].expand(e, n, a).reshape(-1)
-        observation = self._observe(flat, features, world_collided.view(-1, a),
+        observation = self._observe(flat, features, no_collision,
                                     world_events.view(-1, a, 3), peb, steps, noise=False)
         picked = {key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
                   for key, value in observation.items()}

@@ -18,19 +18,33 @@ from pavrl.training.config import NetworkConfig
 class ObservationEncoder(nn.Module):
     """CNN over the local patch plus an MLP over [CNN features, vector]: one latent per agent."""
 
-    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int,
-                 config: NetworkConfig) -> None:
+    def __init__(
+        self, num_agents: int, patch_size: int, num_vector_features: int, config: NetworkConfig
+    ) -> None:
         super().__init__()
         c1, c2 = config.conv_channels
         self.conv = MultiAgentConvNet(
-            n_agents=num_agents, centralized=False, share_params=config.share_parameters,
-            in_features=4, num_cells=[c1, c2], kernel_sizes=3, strides=[1, 2], paddings=[1, 1],
-            activation_class=nn.ReLU)
+            n_agents=num_agents,
+            centralized=False,
+            share_params=config.share_parameters,
+            in_features=4,
+            num_cells=[c1, c2],
+            kernel_sizes=3,
+            strides=[1, 2],
+            paddings=[1, 1],
+            activation_class=nn.ReLU,
+        )
         side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
         self.mlp = MultiAgentMLP(
-            n_agent_inputs=c2 * side * side + num_vector_features, n_agent_outputs=config.latent,
-            n_agents=num_agents, centralized=False, share_params=config.share_parameters,
-            depth=1, num_cells=config.hidden, activation_class=nn.ReLU)
+            n_agent_inputs=c2 * side * side + num_vector_features,
+            n_agent_outputs=config.latent,
+            n_agents=num_agents,
+            centralized=False,
+            share_params=config.share_parameters,
+            depth=1,
+            num_cells=config.hidden,
+            activation_class=nn.ReLU,
+        )
         self.latent_size = config.latent
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
@@ -48,16 +62,29 @@ class AgentNetwork(nn.Module):
     ``forward(patch, vector)`` returns ``(q [..., A, 5], v_pavlovian [..., A])``.
     """
 
-    def __init__(self, num_agents: int, patch_size: int, num_vector_features: int, num_actions: int,
-                 config: NetworkConfig, detach_pavlovian: bool = True) -> None:
+    def __init__(
+        self,
+        num_agents: int,
+        patch_size: int,
+        num_vector_features: int,
+        num_actions: int,
+        config: NetworkConfig,
+        detach_pavlovian: bool = True,
+    ) -> None:
         super().__init__()
         self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config)
 
         def head(outputs: int) -> MultiAgentMLP:
             return MultiAgentMLP(
-                n_agent_inputs=config.latent, n_agent_outputs=outputs, n_agents=num_agents,
-                centralized=False, share_params=config.share_parameters, depth=1,
-                num_cells=config.hidden, activation_class=nn.ReLU)
+                n_agent_inputs=config.latent,
+                n_agent_outputs=outputs,
+                n_agents=num_agents,
+                centralized=False,
+                share_params=config.share_parameters,
+                depth=1,
+                num_cells=config.hidden,
+                activation_class=nn.ReLU,
+            )
 
         self.value = head(1)
         self.advantage = head(num_actions)

@@ -37,8 +37,12 @@ class CheckpointError(ValueError):
 
 
 def library_versions() -> dict[str, str]:
-    return {"pavrl": str(pavrl.__version__), "torch": str(torch.__version__),
-            "torchrl": str(torchrl.__version__), "tensordict": str(tensordict.__version__)}
+    return {
+        "pavrl": str(pavrl.__version__),
+        "torch": str(torch.__version__),
+        "torchrl": str(torchrl.__version__),
+        "tensordict": str(tensordict.__version__),
+    }
 
 
 def save_checkpoint(payload: dict[str, Any], path: str | Path) -> Path:
@@ -66,7 +70,9 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
     try:
         data = torch.load(path, map_location=map_location, weights_only=True)
     except Exception as error:  # noqa: BLE001 - any unreadable file is reported the same way
-        raise CheckpointError(f"{path}: not a readable checkpoint ({type(error).__name__}: {error})") from None
+        raise CheckpointError(
+            f"{path}: not a readable checkpoint ({type(error).__name__}: {error})"
+        ) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a pavrl checkpoint")
     if data.get("version") != VERSION:

@@ -230,11 +230,15 @@ def validate(config: Config, where: str) -> Config:
             raise ConfigError(f"{where}: {key} = {value!r} is outside the allowed range [{lo}, {hi}]")
     for channels in config.agent.network.conv_channels:
         if channels < 1:
-            raise ConfigError(f"{where}: agent.network.conv_channels = "
-                              f"{list(config.agent.network.conv_channels)}: channels must be >= 1")
+            raise ConfigError(
+                f"{where}: agent.network.conv_channels = "
+                f"{list(config.agent.network.conv_channels)}: channels must be >= 1"
+            )
     if config.agent.exploration.floor > config.agent.exploration.start:
-        raise ConfigError(f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
-                          f"agent.exploration.start = {config.agent.exploration.start}")
+        raise ConfigError(
+            f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
+            f"agent.exploration.start = {config.agent.exploration.start}"
+        )
     if not config.train.name or "/" in config.train.name:
         raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")
     return config

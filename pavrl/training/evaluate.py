@@ -29,8 +29,13 @@ from pavrl.training.config import AgentConfig, Config, ConfigError, config_from_
 class InferenceAgent:
     """A trained team's greedy policy: argmax over Q + w_P * B_P."""
 
-    def __init__(self, network: AgentNetwork, pavlovian_weight: float, config: Config | None = None,
-                 observation_shapes: dict | None = None) -> None:
+    def __init__(
+        self,
+        network: AgentNetwork,
+        pavlovian_weight: float,
+        config: Config | None = None,
+        observation_shapes: dict | None = None,
+    ) -> None:
         self.network = network.eval()
         self.pavlovian_weight = pavlovian_weight
         self.config = config
@@ -41,7 +46,9 @@ class InferenceAgent:
         """Greedy actions [E, A] for observations [E] (and successor observations [E, 5, A])."""
         q, _ = self.network(observation["patch"], observation["vector"])
         if successors is not None and self.pavlovian_weight:
-            values = self.network.pavlovian_value(self.network.encoder(successors["patch"], successors["vector"]))
+            values = self.network.pavlovian_value(
+                self.network.encoder(successors["patch"], successors["vector"])
+            )
             q = q + self.pavlovian_weight * pavlovian_bias(values)
         return q.argmax(dim=-1)
 
@@ -52,8 +59,14 @@ class InferenceAgent:
 
 def _network_from(agent_config: AgentConfig, shapes: dict) -> AgentNetwork:
     num_agents, _, patch_size, _ = shapes["patch"]
-    return AgentNetwork(num_agents, patch_size, shapes["vector"][-1], NUM_ACTIONS, agent_config.network,
-                        detach_pavlovian=agent_config.pavlovian.detach_encoder)
+    return AgentNetwork(
+        num_agents,
+        patch_size,
+        shapes["vector"][-1],
+        NUM_ACTIONS,
+        agent_config.network,
+        detach_pavlovian=agent_config.pavlovian.detach_encoder,
+    )
 
 
 def load_agent(path: str | Path, device: str | torch.device = "cpu") -> InferenceAgent:
@@ -74,31 +87,44 @@ def load_agent(path: str | Path, device: str | torch.device = "cpu") -> Inferenc
 
 def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:
     """Raise CheckpointError when the agent's observation shapes do not fit ``engine``'s."""
-    want = {"patch": [engine.num_agents, 4, engine.patch_size, engine.patch_size],
-            "vector": [engine.num_agents, engine.num_vector_features]}
+    want = {
+        "patch": [engine.num_agents, 4, engine.patch_size, engine.patch_size],
+        "vector": [engine.num_agents, engine.num_vector_features],
+    }
     if agent.observation_shapes != want:
         raise CheckpointError(
             f"{source}: the checkpoint's observations {agent.observation_shapes} do not fit map "
-            f"'{engine.map.name}' with this task's options {want}")
+            f"'{engine.map.name}' with this task's options {want}"
+        )
 
 
 @torch.no_grad()
-def evaluate_greedy(agent: Any, grid_map: GridMap, task: LocalizationConfig, episodes: int, seed: int = 0,
-                    device: str | torch.device = "cpu", pavlovian_weight: float | None = None,
-                    record: bool = False) -> dict[str, Any]:
+def evaluate_greedy(
+    agent: Any,
+    grid_map: GridMap,
+    task: LocalizationConfig,
+    episodes: int,
+    seed: int = 0,
+    device: str | torch.device = "cpu",
+    pavlovian_weight: float | None = None,
+    record: bool = False,
+) -> dict[str, Any]:
     """Run ``episodes`` greedy episodes at once; return the summary (and trajectories if ``record``).
 
     ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
     (0: the instrumental values alone).
     """
     network = agent.network
-    weight = agent.config.pavlovian.weight if isinstance(agent.config, AgentConfig) else agent.pavlovian_weight
+    weight = (
+        agent.config.pavlovian.weight if isinstance(agent.config, AgentConfig) else agent.pavlovian_weight
+    )
     if pavlovian_weight is not None:
         weight = pavlovian_weight
     policy = InferenceAgent(network, weight)
     was_training = network.training
-    engine = BatchedLocalization(grid_map, num_envs=episodes, device=device, seed=seed, config=task,
-                                 auto_reset=False)
+    engine = BatchedLocalization(
+        grid_map, num_envs=episodes, device=device, seed=seed, config=task, auto_reset=False
+    )
     observation = engine.reset()["observation"]
     finished = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.zeros(episodes, dtype=torch.long, device=device)

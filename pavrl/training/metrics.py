@@ -59,8 +59,17 @@ class MetricsLogger:
         self._recent.append(int(row["success"]))
         if self._tensorboard is not None:
             step = row["episode"]
-            for key in ("success", "episode_steps", "team_return", "instrumental_return", "cue_return",
-                        "final_peb_m", "collisions", "gps_denied_steps", "temperature"):
+            for key in (
+                "success",
+                "episode_steps",
+                "team_return",
+                "instrumental_return",
+                "cue_return",
+                "final_peb_m",
+                "collisions",
+                "gps_denied_steps",
+                "temperature",
+            ):
                 self._tensorboard.add_scalar(f"charts/{key}", row[key], step)
             for key in ("loss_instrumental", "loss_pavlovian"):
                 self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)

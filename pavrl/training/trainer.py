@@ -44,8 +44,9 @@ def make_replay(config: Config, device: torch.device) -> ReplayBuffer:
     train = config.train
     storage = LazyTensorStorage(train.buffer_size, device=device)
     if train.prioritized:
-        return TensorDictPrioritizedReplayBuffer(alpha=0.6, beta=0.4, priority_key="td_error",
-                                                 storage=storage, batch_size=train.batch_size)
+        return TensorDictPrioritizedReplayBuffer(
+            alpha=0.6, beta=0.4, priority_key="td_error", storage=storage, batch_size=train.batch_size
+        )
     return ReplayBuffer(storage=storage, batch_size=train.batch_size)
 
 
@@ -61,15 +62,23 @@ class Trainer:
         self.run_dir = Path(run_dir) if run_dir else Path(train.runs_dir) / train.name
         torch.manual_seed(train.seed)
         self.grid_map = resolve_map(config.env.map)
-        self.engine = BatchedLocalization(self.grid_map, num_envs=config.env.num_envs, device=self.device,
-                                          seed=train.seed, config=config.env.task)
-        self.agent = PavlovianAgent(self.engine.num_agents, self.engine.patch_size,
-                                    self.engine.num_vector_features, config.agent).to(self.device)
+        self.engine = BatchedLocalization(
+            self.grid_map,
+            num_envs=config.env.num_envs,
+            device=self.device,
+            seed=train.seed,
+            config=config.env.task,
+        )
+        self.agent = PavlovianAgent(
+            self.engine.num_agents, self.engine.patch_size, self.engine.num_vector_features, config.agent
+        ).to(self.device)
         self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
         self.replay = make_replay(config, self.device)
         dqn, pav = config.agent.dqn, config.agent.pavlovian
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
-        self.cues = CueAssociation(pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device)
+        self.cues = CueAssociation(
+            pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
+        )
         self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
         # Counters.
@@ -104,8 +113,14 @@ class Trainer:
                 nxt = out["next"]
                 self.env_steps += 1
                 # 3. Store n-step transitions.
-                transitions = self.window.push(self.observation, actions, nxt["reward", "instrumental"],
-                                               nxt["observation"], nxt["terminated"], nxt["done"])
+                transitions = self.window.push(
+                    self.observation,
+                    actions,
+                    nxt["reward", "instrumental"],
+                    nxt["observation"],
+                    nxt["terminated"],
+                    nxt["done"],
+                )
                 if transitions is not None:
                     self.replay.extend(transitions)
                 # 4. Associate cues with what follows them, during the cue phase.
@@ -132,9 +147,14 @@ class Trainer:
                 now = time.perf_counter()
                 if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
                     rate = (self.env_steps - steps_at_start) * cfg.env.num_envs / (now - started)
-                    print(f"\r[{cfg.train.name}] episode {self.episodes}/{cfg.train.episodes}  "
-                          f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  "
-                          f"{rate:,.0f} env-steps/s", end="", file=sys.stderr, flush=True)
+                    print(
+                        f"\r[{cfg.train.name}] episode {self.episodes}/{cfg.train.episodes}  "
+                        f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  "
+                        f"{rate:,.0f} env-steps/s",
+                        end="",
+                        file=sys.stderr,
+                        flush=True,
+                    )
                     last_print = now
         finally:
             logger.close()
@@ -156,8 +176,13 @@ class Trainer:
     def _fresh_accumulators(self) -> dict[str, torch.Tensor]:
         e = self.config.env.num_envs
         zeros = lambda: torch.zeros(e, device=self.device)  # noqa: E731
-        return {"instrumental": zeros(), "cue": zeros(), "collisions": zeros(), "gps_denied_steps": zeros(),
-                "nlos_steps": zeros()}
+        return {
+            "instrumental": zeros(),
+            "cue": zeros(),
+            "collisions": zeros(),
+            "gps_denied_steps": zeros(),
+            "nlos_steps": zeros(),
+        }
 
     def _accumulate(self, nxt: TensorDict) -> None:
         acc = self._episode
@@ -179,18 +204,28 @@ class Trainer:
             success = bool(nxt["terminated"][e])
             steps = int(nxt["info", "steps"][e])
             acc = {k: float(v[e]) for k, v in self._episode.items()}
-            rows.append({
-                "episode": self.episodes, "env_steps": self.env_steps * self.config.env.num_envs,
-                "steps_to_mission": steps if success else "", "success": int(success), "episode_steps": steps,
-                "team_return": acc["instrumental"] + acc["cue"], "instrumental_return": acc["instrumental"],
-                "cue_return": acc["cue"], "final_peb_m": float(nxt["info", "peb"][e]),
-                "collisions": int(acc["collisions"]), "gps_denied_steps": int(acc["gps_denied_steps"]),
-                "nlos_steps": int(acc["nlos_steps"]), "temperature": tau,
-                "loss_instrumental": self._losses["instrumental"] / count,
-                "loss_pavlovian": self._losses["pavlovian"] / count,
-                "cue_value_gate": cue_values[0], "cue_value_gps_denied": cue_values[1],
-                "cue_value_nlos": cue_values[2],
-            })
+            rows.append(
+                {
+                    "episode": self.episodes,
+                    "env_steps": self.env_steps * self.config.env.num_envs,
+                    "steps_to_mission": steps if success else "",
+                    "success": int(success),
+                    "episode_steps": steps,
+                    "team_return": acc["instrumental"] + acc["cue"],
+                    "instrumental_return": acc["instrumental"],
+                    "cue_return": acc["cue"],
+                    "final_peb_m": float(nxt["info", "peb"][e]),
+                    "collisions": int(acc["collisions"]),
+                    "gps_denied_steps": int(acc["gps_denied_steps"]),
+                    "nlos_steps": int(acc["nlos_steps"]),
+                    "temperature": tau,
+                    "loss_instrumental": self._losses["instrumental"] / count,
+                    "loss_pavlovian": self._losses["pavlovian"] / count,
+                    "cue_value_gate": cue_values[0],
+                    "cue_value_gps_denied": cue_values[1],
+                    "cue_value_nlos": cue_values[2],
+                }
+            )
             for v in self._episode.values():
                 v[e] = 0.0
         self._losses = {"instrumental": 0.0, "pavlovian": 0.0, "count": 0}
@@ -201,22 +236,36 @@ class Trainer:
         """Checkpoint the whole run (after a greedy evaluation that scores it)."""
         score = None
         if self.config.train.eval_episodes:
-            report = evaluate_greedy(self.agent, self.grid_map, self.config.env.task,
-                                     self.config.train.eval_episodes, seed=self.config.train.seed + 2,
-                                     device=self.device)
+            report = evaluate_greedy(
+                self.agent,
+                self.grid_map,
+                self.config.env.task,
+                self.config.train.eval_episodes,
+                seed=self.config.train.seed + 2,
+                device=self.device,
+            )
             score = report["success_rate"] - 1e-3 * report["mean_steps"]
         payload = {
             "config": to_dict(self.config),
-            "observation_shapes": {"patch": list(self.observation["patch"].shape[1:]),
-                                   "vector": list(self.observation["vector"].shape[1:])},
+            "observation_shapes": {
+                "patch": list(self.observation["patch"].shape[1:]),
+                "vector": list(self.observation["vector"].shape[1:]),
+            },
             "agent": self.agent.training_state(),
             "cues": self.cues.state_dict(),
-            "counters": {"episodes": self.episodes, "env_steps": self.env_steps,
-                         "update_credit": self.update_credit},
+            "counters": {
+                "episodes": self.episodes,
+                "env_steps": self.env_steps,
+                "update_credit": self.update_credit,
+            },
             "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
             "engine": self.engine.state_dict(),
-            "collector": {"observation": self.observation.to_dict(), "episode": dict(self._episode),
-                          "window": self.window.state_dict(), "losses": dict(self._losses)},
+            "collector": {
+                "observation": self.observation.to_dict(),
+                "episode": dict(self._episode),
+                "window": self.window.state_dict(),
+                "losses": dict(self._losses),
+            },
         }
         if self.config.train.save_buffer:
             payload["replay"] = self.replay.state_dict()
@@ -246,7 +295,9 @@ class Trainer:
         trainer.generator.set_state(state["rng"]["agent"])
         trainer.engine.load_state_dict(state["engine"])
         collector = state["collector"]
-        trainer.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(trainer.device)
+        trainer.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(
+            trainer.device
+        )
         trainer._episode = {k: v.to(trainer.device) for k, v in collector["episode"].items()}
         trainer.window.load_state_dict(collector["window"])
         trainer._losses = dict(collector["losses"])

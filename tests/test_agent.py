@@ -1,0 +1,239 @@
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
+from pavrl.agents.cues import CueAssociation
+from pavrl.agents.nstep import NStepWindow
+from pavrl.envs import BatchedLocalization
+from pavrl.models.networks import AgentNetwork
+from pavrl.training.config import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
+
+A, P, F = 4, 11, 20
+
+
+def observations(batch, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict({"patch": torch.randint(0, 2, (batch, A, 4, P, P), dtype=torch.uint8, generator=g),
+                       "vector": torch.randn(batch, A, F, generator=g)}, batch_size=[batch])
+
+
+def test_network_shapes_and_gradients():
+    net = AgentNetwork(A, P, F, 5, NetworkConfig(), detach_pavlovian=True)
+    obs = observations(6)
+    q, v = net(obs["patch"], obs["vector"])
+    assert q.shape == (6, A, 5) and v.shape == (6, A)
+    q2, v2 = net(obs["patch"][:2, None].expand(2, 5, A, 4, P, P), obs["vector"][:2, None].expand(2, 5, A, F))
+    assert q2.shape == (2, 5, A, 5)
+    v.sum().backward()
+    assert all(p.grad is None for p in net.encoder.parameters()), "V_P is detached from the encoder"
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in net.pavlovian.parameters())
+    net.zero_grad()
+    attached = AgentNetwork(A, P, F, 5, NetworkConfig(), detach_pavlovian=False)
+    attached(obs["patch"], obs["vector"])[1].sum().backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in attached.encoder.parameters())
+    q.sum().backward()
+    assert all(p.grad is not None for p in net.advantage.parameters())
+
+
+def test_dueling_identity():
+    net = AgentNetwork(A, P, F, 5, NetworkConfig())
+    obs = observations(5)
+    latent = net.encoder(obs["patch"], obs["vector"])
+    q = net.q_values(latent)
+    value, advantage = net.value(latent), net.advantage(latent)
+    assert torch.allclose(q.mean(-1, keepdim=True), value, atol=1e-6)
+    assert torch.allclose(q - q.mean(-1, keepdim=True), advantage - advantage.mean(-1, keepdim=True), atol=1e-6)
+
+
+def test_separate_parameters_per_agent():
+    shared = AgentNetwork(A, P, F, 5, NetworkConfig(share_parameters=True))
+    own = AgentNetwork(A, P, F, 5, NetworkConfig(share_parameters=False))
+    count = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
+    assert count(own) == A * count(shared)
+    obs = observations(1)
+    same = TensorDict({"patch": obs["patch"][:, :1].expand(1, A, 4, P, P),
+                       "vector": obs["vector"][:, :1].expand(1, A, F)}, batch_size=[1])
+    q_shared, _ = shared(same["patch"], same["vector"])
+    q_own, _ = own(same["patch"], same["vector"])
+    assert torch.allclose(q_shared[0, 0], q_shared[0, 1])
+    assert not torch.allclose(q_own[0, 0], q_own[0, 1])
+
+
+def batch_of(n, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return TensorDict({
+        "observation": observations(n, seed),
+        "next_observation": observations(n, seed + 1),
+        "action": torch.randint(0, 5, (n, A), generator=g),
+        "reward": torch.randn(n, A, generator=g),
+        "bootstrap_discount": torch.tensor([0.9, 0.0, 0.81] * (n // 3) + [0.9] * (n % 3)),
+        "cue_counts": torch.rand(n, A, 3, generator=g),
+        "pavlovian_discount": torch.full((n,), 0.7),
+    }, batch_size=[n])
+
+
+def test_double_dqn_and_pavlovian_targets_by_hand():
+    agent = PavlovianAgent(A, P, F, AgentConfig())
+    with torch.no_grad():  # make the target network differ from the online one
+        for p in agent.target_network.parameters():
+            p.add_(0.1 * torch.randn_like(p))
+    batch = batch_of(6)
+    cue_values = torch.tensor([5.0, -5.0, -2.0])
+    target, pavlovian_target = agent.targets(batch, cue_values)
+    nxt = batch["next_observation"]
+    for b in range(6):
+        q_online, _ = agent.network(nxt["patch"][b:b + 1], nxt["vector"][b:b + 1])
+        q_target, v_target = agent.target_network(nxt["patch"][b:b + 1], nxt["vector"][b:b + 1])
+        for k in range(A):
+            best = int(q_online[0, k].argmax())
+            y = batch["reward"][b, k] + batch["bootstrap_discount"][b] * q_target[0, k, best]
+            assert float(target[b, k]) == pytest.approx(float(y), abs=1e-5)
+            y_p = (batch["cue_counts"][b, k] * cue_values).sum() + 0.7 * v_target[0, k]
+            assert float(pavlovian_target[b, k]) == pytest.approx(float(y_p), abs=1e-5)
+    # Double DQN differs from the max of the target network when they disagree.
+    q_target, _ = agent.target_network(nxt["patch"], nxt["vector"])
+    greedy_target = batch["reward"] + batch["bootstrap_discount"][:, None] * q_target.max(-1).values
+    assert (greedy_target >= target - 1e-6).all()
+
+
+def test_update_changes_parameters_and_soft_target():
+    agent = PavlovianAgent(A, P, F, AgentConfig())
+    before = [p.clone() for p in agent.network.parameters()]
+    target_before = [p.clone() for p in agent.target_network.parameters()]
+    losses = agent.update(batch_of(6), torch.tensor([5.0, -5.0, -2.0]))
+    assert torch.isfinite(losses["instrumental"]) and torch.isfinite(losses["pavlovian"])
+    assert any(not torch.equal(a, b) for a, b in zip(before, agent.network.parameters(), strict=True))
+    tau = agent.config.dqn.tau
+    for old, new, online in zip(target_before, agent.target_network.parameters(), agent.network.parameters(),
+                                strict=True):
+        assert torch.allclose(new, old + tau * (online - old), atol=1e-6)
+
+
+def test_pavlovian_bias_is_zero_for_hover_and_blocked_and_moves_probabilities(paper_map):
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    engine.reset()
+    # Agent 2 steps left to (1, 16), next to the west wall: its "left" is blocked.
+    obs = engine.step(torch.tensor([[4, 2, 4, 4], [4, 2, 4, 4]]))["observation"]
+    successors = engine.successor_observations()
+    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features,
+                           AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
+    q, bias = agent.action_preferences(obs, successors)
+    assert torch.equal(bias[..., 4], torch.zeros_like(bias[..., 4]))
+    blocked = engine._blocked.view(-1, 5)[engine.cell]  # [E, A, 5]
+    assert blocked.any()
+    assert torch.equal(bias[blocked], torch.zeros_like(bias[blocked]))
+    assert bias.abs().sum() > 0
+    tau = 0.5
+    with_bias = torch.softmax((q + bias) / tau, -1)
+    without = torch.softmax(q / tau, -1)
+    assert not torch.allclose(with_bias, without)
+    # A state-only term (the same for every action) cancels in the softmax.
+    assert torch.allclose(torch.softmax((q + 3.0) / tau, -1), without, atol=1e-6)
+
+
+def test_bias_reads_successor_values():
+    values = torch.tensor([[1.0, 2.0, 3.0, 4.0, 10.0]]).T[None].expand(1, 5, 2)  # [E, 5, A]
+    bias = pavlovian_bias(values)
+    assert bias.shape == (1, 2, 5)
+    assert bias[0, 0].tolist() == [-9.0, -8.0, -7.0, -6.0, 0.0]
+
+
+def test_temperature_schedule_matches_the_paper():
+    assert temperature(0, 1.0, 0.999, 0.08) == 1.0
+    assert temperature(2400, 1.0, 0.999, 0.08) == pytest.approx(0.999**2400)
+    assert temperature(2400, 1.0, 0.999, 0.08) == pytest.approx(0.0907, abs=1e-4)
+    assert temperature(10_000, 1.0, 0.999, 0.08) == 0.08
+
+
+def _obs(batch, cues, value):
+    vector = torch.zeros(batch, 1, F)
+    vector[..., 5:8] = torch.tensor(cues, dtype=torch.float32)
+    vector[..., 0] = value
+    return TensorDict({"patch": torch.zeros(batch, 1, 4, P, P, dtype=torch.uint8), "vector": vector},
+                      batch_size=[batch])
+
+
+def test_nstep_window_returns_by_hand():
+    window = NStepWindow(n=3, gamma=0.5, pavlovian_gamma=0.25)
+    f = torch.tensor([False])
+    steps = [  # (obs cues, reward, next obs cues, terminated, done)
+        ([0, 0, 1], 1.0, [1, 0, 0], False, False),
+        ([1, 0, 0], 2.0, [0, 0, 0], False, False),
+        ([0, 0, 0], 4.0, [0, 1, 1], True, True),
+        ([0, 0, 0], 8.0, [0, 0, 1], False, False),  # next episode
+    ]
+    out = []
+    for t, (cues, reward, next_cues, term, done) in enumerate(steps):
+        result = window.push(_obs(1, cues, t), torch.zeros(1, 1, dtype=torch.long), torch.tensor([[reward]]),
+                             _obs(1, next_cues, t + 1), torch.tensor([term]), torch.tensor([done]) | f)
+        out.append(result)
+    assert out[0] is None and out[1] is None
+    first = out[2]  # starts at step 0: three steps, terminated at the third
+    assert float(first["reward"][0, 0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
+    assert float(first["bootstrap_discount"][0]) == 0.0
+    assert float(first["next_observation", "vector"][0, 0, 0]) == 3  # the terminal observation
+    # Cues of o0, o1, o2 discounted by 0.25^k, plus the terminal o3 at 0.25^3.
+    expected = torch.tensor([0, 0, 1]) + 0.25 * torch.tensor([1, 0, 0]) + 0.25**3 * torch.tensor([0, 1, 1])
+    assert torch.allclose(first["cue_counts"][0, 0], expected.float())
+    assert float(first["pavlovian_discount"][0]) == 0.0
+    second = out[3]  # starts at step 1: cut at the episode end after two steps
+    assert float(second["reward"][0, 0]) == pytest.approx(2 + 0.5 * 4)
+    assert float(second["bootstrap_discount"][0]) == 0.0
+
+
+def test_nstep_window_bootstraps_when_not_terminal():
+    window = NStepWindow(n=2, gamma=0.9, pavlovian_gamma=0.5)
+    for t in range(3):
+        result = window.push(_obs(1, [0, 0, 0], t), torch.zeros(1, 1, dtype=torch.long),
+                             torch.tensor([[1.0]]), _obs(1, [0, 0, 0], t + 1), torch.tensor([False]),
+                             torch.tensor([t == 2]))
+    assert float(result["reward"][0, 0]) == pytest.approx(1.9)
+    assert float(result["bootstrap_discount"][0]) == pytest.approx(0.81)  # truncation still bootstraps
+    assert float(result["next_observation", "vector"][0, 0, 0]) == 3
+
+
+def test_cue_values_converge_on_a_synthetic_stream():
+    torch.manual_seed(0)
+    config = CueConfig(mode="learned", horizon=1, learning_rate=0.05, baseline_rate=0.05)
+    learner = CueAssociation(config, num_envs=64, num_agents=2, gamma=0.9, device=torch.device("cpu"))
+    outcome_of = torch.tensor([3.0, -2.0, 0.0])
+    for _ in range(3000):
+        kind = torch.multinomial(torch.tensor([0.3, 0.3, 0.4]), 128, replacement=True).view(64, 2)
+        cues = torch.zeros(64, 2, 3)
+        cues[kind == 0, 0] = 1.0  # gate
+        cues[kind == 1, 1] = 1.0  # GPS-denied; kind 2: no cue
+        reward = outcome_of[kind] + 0.5 * torch.randn(64, 2)
+        learner.observe(cues, reward, torch.zeros(64, dtype=torch.bool))
+    mean = 0.3 * 3.0 + 0.3 * -2.0
+    values = learner.values()
+    assert float(values[0]) == pytest.approx(3.0 - mean, abs=0.15)
+    assert float(values[1]) == pytest.approx(-2.0 - mean, abs=0.15)
+    assert float(values[2]) == 0.0
+    assert float(learner.baseline) == pytest.approx(mean, abs=0.15)
+
+
+def test_cue_outcomes_are_discounted_returns_cut_at_episode_end():
+    config = CueConfig(mode="learned", horizon=3, learning_rate=1.0, baseline_rate=1e-8)
+    learner = CueAssociation(config, num_envs=1, num_agents=1, gamma=0.5, device=torch.device("cpu"))
+    no = torch.zeros(1, 1, 3)
+    gate = torch.tensor([[[1.0, 0.0, 0.0]]])
+    learner.observe(gate, torch.tensor([[1.0]]), torch.tensor([False]))
+    learner.observe(no, torch.tensor([[2.0]]), torch.tensor([False]))
+    assert float(learner.weights[0]) == 0.0  # the outcome is not complete yet
+    learner.observe(no, torch.tensor([[4.0]]), torch.tensor([False]))
+    assert float(learner.weights[0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
+    fresh = CueAssociation(config, num_envs=1, num_agents=1, gamma=0.5, device=torch.device("cpu"))
+    fresh.observe(gate, torch.tensor([[1.0]]), torch.tensor([False]))
+    fresh.observe(no, torch.tensor([[2.0]]), torch.tensor([True]))  # cut by the episode's end
+    assert float(fresh.weights[0]) == pytest.approx(2.0)
+
+
+def test_fixed_cue_values_are_the_papers():
+    learner = CueAssociation(CueConfig(mode="fixed"), 2, 2, 0.99, torch.device("cpu"))
+    assert learner.values().tolist() == [5.0, -5.0, -2.0]
+    learner.observe(torch.ones(2, 2, 3), torch.ones(2, 2), torch.zeros(2, dtype=torch.bool))
+    assert learner.values().tolist() == [5.0, -5.0, -2.0]
+    assert math.isclose(float(learner.weights.abs().sum()), 0.0)
