@@ -70,6 +70,12 @@ def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:
             raise ValueError(f"{where}: {path!r} must be an integer, got {value!r}")
         return value
     if hint is float:
+        if isinstance(value, str):
+            # YAML 1.1 reads 1e-3 (no dot) as a string; accept what Python reads as a number.
+            try:
+                value = float(value)
+            except ValueError:
+                raise ValueError(f"{where}: {path!r} must be a number, got {value!r}") from None
         if isinstance(value, bool) or not isinstance(value, (int, float)):
             raise ValueError(f"{where}: {path!r} must be a number, got {value!r}")
         if math.isnan(value):

@@ -1,0 +1,168 @@
+import csv
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+
+from pavrl.training.checkpoint import CheckpointError, load_checkpoint
+from pavrl.training.config import (DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults)
+from pavrl.training.evaluate import evaluate_greedy, load_agent
+from pavrl.training.metrics import EPISODE_COLUMNS
+from pavrl.training.trainer import Trainer
+
+ROOT = Path(__file__).resolve().parents[1]
+SMOKE = ROOT / "configs" / "smoke.yaml"
+
+
+def smoke_config(tmp_path, *overrides):
+    return load_config(SMOKE, [f"train.runs_dir={tmp_path}", *overrides])
+
+
+def run_cli(*args, cwd=ROOT):
+    return subprocess.run([sys.executable, str(ROOT / "train.py"), *map(str, args)], capture_output=True,
+                          text=True, cwd=cwd, timeout=300)
+
+
+def test_default_yaml_documents_every_key_at_its_default():
+    text = (ROOT / "configs" / "default.yaml").read_text()
+    assert text.strip() == (DEFAULT_YAML_HEADER + render_defaults()).strip()
+    assert load_config(ROOT / "configs" / "default.yaml") == Config()
+    for name in ("paper_instrumental", "paper_pavlovian", "smoke"):
+        load_config(ROOT / "configs" / f"{name}.yaml")
+    assert load_config(ROOT / "configs" / "paper_instrumental.yaml").agent.pavlovian.weight == 0.0
+
+
+@pytest.mark.parametrize("overrides, message", [
+    (["agent.dqn.lrr=1"], "unknown key 'agent.dqn.lrr'; did you mean 'lr'"),
+    (["train.episodes=many"], "'train.episodes' must be an integer, got 'many'"),
+    (["agent.dqn.gamma=1.5"], "agent.dqn.gamma = 1.5 is outside the allowed range [0.0, 1.0]"),
+    (["agent.dqn"], "malformed override 'agent.dqn'"),
+    (["=3"], "malformed override"),
+    (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
+])
+def test_bad_configs_are_named(overrides, message):
+    with pytest.raises(ConfigError) as info:
+        load_config(SMOKE, overrides)
+    assert message in str(info.value)
+    assert "smoke.yaml" in str(info.value) or str(info.value).startswith("malformed override")
+
+
+def test_unknown_key_in_a_file_names_the_file(tmp_path):
+    path = tmp_path / "bad.yaml"
+    path.write_text("train:\n  episodez: 3\n")
+    with pytest.raises(ConfigError, match=r"bad.yaml: unknown key 'train.episodez'; did you mean 'episodes'"):
+        load_config(path)
+
+
+def test_train_writes_a_complete_run_and_evaluates(tmp_path):
+    config = smoke_config(tmp_path)
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    assert (run_dir / "config.yaml").exists()
+    assert load_config(run_dir / "config.yaml") == config
+    with (run_dir / "metrics.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert tuple(rows[0]) == EPISODE_COLUMNS
+    assert [int(r["episode"]) for r in rows] == list(range(1, len(rows) + 1))
+    assert len(rows) >= config.train.episodes
+    assert list((run_dir / "tensorboard").iterdir())
+    names = {p.name for p in (run_dir / "checkpoints").iterdir()}
+    assert {"last.pt", "best.pt"} <= names
+    assert len([n for n in names if n.startswith("ckpt_")]) <= config.train.keep_checkpoints
+    # The checkpoint holds plain data only.
+    state = torch.load(run_dir / "checkpoints" / "last.pt", weights_only=True)
+    assert state["counters"]["episodes"] == trainer.episodes
+    # Inference without training machinery gives the trained agent's greedy actions.
+    agent = load_agent(run_dir / "checkpoints" / "last.pt")
+    assert not hasattr(agent, "optimizer")
+    observation = trainer.engine.reset()["observation"]
+    successors = trainer.engine.successor_observations()
+    assert torch.equal(agent.act(observation, successors), trainer.agent.act(observation, successors, None))
+    report = evaluate_greedy(agent, trainer.grid_map, config.env.task, episodes=3)
+    assert set(report) >= {"success_rate", "mean_steps", "mean_final_peb_m", "mean_collisions",
+                           "mean_gps_denied_steps"}
+
+
+def test_resume_continues_counters_curves_and_parameters(tmp_path):
+    config = smoke_config(tmp_path, "train.episodes=8", "train.save_buffer=true", "train.eval_episodes=0")
+    first = Trainer(config)
+    first.train()
+    saved = load_checkpoint(first.run_dir)
+    resumed = Trainer.resume(first.run_dir, {"train.episodes": 16})
+    for name, tensor in resumed.agent.network.state_dict().items():
+        assert torch.equal(tensor, saved["agent"]["network"][name]), name
+    assert resumed.episodes == saved["counters"]["episodes"] >= 8
+    assert resumed.agent.updates == saved["agent"]["updates"]
+    assert len(resumed.replay) == len(first.replay)
+    resumed.train()
+    assert resumed.episodes >= 16
+    with (first.run_dir / "metrics.csv").open() as handle:
+        episodes = [int(r["episode"]) for r in csv.DictReader(handle)]
+    assert episodes == list(range(1, len(episodes) + 1)), "the curve continues without gaps or repeats"
+    # An uninterrupted run of the same length ends with the same parameters.
+    straight = Trainer(smoke_config(tmp_path / "straight", "train.episodes=16", "train.save_buffer=true",
+                                    "train.eval_episodes=0", "train.checkpoint_every=8"))
+    straight.train()
+    for (name, a), b in zip(straight.agent.network.state_dict().items(),
+                            resumed.agent.network.state_dict().values(), strict=True):
+        assert torch.allclose(a, b, atol=1e-6), name
+
+
+def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
+    result = run_cli("--config", SMOKE, f"train.runs_dir={tmp_path}")
+    assert result.returncode == 0, result.stderr
+    checkpoint = tmp_path / "smoke" / "checkpoints" / "best.pt"
+    png = tmp_path / "trajectories.png"
+    result = run_cli("--evaluate", checkpoint, "--episodes", 2, "--render", png)
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "smoke" / "eval.json").read_text())
+    assert report["episodes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
+    assert png.read_bytes()[:4] == b"\x89PNG"
+    result = run_cli("--evaluate", checkpoint, "--episodes", 1, "--pavlovian-weight", 0,
+                     "--out", tmp_path / "no_bias.json")
+    assert json.loads((tmp_path / "no_bias.json").read_text())["pavlovian_weight"] == 0.0
+
+
+@pytest.mark.parametrize("args, message", [
+    (["--config", "configs/smoke.yaml", "agent.dqn.lrr=1"], "did you mean 'lr'"),
+    (["--config", "configs/smoke.yaml", "env.map=atlantis"], "map file not found"),
+    (["--config", "configs/smoke.yaml", "agent.dqn.gamma=-1"], "outside the allowed range"),
+    (["--config", "configs/nope.yaml"], "config file not found"),
+    (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
+    (["--resume", "runs/does_not_exist"], "run folder not found"),
+])
+def test_cli_bad_input_exits_2_without_traceback(args, message):
+    result = run_cli(*args)
+    assert result.returncode == 2
+    assert message in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_cli_rejects_corrupted_and_unfitting_checkpoints(tmp_path):
+    corrupted = tmp_path / "broken.pt"
+    corrupted.write_bytes(b"not a checkpoint at all")
+    result = run_cli("--evaluate", corrupted)
+    assert result.returncode == 2 and "not a readable checkpoint" in result.stderr
+    config = smoke_config(tmp_path)
+    Trainer(config).train()
+    three_agents = tmp_path / "three.txt"
+    three_agents.write_text("#######\n#1.2.3#\n#....T#\n#######\n")
+    result = run_cli("--evaluate", tmp_path / "smoke" / "checkpoints" / "last.pt", f"env.map={three_agents}")
+    assert result.returncode == 2 and "do not fit" in result.stderr
+    with pytest.raises(CheckpointError):
+        load_checkpoint(tmp_path / "nothing_here")
+
+
+def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
+    config = smoke_config(tmp_path, "train.episodes=8", "train.eval_episodes=0")
+    trainer = Trainer(config)
+    trainer.train()
+    good = (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes()
+    result = run_cli("--resume", tmp_path / "smoke", "train.episodes=16", "env.task.collision_penalty=1e38",
+                     "agent.dqn.huber_delta=1e9")
+    assert result.returncode == 1, result.stderr
+    assert "non-finite loss" in result.stderr and "Traceback" not in result.stderr
+    assert (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes() == good
