@@ -29,6 +29,26 @@ EPISODE_COLUMNS: tuple[str, ...] = (
 )
 
 
+#: Columns of evaluations.csv: one row per greedy evaluation (at each checkpoint).
+EVALUATION_COLUMNS: tuple[str, ...] = (
+    "episode",  # finished training episodes at the evaluation
+    "env_steps",  # training env steps at the evaluation
+    "success_rate",  # fraction of greedy episodes that localized the target
+    "mean_steps",  # mean greedy episode length (max_steps where the mission failed)
+    "mean_final_peb_m",
+    "mean_collisions",
+    "mean_gps_denied_steps",
+)
+
+
+def _kept_rows(path: Path, resume_rows: int) -> list[dict]:
+    """Rows of a CSV up to episode ``resume_rows`` (all rows written before a checkpoint)."""
+    if not resume_rows or not path.exists():
+        return []
+    with path.open(newline="") as handle:
+        return [r for r in csv.DictReader(handle) if int(r["episode"]) <= resume_rows]
+
+
 class MetricsLogger:
     """Appends rows to ``<run>/metrics.csv`` and scalars to ``<run>/tensorboard``.
 
@@ -38,14 +58,17 @@ class MetricsLogger:
 
     def __init__(self, run_dir: Path, resume_rows: int = 0) -> None:
         self.path = run_dir / "metrics.csv"
-        rows: list[dict] = []
-        if resume_rows and self.path.exists():
-            with self.path.open(newline="") as handle:
-                rows = [r for r in csv.DictReader(handle) if int(r["episode"]) <= resume_rows]
+        rows = _kept_rows(self.path, resume_rows)
         self._file = self.path.open("w", newline="")
         self._writer = csv.DictWriter(self._file, fieldnames=EPISODE_COLUMNS)
         self._writer.writeheader()
         self._writer.writerows(rows)
+        evaluations = run_dir / "evaluations.csv"
+        kept = _kept_rows(evaluations, resume_rows)
+        self._eval_file = evaluations.open("w", newline="")
+        self._eval_writer = csv.DictWriter(self._eval_file, fieldnames=EVALUATION_COLUMNS)
+        self._eval_writer.writeheader()
+        self._eval_writer.writerows(kept)
         self._recent = deque((int(r["success"]) for r in rows[-50:]), maxlen=50)
         try:
             from torch.utils.tensorboard import SummaryWriter
@@ -54,8 +77,16 @@ class MetricsLogger:
         except ImportError:  # tensorboard is a dependency; tolerate its absence
             self._tensorboard = None
 
+    def log_evaluation(self, row: dict) -> None:
+        self._eval_writer.writerow({k: row[k] for k in EVALUATION_COLUMNS})
+        self._eval_file.flush()
+        if self._tensorboard is not None:
+            self._tensorboard.add_scalar("eval/success_rate", row["success_rate"], row["episode"])
+            self._tensorboard.add_scalar("eval/mean_steps", row["mean_steps"], row["episode"])
+
     def log_episode(self, row: dict) -> None:
         self._writer.writerow(row)
+        self._file.flush()
         self._recent.append(int(row["success"]))
         if self._tensorboard is not None:
             step = row["episode"]
@@ -81,5 +112,6 @@ class MetricsLogger:
 
     def close(self) -> None:
         self._file.close()
+        self._eval_file.close()
         if self._tensorboard is not None:
             self._tensorboard.close()

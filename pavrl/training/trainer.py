@@ -142,7 +142,7 @@ class Trainer:
                         self._update()
                 # 7. Checkpoint (and evaluate) every checkpoint_every episodes.
                 if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes:
-                    self.save()
+                    self.save(logger)
                     next_checkpoint += cfg.train.checkpoint_every
                 now = time.perf_counter()
                 if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
@@ -232,8 +232,8 @@ class Trainer:
         return rows
 
     # ------------------------------------------------------------------ checkpoints
-    def save(self) -> Path:
-        """Checkpoint the whole run (after a greedy evaluation that scores it)."""
+    def save(self, logger: MetricsLogger | None = None) -> Path:
+        """Checkpoint the whole run, after a greedy evaluation that scores it (logged to evaluations.csv)."""
         score = None
         if self.config.train.eval_episodes:
             report = evaluate_greedy(
@@ -245,6 +245,14 @@ class Trainer:
                 device=self.device,
             )
             score = report["success_rate"] - 1e-3 * report["mean_steps"]
+            if logger is not None:
+                logger.log_evaluation(
+                    {
+                        "episode": self.episodes,
+                        "env_steps": self.env_steps * self.config.env.num_envs,
+                        **report,
+                    }
+                )
         payload = {
             "config": to_dict(self.config),
             "observation_shapes": {
