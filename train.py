@@ -78,10 +78,10 @@ def main(argv: list[str] | None = None) -> int:
 
 def _evaluate(args: argparse.Namespace) -> int:
     from pavrl.envs.engine import BatchedLocalization
+    from pavrl.envs.maps import map_from_spec
     from pavrl.envs.show import save_figure
     from pavrl.training.config import config_from_dict, parse_override, to_dict
     from pavrl.training.evaluate import check_fits, evaluate_greedy, load_agent, write_report
-    from pavrl.training.trainer import resolve_map
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
@@ -101,7 +101,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             node = node.setdefault(part, {})
         node[leaf] = value
     config = config_from_dict(tree, f"{args.evaluate} with {' '.join(args.overrides) or 'no overrides'}")
-    grid_map = resolve_map(config.env.map)
+    grid_map = map_from_spec(config.env.map)
     probe = BatchedLocalization(grid_map, num_envs=1, config=config.env.task)
     check_fits(agent, probe, str(args.evaluate))
     report = evaluate_greedy(

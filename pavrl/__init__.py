@@ -6,3 +6,12 @@ from pavrl.envs.gym_env import register as _register_gymnasium
 __version__ = "0.1.0"
 
 _register_gymnasium()
+
+
+def __getattr__(name: str):
+    # Lazy, so that `import pavrl` stays light (torchrl takes seconds to import).
+    if name == "load_agent":
+        from pavrl.training.evaluate import load_agent
+
+        return load_agent
+    raise AttributeError(f"module 'pavrl' has no attribute {name!r}")

@@ -29,19 +29,28 @@ ROOT = Path(__file__).resolve().parents[1]
 COMPETENT = 0.9
 
 
-def run_one(condition: str, seed: int, out: Path, episodes: int | None, eval_every: int,
-            extra: list[str]) -> dict:
+def run_one(
+    condition: str, seed: int, out: Path, episodes: int | None, eval_every: int, extra: list[str]
+) -> dict:
     name = f"{condition}_seed{seed}"
     run_dir = out / "runs" / name
-    overrides = [f"train.seed={seed}", f"train.name={name}", f"train.runs_dir={out / 'runs'}",
-                 f"train.checkpoint_every={eval_every}", "train.eval_episodes=4", "train.progress_seconds=0",
-                 *extra]
+    overrides = [
+        f"train.seed={seed}",
+        f"train.name={name}",
+        f"train.runs_dir={out / 'runs'}",
+        f"train.checkpoint_every={eval_every}",
+        "train.eval_episodes=4",
+        "train.progress_seconds=0",
+        *extra,
+    ]
     if episodes is not None:
         overrides.append(f"train.episodes={episodes}")
     config = load_config(ROOT / "configs" / f"{condition}.yaml", overrides)
     timing_file = run_dir / "wall_clock.json"
     try:
-        done = load_checkpoint(run_dir)["counters"]["episodes"] >= config.train.episodes and timing_file.exists()
+        done = (
+            load_checkpoint(run_dir)["counters"]["episodes"] >= config.train.episodes and timing_file.exists()
+        )
     except CheckpointError:
         done = False
     if not done:
@@ -49,8 +58,12 @@ def run_one(condition: str, seed: int, out: Path, episodes: int | None, eval_eve
         Trainer(config).train()
         timing_file.write_text(json.dumps({"seconds": time.perf_counter() - started}))
         print(f"{name}: {json.loads(timing_file.read_text())['seconds']:.0f} s", flush=True)
-    return {"run_dir": run_dir, "seconds": json.loads(timing_file.read_text())["seconds"],
-            "episodes": config.train.episodes, "max_steps": config.env.task.max_steps}
+    return {
+        "run_dir": run_dir,
+        "seconds": json.loads(timing_file.read_text())["seconds"],
+        "episodes": config.train.episodes,
+        "max_steps": config.env.task.max_steps,
+    }
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -98,7 +111,7 @@ def plot(summaries: list[dict], path: Path, window: int) -> None:
         smooth = np.array([np.convolve(c, kernel, mode="valid") for c in curves])
         x = np.arange(window, length + 1)
         mean = smooth.mean(axis=0)
-        line, = ax.plot(x, mean, label=f"{summary['condition']} ({summary['seeds']} seeds)")
+        (line,) = ax.plot(x, mean, label=f"{summary['condition']} ({summary['seeds']} seeds)")
         ax.fill_between(x, smooth.min(axis=0), smooth.max(axis=0), color=line.get_color(), alpha=0.2)
     ax.set_xlabel("episode")
     ax.set_ylabel(f"steps to accomplish the mission ({window}-episode mean)")
@@ -112,24 +125,32 @@ def plot(summaries: list[dict], path: Path, window: int) -> None:
 
 
 def markdown(summaries: list[dict]) -> str:
-    lines = ["| condition | seeds | runs competent | median episodes to competence (per seed) | "
-             "final greedy steps (per seed) | GPS-denied agent-steps / episode | collisions / episode | "
-             "wall-clock per run (s) |", "|---|---:|---:|---|---|---:|---:|---:|"]
+    lines = [
+        "| condition | seeds | runs competent | median episodes to competence (per seed) | "
+        "final greedy steps (per seed) | GPS-denied agent-steps / episode | collisions / episode | "
+        "wall-clock per run (s) |",
+        "|---|---:|---:|---|---|---:|---:|---:|",
+    ]
     for s in summaries:
         per_seed = ", ".join("-" if c is None else str(c) for c in s["episodes_to_competence"])
         finals = ", ".join(f"{v:.0f}" for v in s["final_greedy_steps"])
         lines.append(
-            f"| {s['condition']} | {s['seeds']} | {s['competent_runs']} | {s['median_episodes_to_competence']} "
+            f"| {s['condition']} | {s['seeds']} | {s['competent_runs']} "
+            f"| {s['median_episodes_to_competence']} "
             f"({per_seed}) | {statistics.mean(s['final_greedy_steps']):.1f} ({finals}) | "
             f"{s['mean_gps_denied_steps_per_episode']:.1f} | {s['mean_collisions_per_episode']:.1f} | "
-            f"{statistics.mean(s['wall_clock_s']):.0f} |")
+            f"{statistics.mean(s['wall_clock_s']):.0f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--conditions", nargs="+",
-                        default=["paper_instrumental", "paper_pavlovian", "paper_pavlovian_fixed"])
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--conditions", nargs="+", default=["paper_instrumental", "paper_pavlovian", "paper_pavlovian_fixed"]
+    )
     parser.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2, 3, 4])
     parser.add_argument("--episodes", type=int, default=None, help="override every config's train.episodes")
     parser.add_argument("--eval-every", type=int, default=20, help="episodes between greedy evaluations")
@@ -140,14 +161,17 @@ def main() -> None:
     args.out.mkdir(parents=True, exist_ok=True)
     summaries = []
     for condition in args.conditions:
-        runs = [run_one(condition, seed, args.out, args.episodes, args.eval_every, args.overrides)
-                for seed in args.seeds]
+        runs = [
+            run_one(condition, seed, args.out, args.episodes, args.eval_every, args.overrides)
+            for seed in args.seeds
+        ]
         summaries.append(summarize(condition, runs))
     plot(summaries, args.out / "learning_curves.png", args.window)
     table = markdown(summaries)
     (args.out / "summary.md").write_text(table)
-    (args.out / "summary.json").write_text(json.dumps(
-        [{k: v for k, v in s.items() if k != "curves"} for s in summaries], indent=2))
+    (args.out / "summary.json").write_text(
+        json.dumps([{k: v for k, v in s.items() if k != "curves"} for s in summaries], indent=2)
+    )
     print(table)
 
 

@@ -16,8 +16,13 @@ A, P, F = 4, 11, 20
 
 def observations(batch, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return TensorDict({"patch": torch.randint(0, 2, (batch, A, 4, P, P), dtype=torch.uint8, generator=g),
-                       "vector": torch.randn(batch, A, F, generator=g)}, batch_size=[batch])
+    return TensorDict(
+        {
+            "patch": torch.randint(0, 2, (batch, A, 4, P, P), dtype=torch.uint8, generator=g),
+            "vector": torch.randn(batch, A, F, generator=g),
+        },
+        batch_size=[batch],
+    )
 
 
 def test_network_shapes_and_gradients():
@@ -45,7 +50,9 @@ def test_dueling_identity():
     q = net.q_values(latent)
     value, advantage = net.value(latent), net.advantage(latent)
     assert torch.allclose(q.mean(-1, keepdim=True), value, atol=1e-6)
-    assert torch.allclose(q - q.mean(-1, keepdim=True), advantage - advantage.mean(-1, keepdim=True), atol=1e-6)
+    assert torch.allclose(
+        q - q.mean(-1, keepdim=True), advantage - advantage.mean(-1, keepdim=True), atol=1e-6
+    )
 
 
 def test_separate_parameters_per_agent():
@@ -54,8 +61,10 @@ def test_separate_parameters_per_agent():
     count = lambda m: sum(p.numel() for p in m.parameters())  # noqa: E731
     assert count(own) == A * count(shared)
     obs = observations(1)
-    same = TensorDict({"patch": obs["patch"][:, :1].expand(1, A, 4, P, P),
-                       "vector": obs["vector"][:, :1].expand(1, A, F)}, batch_size=[1])
+    same = TensorDict(
+        {"patch": obs["patch"][:, :1].expand(1, A, 4, P, P), "vector": obs["vector"][:, :1].expand(1, A, F)},
+        batch_size=[1],
+    )
     q_shared, _ = shared(same["patch"], same["vector"])
     q_own, _ = own(same["patch"], same["vector"])
     assert torch.allclose(q_shared[0, 0], q_shared[0, 1])
@@ -64,15 +73,18 @@ def test_separate_parameters_per_agent():
 
 def batch_of(n, seed=0):
     g = torch.Generator().manual_seed(seed)
-    return TensorDict({
-        "observation": observations(n, seed),
-        "next_observation": observations(n, seed + 1),
-        "action": torch.randint(0, 5, (n, A), generator=g),
-        "reward": torch.randn(n, A, generator=g),
-        "bootstrap_discount": torch.tensor([0.9, 0.0, 0.81] * (n // 3) + [0.9] * (n % 3)),
-        "cue_counts": torch.rand(n, A, 3, generator=g),
-        "pavlovian_discount": torch.full((n,), 0.7),
-    }, batch_size=[n])
+    return TensorDict(
+        {
+            "observation": observations(n, seed),
+            "next_observation": observations(n, seed + 1),
+            "action": torch.randint(0, 5, (n, A), generator=g),
+            "reward": torch.randn(n, A, generator=g),
+            "bootstrap_discount": torch.tensor([0.9, 0.0, 0.81] * (n // 3) + [0.9] * (n % 3)),
+            "cue_counts": torch.rand(n, A, 3, generator=g),
+            "pavlovian_discount": torch.full((n,), 0.7),
+        },
+        batch_size=[n],
+    )
 
 
 def test_double_dqn_and_pavlovian_targets_by_hand():
@@ -85,8 +97,8 @@ def test_double_dqn_and_pavlovian_targets_by_hand():
     target, pavlovian_target = agent.targets(batch, cue_values)
     nxt = batch["next_observation"]
     for b in range(6):
-        q_online, _ = agent.network(nxt["patch"][b:b + 1], nxt["vector"][b:b + 1])
-        q_target, v_target = agent.target_network(nxt["patch"][b:b + 1], nxt["vector"][b:b + 1])
+        q_online, _ = agent.network(nxt["patch"][b : b + 1], nxt["vector"][b : b + 1])
+        q_target, v_target = agent.target_network(nxt["patch"][b : b + 1], nxt["vector"][b : b + 1])
         for k in range(A):
             best = int(q_online[0, k].argmax())
             y = batch["reward"][b, k] + batch["bootstrap_discount"][b] * q_target[0, k, best]
@@ -107,8 +119,9 @@ def test_update_changes_parameters_and_soft_target():
     assert torch.isfinite(losses["instrumental"]) and torch.isfinite(losses["pavlovian"])
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.network.parameters(), strict=True))
     tau = agent.config.dqn.tau
-    for old, new, online in zip(target_before, agent.target_network.parameters(), agent.network.parameters(),
-                                strict=True):
+    for old, new, online in zip(
+        target_before, agent.target_network.parameters(), agent.network.parameters(), strict=True
+    ):
         assert torch.allclose(new, old + tau * (online - old), atol=1e-6)
 
 
@@ -118,8 +131,12 @@ def test_pavlovian_bias_is_zero_for_hover_and_blocked_and_moves_probabilities(pa
     # Agent 2 steps left to (1, 16), next to the west wall: its "left" is blocked.
     obs = engine.step(torch.tensor([[4, 2, 4, 4], [4, 2, 4, 4]]))["observation"]
     successors = engine.successor_observations()
-    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features,
-                           AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
+    agent = PavlovianAgent(
+        engine.num_agents,
+        engine.patch_size,
+        engine.num_vector_features,
+        AgentConfig(pavlovian=PavlovianConfig(weight=1.0)),
+    )
     q, bias = agent.action_preferences(obs, successors)
     assert torch.equal(bias[..., 4], torch.zeros_like(bias[..., 4]))
     blocked = engine._blocked.view(-1, 5)[engine.cell]  # [E, A, 5]
@@ -152,8 +169,9 @@ def _obs(batch, cues, value):
     vector = torch.zeros(batch, 1, F)
     vector[..., 5:8] = torch.tensor(cues, dtype=torch.float32)
     vector[..., 0] = value
-    return TensorDict({"patch": torch.zeros(batch, 1, 4, P, P, dtype=torch.uint8), "vector": vector},
-                      batch_size=[batch])
+    return TensorDict(
+        {"patch": torch.zeros(batch, 1, 4, P, P, dtype=torch.uint8), "vector": vector}, batch_size=[batch]
+    )
 
 
 def test_nstep_window_returns_by_hand():
@@ -167,8 +185,14 @@ def test_nstep_window_returns_by_hand():
     ]
     out = []
     for t, (cues, reward, next_cues, term, done) in enumerate(steps):
-        result = window.push(_obs(1, cues, t), torch.zeros(1, 1, dtype=torch.long), torch.tensor([[reward]]),
-                             _obs(1, next_cues, t + 1), torch.tensor([term]), torch.tensor([done]) | f)
+        result = window.push(
+            _obs(1, cues, t),
+            torch.zeros(1, 1, dtype=torch.long),
+            torch.tensor([[reward]]),
+            _obs(1, next_cues, t + 1),
+            torch.tensor([term]),
+            torch.tensor([done]) | f,
+        )
         out.append(result)
     assert out[0] is None and out[1] is None
     first = out[2]  # starts at step 0: three steps, terminated at the third
@@ -187,9 +211,14 @@ def test_nstep_window_returns_by_hand():
 def test_nstep_window_bootstraps_when_not_terminal():
     window = NStepWindow(n=2, gamma=0.9, pavlovian_gamma=0.5)
     for t in range(3):
-        result = window.push(_obs(1, [0, 0, 0], t), torch.zeros(1, 1, dtype=torch.long),
-                             torch.tensor([[1.0]]), _obs(1, [0, 0, 0], t + 1), torch.tensor([False]),
-                             torch.tensor([t == 2]))
+        result = window.push(
+            _obs(1, [0, 0, 0], t),
+            torch.zeros(1, 1, dtype=torch.long),
+            torch.tensor([[1.0]]),
+            _obs(1, [0, 0, 0], t + 1),
+            torch.tensor([False]),
+            torch.tensor([t == 2]),
+        )
     assert float(result["reward"][0, 0]) == pytest.approx(1.9)
     assert float(result["bootstrap_discount"][0]) == pytest.approx(0.81)  # truncation still bootstraps
     assert float(result["next_observation", "vector"][0, 0, 0]) == 3

@@ -8,7 +8,7 @@ import pytest
 import torch
 
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
-from pavrl.training.config import (DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults)
+from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
 from pavrl.training.evaluate import evaluate_greedy, load_agent
 from pavrl.training.metrics import EPISODE_COLUMNS
 from pavrl.training.trainer import Trainer
@@ -22,8 +22,13 @@ def smoke_config(tmp_path, *overrides):
 
 
 def run_cli(*args, cwd=ROOT):
-    return subprocess.run([sys.executable, str(ROOT / "train.py"), *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, timeout=300)
+    return subprocess.run(
+        [sys.executable, str(ROOT / "train.py"), *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
 
 
 def test_default_yaml_documents_every_key_at_its_default():
@@ -35,14 +40,17 @@ def test_default_yaml_documents_every_key_at_its_default():
     assert load_config(ROOT / "configs" / "paper_instrumental.yaml").agent.pavlovian.weight == 0.0
 
 
-@pytest.mark.parametrize("overrides, message", [
-    (["agent.dqn.lrr=1"], "unknown key 'agent.dqn.lrr'; did you mean 'lr'"),
-    (["train.episodes=many"], "'train.episodes' must be an integer, got 'many'"),
-    (["agent.dqn.gamma=1.5"], "agent.dqn.gamma = 1.5 is outside the allowed range [0.0, 1.0]"),
-    (["agent.dqn"], "malformed override 'agent.dqn'"),
-    (["=3"], "malformed override"),
-    (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
-])
+@pytest.mark.parametrize(
+    "overrides, message",
+    [
+        (["agent.dqn.lrr=1"], "unknown key 'agent.dqn.lrr'; did you mean 'lr'"),
+        (["train.episodes=many"], "'train.episodes' must be an integer, got 'many'"),
+        (["agent.dqn.gamma=1.5"], "agent.dqn.gamma = 1.5 is outside the allowed range [0.0, 1.0]"),
+        (["agent.dqn"], "malformed override 'agent.dqn'"),
+        (["=3"], "malformed override"),
+        (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
+    ],
+)
 def test_bad_configs_are_named(overrides, message):
     with pytest.raises(ConfigError) as info:
         load_config(SMOKE, overrides)
@@ -82,8 +90,13 @@ def test_train_writes_a_complete_run_and_evaluates(tmp_path):
     successors = trainer.engine.successor_observations()
     assert torch.equal(agent.act(observation, successors), trainer.agent.act(observation, successors, None))
     report = evaluate_greedy(agent, trainer.grid_map, config.env.task, episodes=3)
-    assert set(report) >= {"success_rate", "mean_steps", "mean_final_peb_m", "mean_collisions",
-                           "mean_gps_denied_steps"}
+    assert set(report) >= {
+        "success_rate",
+        "mean_steps",
+        "mean_final_peb_m",
+        "mean_collisions",
+        "mean_gps_denied_steps",
+    }
 
 
 def test_resume_continues_counters_curves_and_parameters(tmp_path):
@@ -103,11 +116,19 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path):
         episodes = [int(r["episode"]) for r in csv.DictReader(handle)]
     assert episodes == list(range(1, len(episodes) + 1)), "the curve continues without gaps or repeats"
     # An uninterrupted run of the same length ends with the same parameters.
-    straight = Trainer(smoke_config(tmp_path / "straight", "train.episodes=16", "train.save_buffer=true",
-                                    "train.eval_episodes=0", "train.checkpoint_every=8"))
+    straight = Trainer(
+        smoke_config(
+            tmp_path / "straight",
+            "train.episodes=16",
+            "train.save_buffer=true",
+            "train.eval_episodes=0",
+            "train.checkpoint_every=8",
+        )
+    )
     straight.train()
-    for (name, a), b in zip(straight.agent.network.state_dict().items(),
-                            resumed.agent.network.state_dict().values(), strict=True):
+    for (name, a), b in zip(
+        straight.agent.network.state_dict().items(), resumed.agent.network.state_dict().values(), strict=True
+    ):
         assert torch.allclose(a, b, atol=1e-6), name
 
 
@@ -121,19 +142,23 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
     report = json.loads((tmp_path / "smoke" / "eval.json").read_text())
     assert report["episodes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
     assert png.read_bytes()[:4] == b"\x89PNG"
-    result = run_cli("--evaluate", checkpoint, "--episodes", 1, "--pavlovian-weight", 0,
-                     "--out", tmp_path / "no_bias.json")
+    result = run_cli(
+        "--evaluate", checkpoint, "--episodes", 1, "--pavlovian-weight", 0, "--out", tmp_path / "no_bias.json"
+    )
     assert json.loads((tmp_path / "no_bias.json").read_text())["pavlovian_weight"] == 0.0
 
 
-@pytest.mark.parametrize("args, message", [
-    (["--config", "configs/smoke.yaml", "agent.dqn.lrr=1"], "did you mean 'lr'"),
-    (["--config", "configs/smoke.yaml", "env.map=atlantis"], "map file not found"),
-    (["--config", "configs/smoke.yaml", "agent.dqn.gamma=-1"], "outside the allowed range"),
-    (["--config", "configs/nope.yaml"], "config file not found"),
-    (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
-    (["--resume", "runs/does_not_exist"], "run folder not found"),
-])
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--config", "configs/smoke.yaml", "agent.dqn.lrr=1"], "did you mean 'lr'"),
+        (["--config", "configs/smoke.yaml", "env.map=atlantis"], "map file not found"),
+        (["--config", "configs/smoke.yaml", "agent.dqn.gamma=-1"], "outside the allowed range"),
+        (["--config", "configs/nope.yaml"], "config file not found"),
+        (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
+        (["--resume", "runs/does_not_exist"], "run folder not found"),
+    ],
+)
 def test_cli_bad_input_exits_2_without_traceback(args, message):
     result = run_cli(*args)
     assert result.returncode == 2
@@ -161,8 +186,13 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
     trainer = Trainer(config)
     trainer.train()
     good = (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes()
-    result = run_cli("--resume", tmp_path / "smoke", "train.episodes=16", "env.task.collision_penalty=1e38",
-                     "agent.dqn.huber_delta=1e9")
+    result = run_cli(
+        "--resume",
+        tmp_path / "smoke",
+        "train.episodes=16",
+        "env.task.collision_penalty=1e38",
+        "agent.dqn.huber_delta=1e9",
+    )
     assert result.returncode == 1, result.stderr
     assert "non-finite loss" in result.stderr and "Traceback" not in result.stderr
     assert (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes() == good

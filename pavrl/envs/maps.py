@@ -135,6 +135,20 @@ def load_map(name_or_path: str | os.PathLike) -> GridMap:
                      name=path.stem)
 
 
+def map_from_spec(spec: str | os.PathLike) -> GridMap:
+    """A map from a name, a file path, or ``"generated:WxH:SEED"`` (see :func:`generate_map`)."""
+    text = str(spec)
+    if text.startswith("generated:"):
+        try:
+            _, size, seed = text.split(":")
+            width, height = (int(v) for v in size.lower().split("x"))
+            seed_value = int(seed)
+        except ValueError:
+            raise ValueError(f"map {text!r}: expected 'generated:WxH:SEED'") from None
+        return generate_map(width, height, seed=seed_value)
+    return load_map(text)
+
+
 def parse_map(text: str, source: str = "<string>", name: str = "custom") -> GridMap:
     """Parse the plain-text map format (see the module docstring) into a GridMap.
 

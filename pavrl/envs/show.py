@@ -19,7 +19,7 @@ import torch
 
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
-from pavrl.envs.maps import GridMap, generate_map, load_map
+from pavrl.envs.maps import GridMap, map_from_spec
 from pavrl.envs.policies import HoverPolicy, RandomPolicy, ShortestPathPolicy
 from pavrl.envs.render import AGENT_RGB, render_rgb
 
@@ -91,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     try:
-        grid_map = _map_from_argument(args.map)
+        grid_map = map_from_spec(args.map)
     except (ValueError, FileNotFoundError) as error:
         parser.error(str(error))
     out = Path(args.out)
@@ -106,17 +106,6 @@ def main(argv: list[str] | None = None) -> int:
     save_figure(grid_map, out, trail)
     print(f"wrote {out}")
     return 0
-
-
-def _map_from_argument(text: str) -> GridMap:
-    if text.startswith("generated:"):
-        try:
-            _, size, seed = text.split(":")
-            width, height = (int(v) for v in size.lower().split("x"))
-            return generate_map(width, height, seed=int(seed))
-        except ValueError as error:
-            raise ValueError(f"--map {text!r}: expected 'generated:WxH:SEED' ({error})") from None
-    return load_map(text)
 
 
 if __name__ == "__main__":

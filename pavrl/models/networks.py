@@ -15,6 +15,20 @@ from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 from pavrl.training.config import NetworkConfig
 
 
+def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig) -> MultiAgentMLP:
+    """One hidden ReLU layer of ``config.hidden`` units, per agent (shared or own parameters)."""
+    return MultiAgentMLP(
+        n_agent_inputs=inputs,
+        n_agent_outputs=outputs,
+        n_agents=num_agents,
+        centralized=False,
+        share_params=config.share_parameters,
+        depth=1,
+        num_cells=config.hidden,
+        activation_class=nn.ReLU,
+    )
+
+
 class ObservationEncoder(nn.Module):
     """CNN over the local patch plus an MLP over [CNN features, vector]: one latent per agent."""
 
@@ -35,16 +49,7 @@ class ObservationEncoder(nn.Module):
             activation_class=nn.ReLU,
         )
         side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
-        self.mlp = MultiAgentMLP(
-            n_agent_inputs=c2 * side * side + num_vector_features,
-            n_agent_outputs=config.latent,
-            n_agents=num_agents,
-            centralized=False,
-            share_params=config.share_parameters,
-            depth=1,
-            num_cells=config.hidden,
-            activation_class=nn.ReLU,
-        )
+        self.mlp = agent_mlp(c2 * side * side + num_vector_features, config.latent, num_agents, config)
         self.latent_size = config.latent
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
@@ -74,21 +79,9 @@ class AgentNetwork(nn.Module):
         super().__init__()
         self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config)
 
-        def head(outputs: int) -> MultiAgentMLP:
-            return MultiAgentMLP(
-                n_agent_inputs=config.latent,
-                n_agent_outputs=outputs,
-                n_agents=num_agents,
-                centralized=False,
-                share_params=config.share_parameters,
-                depth=1,
-                num_cells=config.hidden,
-                activation_class=nn.ReLU,
-            )
-
-        self.value = head(1)
-        self.advantage = head(num_actions)
-        self.pavlovian = head(1)
+        self.value = agent_mlp(config.latent, 1, num_agents, config)
+        self.advantage = agent_mlp(config.latent, num_actions, num_agents, config)
+        self.pavlovian = agent_mlp(config.latent, 1, num_agents, config)
         self.detach_pavlovian = detach_pavlovian
 
     def q_values(self, latent: torch.Tensor) -> torch.Tensor:

@@ -21,23 +21,11 @@ from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.cues import CueAssociation
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.envs.engine import BatchedLocalization
-from pavrl.envs.maps import GridMap, generate_map, load_map
+from pavrl.envs.maps import map_from_spec
 from pavrl.training.checkpoint import CheckpointManager, load_checkpoint
 from pavrl.training.config import Config, config_from_dict, save_config, to_dict
 from pavrl.training.evaluate import evaluate_greedy
 from pavrl.training.metrics import MetricsLogger
-
-
-def resolve_map(text: str) -> GridMap:
-    """A map from a config string: a name, a path, or ``generated:WxH:SEED``."""
-    if text.startswith("generated:"):
-        try:
-            _, size, seed = text.split(":")
-            width, height = (int(v) for v in size.lower().split("x"))
-        except ValueError:
-            raise ValueError(f"map {text!r}: expected 'generated:WxH:SEED'") from None
-        return generate_map(width, height, seed=int(seed))
-    return load_map(text)
 
 
 def make_replay(config: Config, device: torch.device) -> ReplayBuffer:
@@ -61,7 +49,7 @@ class Trainer:
         self.device = torch.device(train.device)
         self.run_dir = Path(run_dir) if run_dir else Path(train.runs_dir) / train.name
         torch.manual_seed(train.seed)
-        self.grid_map = resolve_map(config.env.map)
+        self.grid_map = map_from_spec(config.env.map)
         self.engine = BatchedLocalization(
             self.grid_map,
             num_envs=config.env.num_envs,
