@@ -266,3 +266,20 @@ def test_fixed_cue_values_are_the_papers():
     learner.observe(torch.ones(2, 2, 3), torch.ones(2, 2), torch.zeros(2, dtype=torch.bool))
     assert learner.values().tolist() == [5.0, -5.0, -2.0]
     assert math.isclose(float(learner.weights.abs().sum()), 0.0)
+
+
+def test_potential_based_shaping_adds_discounted_potential_difference():
+    plain = PavlovianAgent(A, P, F, AgentConfig())
+    shaped = PavlovianAgent(A, P, F, AgentConfig(pavlovian=PavlovianConfig(shaping=True)))
+    shaped.load_state_dict(plain.state_dict())
+    batch = batch_of(6)
+    cue_values = torch.tensor([5.0, -5.0, -2.0])
+    y_plain, _ = plain.targets(batch, cue_values)
+    y_shaped, _ = shaped.targets(batch, cue_values)
+    _, v_next = plain.target_network(batch["next_observation", "patch"], batch["next_observation", "vector"])
+    _, v_now = plain.target_network(batch["observation", "patch"], batch["observation", "vector"])
+    shaping = batch["bootstrap_discount"][:, None] * v_next - v_now
+    assert torch.allclose(y_shaped - y_plain, shaping, atol=1e-5)
+    # At termination (bootstrap discount 0) the potential of the terminal state is 0.
+    terminal = batch["bootstrap_discount"] == 0
+    assert torch.allclose((y_shaped - y_plain)[terminal], -v_now[terminal], atol=1e-5)

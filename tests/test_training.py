@@ -196,3 +196,13 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
     assert result.returncode == 1, result.stderr
     assert "non-finite loss" in result.stderr and "Traceback" not in result.stderr
     assert (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes() == good
+
+
+def test_prioritized_replay_trains_and_updates_priorities(tmp_path):
+    config = smoke_config(tmp_path, "train.prioritized=true", "train.episodes=8", "train.eval_episodes=0")
+    trainer = Trainer(config)
+    trainer.train()
+    assert trainer.agent.updates > 0
+    sampler = trainer.replay.sampler
+    priorities = torch.tensor([sampler._sum_tree[i] for i in range(len(trainer.replay))])
+    assert priorities.std() > 0, "priorities moved away from the uniform initial value"
