@@ -131,7 +131,8 @@ class Trainer:
                 # 7. Checkpoint (and evaluate) every checkpoint_every episodes.
                 if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes:
                     self.save(logger)
-                    next_checkpoint += cfg.train.checkpoint_every
+                    while next_checkpoint <= self.episodes:
+                        next_checkpoint += cfg.train.checkpoint_every
                 now = time.perf_counter()
                 if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
                     rate = (self.env_steps - steps_at_start) * cfg.env.num_envs / (now - started)
