@@ -140,6 +140,16 @@ agent:
     decay: 0.99
     # Lowest temperature (the paper: 0.08).
     floor: 0.08
+  # The learned transition model (an ensemble on the encoder's latent and the action).
+  model:
+    # Learn the model (from real one-step transitions, alongside the Q updates).
+    enabled: false
+    # Ensemble members.
+    members: 5
+    # Hidden width of each member's two hidden layers.
+    hidden: 128
+    # Adam learning rate of the model.
+    lr: 0.001
 # Budgets, replay and bookkeeping.
 train:
   # Run name: results go to ``<runs_dir>/<name>``.

@@ -28,6 +28,7 @@ from torch import nn
 
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
+from pavrl.models.world_model import TransitionEnsemble, model_inputs
 from pavrl.training.config import AgentConfig
 
 
@@ -69,12 +70,17 @@ class PavlovianAgent(nn.Module):
         pavlovian = list(self.network.pavlovian.parameters())
         pavlovian_ids = {id(p) for p in pavlovian}
         instrumental = [p for p in self.network.parameters() if id(p) not in pavlovian_ids]
-        self.optimizer = torch.optim.Adam(
-            [
-                {"params": instrumental, "lr": config.dqn.lr},
-                {"params": pavlovian, "lr": config.pavlovian.lr},
-            ]
-        )
+        groups = [
+            {"params": instrumental, "lr": config.dqn.lr},
+            {"params": pavlovian, "lr": config.pavlovian.lr},
+        ]
+        self.model: TransitionEnsemble | None = None
+        if config.model.enabled:
+            self.model = TransitionEnsemble(
+                config.network.latent, num_vector_features, config.model.hidden, config.model.members
+            )
+            groups.append({"params": list(self.model.parameters()), "lr": config.model.lr})
+        self.optimizer = torch.optim.Adam(groups)
         self.updates = 0
 
     # ------------------------------------------------------------------ acting
@@ -133,7 +139,8 @@ class PavlovianAgent(nn.Module):
     def losses(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
         """Instrumental and Pavlovian losses of a batch of n-step team transitions [B]."""
         obs = batch["observation"]
-        q, v_pavlovian = self.network(obs["patch"], obs["vector"])
+        latent = self.network.encoder(obs["patch"], obs["vector"])
+        q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
         q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
         target, pavlovian_target = self.targets(batch, cue_values)
         delta = self.config.dqn.huber_delta
@@ -142,16 +149,34 @@ class PavlovianAgent(nn.Module):
         if weights is not None:
             instrumental = instrumental * weights
         pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=delta)
-        return {
+        losses = {
             "instrumental": instrumental.mean(),
             "pavlovian": pavlovian,
             "td_error": (q_taken - target).detach().abs().amax(dim=-1),
         }
+        if self.model is not None:
+            done = batch["step_terminated"][:, None].expand_as(batch["action"])
+            inputs = model_inputs(latent, obs["patch"], obs["vector"])
+            model_loss, diagnostics = self.model.loss(
+                inputs, obs["vector"], batch["action"], batch["step_reward"], batch["step_next_vector"], done
+            )
+            losses["model"] = model_loss
+            losses["model_accuracy"] = diagnostics["accuracy"]
+        return losses
+
+    @torch.no_grad()
+    def state_prediction_error(
+        self, observation: TensorDict, action: torch.Tensor, next_vector: torch.Tensor
+    ) -> torch.Tensor:
+        """SPE [E, A] of real transitions under the current model (1 - p(observed move))."""
+        latent = self.network.encoder(observation["patch"], observation["vector"])
+        inputs = model_inputs(latent, observation["patch"], observation["vector"])
+        return self.model.state_prediction_error(inputs, action, next_vector)
 
     def update(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
         """One gradient step on both losses, then the target-network update."""
         losses = self.losses(batch, cue_values)
-        total = losses["instrumental"] + losses["pavlovian"]
+        total = losses["instrumental"] + losses["pavlovian"] + losses.get("model", 0.0)
         if not torch.isfinite(total):
             raise FloatingPointError(
                 f"non-finite loss at update {self.updates}: instrumental "
@@ -160,7 +185,7 @@ class PavlovianAgent(nn.Module):
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.config.dqn.grad_clip > 0:
-            nn.utils.clip_grad_norm_(self.network.parameters(), self.config.dqn.grad_clip)
+            nn.utils.clip_grad_norm_(self.parameters(), self.config.dqn.grad_clip)
         self.optimizer.step()
         self.updates += 1
         self._update_target()
@@ -178,15 +203,20 @@ class PavlovianAgent(nn.Module):
 
     # ------------------------------------------------------------------ state
     def training_state(self) -> dict:
-        return {
+        state = {
             "network": self.network.state_dict(),
             "target_network": self.target_network.state_dict(),
             "optimizer": self.optimizer.state_dict(),
             "updates": self.updates,
         }
+        if self.model is not None:
+            state["model"] = self.model.state_dict()
+        return state
 
     def load_training_state(self, state: dict) -> None:
         self.network.load_state_dict(state["network"])
         self.target_network.load_state_dict(state["target_network"])
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates = int(state["updates"])
+        if self.model is not None:
+            self.model.load_state_dict(state["model"])

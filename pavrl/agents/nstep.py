@@ -7,6 +7,8 @@ emits the transition that starts at the window's oldest step, with
   in the window (K <= n), per agent;
 * ``next_observation``: the observation after those K steps (the final one if the
   episode ended), and ``bootstrap_discount`` = gamma^K, or 0 if the episode terminated;
+* ``step_reward``, ``step_next_vector``, ``step_terminated``: the first step alone (one-step
+  data for the transition model);
 * ``cue_counts``: sum_k gamma_P^k x(o_(t+k)) of the cue events in the observations
   (arrival events), plus gamma_P^K x(o_(t+K)) when o_(t+K) is terminal, so that the
   Pavlovian target is cue_counts . v + pavlovian_discount * V_P(next_observation) for any
@@ -119,6 +121,10 @@ class NStepWindow:
             {
                 "observation": first["observation"],
                 "action": first["action"],
+                # The first step alone, for the transition model.
+                "step_reward": first["reward"],
+                "step_next_vector": first["next_observation", "vector"],
+                "step_terminated": first["terminated"],
                 "reward": reward,
                 "next_observation": next_observation,
                 "bootstrap_discount": bootstrap,

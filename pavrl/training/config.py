@@ -125,6 +125,20 @@ class ExplorationConfig:
 
 
 @dataclass(frozen=True)
+class ModelConfig:
+    """The learned transition model (an ensemble on the encoder's latent and the action)."""
+
+    #: Learn the model (from real one-step transitions, alongside the Q updates).
+    enabled: bool = False
+    #: Ensemble members.
+    members: int = 5
+    #: Hidden width of each member's two hidden layers.
+    hidden: int = 128
+    #: Adam learning rate of the model.
+    lr: float = 1e-3
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """The learning agent."""
 
@@ -132,6 +146,7 @@ class AgentConfig:
     dqn: DQNConfig = field(default_factory=DQNConfig)
     pavlovian: PavlovianConfig = field(default_factory=PavlovianConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
 
 
 @dataclass(frozen=True)
@@ -202,6 +217,9 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.exploration.decay": (1e-6, 1.0),
     "agent.exploration.floor": (1e-6, 1e6),
     "agent.network.hidden": (1, 65536),
+    "agent.model.members": (1, 64),
+    "agent.model.hidden": (1, 65536),
+    "agent.model.lr": (1e-8, 1.0),
     "agent.network.latent": (1, 65536),
     "train.episodes": (1, 10**9),
     "train.buffer_size": (1, 10**9),

@@ -26,6 +26,9 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "cue_value_gate",  # the agent's cue values (learned or fixed)
     "cue_value_gps_denied",
     "cue_value_nlos",
+    "spe",  # mean state prediction error of this episode's real transitions (empty: no model)
+    "loss_model",  # mean transition-model loss since the previous row (empty: no model)
+    "model_accuracy",  # mean move-outcome accuracy on the replayed batches since the previous row
 )
 
 
@@ -106,6 +109,9 @@ class MetricsLogger:
                 self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)
             for key in ("cue_value_gate", "cue_value_gps_denied", "cue_value_nlos"):
                 self._tensorboard.add_scalar(f"cues/{key[10:]}", row[key], step)
+            for key in ("spe", "loss_model", "model_accuracy"):
+                if row[key] != "":
+                    self._tensorboard.add_scalar(f"model/{key}", row[key], step)
 
     def recent_success(self) -> float:
         return sum(self._recent) / len(self._recent) if self._recent else 0.0

@@ -75,7 +75,7 @@ class Trainer:
         self.update_credit = 0.0
         self.observation: TensorDict | None = None
         self._episode = self._fresh_accumulators()
-        self._losses = {"instrumental": 0.0, "pavlovian": 0.0, "count": 0}
+        self._losses = self._fresh_losses()
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> Path:
@@ -117,8 +117,13 @@ class Trainer:
                     self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
                 else:
                     self.cues.frozen = True
-                # 5. Bookkeeping of finished episodes.
+                # 5. Bookkeeping of finished episodes (with the model's SPE on this real step).
                 self._accumulate(nxt)
+                if self.agent.model is not None:
+                    spe = self.agent.state_prediction_error(
+                        self.observation, actions, nxt["observation", "vector"]
+                    )
+                    self._episode["spe"] += spe.mean(dim=-1)
                 for row in self._finished_episodes(nxt, tau):
                     logger.log_episode(row)
                 self.observation = out["observation"]
@@ -159,13 +164,21 @@ class Trainer:
             self.replay.update_tensordict_priority(batch)
         self._losses["instrumental"] += losses["instrumental"].item()
         self._losses["pavlovian"] += losses["pavlovian"].item()
+        if "model" in losses:
+            self._losses["model"] += losses["model"].item()
+            self._losses["model_accuracy"] += losses["model_accuracy"].item()
         self._losses["count"] += 1
 
     # ------------------------------------------------------------------ episode metrics
+    @staticmethod
+    def _fresh_losses() -> dict[str, float]:
+        return {"instrumental": 0.0, "pavlovian": 0.0, "model": 0.0, "model_accuracy": 0.0, "count": 0}
+
     def _fresh_accumulators(self) -> dict[str, torch.Tensor]:
         e = self.config.env.num_envs
         zeros = lambda: torch.zeros(e, device=self.device)  # noqa: E731
         return {
+            "spe": zeros(),
             "instrumental": zeros(),
             "cue": zeros(),
             "collisions": zeros(),
@@ -187,6 +200,7 @@ class Trainer:
             return []
         rows = []
         cue_values = self.cues.values().tolist()
+        has_model = self.agent.model is not None
         count = max(1, self._losses["count"])
         for e in done.nonzero().squeeze(-1).tolist():
             self.episodes += 1
@@ -213,11 +227,14 @@ class Trainer:
                     "cue_value_gate": cue_values[0],
                     "cue_value_gps_denied": cue_values[1],
                     "cue_value_nlos": cue_values[2],
+                    "spe": acc["spe"] / steps if has_model else "",
+                    "loss_model": self._losses["model"] / count if has_model else "",
+                    "model_accuracy": self._losses["model_accuracy"] / count if has_model else "",
                 }
             )
             for v in self._episode.values():
                 v[e] = 0.0
-        self._losses = {"instrumental": 0.0, "pavlovian": 0.0, "count": 0}
+        self._losses = self._fresh_losses()
         return rows
 
     # ------------------------------------------------------------------ checkpoints

@@ -1,0 +1,58 @@
+import torch
+
+from pavrl.envs import BatchedLocalization
+from pavrl.models.networks import AgentNetwork
+from pavrl.models.world_model import TransitionEnsemble, displacement_class, model_inputs
+from pavrl.training.config import NetworkConfig
+
+
+def collect(engine, steps, generator):
+    obs, actions, next_vectors, rewards, dones = [], [], [], [], []
+    observation = engine.reset()["observation"]
+    for _ in range(steps):
+        action = torch.randint(0, 5, (engine.num_envs, engine.num_agents), generator=generator)
+        out = engine.step(action)
+        obs.append(observation)
+        actions.append(action)
+        next_vectors.append(out["next", "observation", "vector"])
+        rewards.append(out["next", "reward", "instrumental"])
+        dones.append(out["next", "terminated"][:, None].expand(-1, engine.num_agents))
+        observation = out["observation"]
+    stack = torch.cat
+    return (torch.cat([o["patch"] for o in obs]), torch.cat([o["vector"] for o in obs]), stack(actions),
+            stack(next_vectors), stack(rewards), stack(dones))
+
+
+def test_displacement_class_reads_the_collision_flag():
+    action = torch.tensor([0, 1, 3, 4])
+    next_vector = torch.zeros(4, 20)
+    next_vector[1, 8] = 1.0  # agent 1 collided
+    assert displacement_class(action, next_vector).tolist() == [0, 4, 3, 4]
+
+
+def test_model_learns_move_outcomes_to_99_percent(paper_map):
+    torch.manual_seed(0)
+    generator = torch.Generator().manual_seed(0)
+    engine = BatchedLocalization(paper_map, num_envs=16, seed=0)
+    encoder = AgentNetwork(4, 11, 20, 5, NetworkConfig()).encoder.requires_grad_(False)
+    train = collect(engine, 300, generator)
+    test = collect(BatchedLocalization(paper_map, num_envs=16, seed=1), 60, generator)
+
+    def inputs(patch, vector):
+        return model_inputs(encoder(patch, vector), patch, vector)
+
+    model = TransitionEnsemble(64, 20, hidden=128, members=5)
+    optimizer = torch.optim.Adam(model.parameters(), lr=2e-3)
+    train_inputs = inputs(train[0], train[1])
+    n = train_inputs.shape[0]
+    for _ in range(1500):
+        i = torch.randint(0, n, (256,), generator=generator)
+        loss, _ = model.loss(train_inputs[i], train[1][i], train[2][i], train[4][i], train[3][i], train[5][i])
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    test_inputs = inputs(test[0], test[1])
+    _, diagnostics = model.loss(test_inputs, test[1], test[2], test[4], test[3], test[5])
+    assert float(diagnostics["accuracy"]) >= 0.99
+    spe = model.state_prediction_error(test_inputs, test[2], test[3])
+    assert spe.shape == test[2].shape and float(spe.mean()) < 0.05
