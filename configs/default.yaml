@@ -150,6 +150,25 @@ agent:
     hidden: 128
     # Adam learning rate of the model.
     lr: 0.001
+  # Dyna-style planning: imagined transitions from the model, mixed into the Q updates.
+  dyna:
+    # Plan (needs agent.model.enabled).
+    enabled: false
+    # Imagined transitions per real one (the paper's 4 planning steps).
+    planning_steps: 4
+    # Model steps per rollout, branched from replayed real states.
+    depth: 1
+    # Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
+    imagined_fraction: 0.5
+    # Capacity of the imagined buffer (kept apart from the real one), team transitions.
+    buffer_size: 50000
+    # Real env steps before planning starts.
+    warmup_steps: 2000
+    # Planning also waits until the model's running move-outcome accuracy reaches this.
+    min_accuracy: 0.95
+    # Drop imagined transitions whose members' move predictions disagree more than this (Jensen-
+    # Shannon divergence, nats).
+    max_disagreement: 0.1
 # Budgets, replay and bookkeeping.
 train:
   # Run name: results go to ``<runs_dir>/<name>``.

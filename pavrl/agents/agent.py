@@ -118,8 +118,9 @@ class PavlovianAgent(nn.Module):
 
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
-    def targets(self, batch: TensorDict, cue_values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Double DQN targets y [B, A] and Pavlovian TD targets y_P [B, A] of a batch."""
+    def q_targets(self, batch: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+        """Double DQN targets y [B, A]: R + gamma^K Qbar(s', argmax_a' Q(s', a')) (+ shaping),
+        and Vbar_P(s') [B, A] from the same target-network pass."""
         obs, nxt = batch["observation"], batch["next_observation"]
         q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
         q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
@@ -130,29 +131,44 @@ class PavlovianAgent(nn.Module):
             _, v_now_target = self.target_network(obs["patch"], obs["vector"])
             # Potential-based shaping; Phi(terminal) = 0 since the bootstrap discount is 0 there.
             reward = reward + bootstrap * v_next_target - v_now_target
-        target = reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
-        pavlovian_target = (
-            batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * v_next_target
-        )
-        return target, pavlovian_target
+        return reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1), v_next_target
 
-    def losses(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Instrumental and Pavlovian losses of a batch of n-step team transitions [B]."""
+    @torch.no_grad()
+    def targets(self, batch: TensorDict, cue_values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """Double DQN targets y and Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
+        target, v_next_target = self.q_targets(batch)
+        pavlovian = batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * v_next_target
+        return target, pavlovian
+
+    def _q_loss(
+        self, q: torch.Tensor, batch: TensorDict, target: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Per-sample Huber loss [B] (mean over agents) and |TD error| [B, A]."""
+        q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
+        loss = nn.functional.huber_loss(q_taken, target, delta=self.config.dqn.huber_delta, reduction="none")
+        return loss.mean(-1), (q_taken - target).detach().abs()
+
+    def losses(
+        self, batch: TensorDict, cue_values: torch.Tensor, imagined: TensorDict | None = None
+    ) -> dict[str, torch.Tensor]:
+        """Losses of a batch of real n-step team transitions [B] (and imagined ones for Q)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
         q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
-        q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
         target, pavlovian_target = self.targets(batch, cue_values)
-        delta = self.config.dqn.huber_delta
-        instrumental = nn.functional.huber_loss(q_taken, target, delta=delta, reduction="none").mean(-1)
+        instrumental, td_error = self._q_loss(q, batch, target)
         weights = batch.get("_weight", None)  # importance weights of prioritized replay
         if weights is not None:
             instrumental = instrumental * weights
-        pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=delta)
+        if imagined is not None:
+            q_imagined, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
+            imagined_target, _ = self.q_targets(imagined)
+            instrumental = torch.cat([instrumental, self._q_loss(q_imagined, imagined, imagined_target)[0]])
+        pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=self.config.dqn.huber_delta)
         losses = {
             "instrumental": instrumental.mean(),
             "pavlovian": pavlovian,
-            "td_error": (q_taken - target).detach().abs().amax(dim=-1),
+            "td_error": td_error.amax(dim=-1),
         }
         if self.model is not None:
             done = batch["step_terminated"][:, None].expand_as(batch["action"])
@@ -173,9 +189,11 @@ class PavlovianAgent(nn.Module):
         inputs = model_inputs(latent, observation["patch"], observation["vector"])
         return self.model.state_prediction_error(inputs, action, next_vector)
 
-    def update(self, batch: TensorDict, cue_values: torch.Tensor) -> dict[str, torch.Tensor]:
-        """One gradient step on both losses, then the target-network update."""
-        losses = self.losses(batch, cue_values)
+    def update(
+        self, batch: TensorDict, cue_values: torch.Tensor, imagined: TensorDict | None = None
+    ) -> dict[str, torch.Tensor]:
+        """One gradient step on every loss, then the target-network update."""
+        losses = self.losses(batch, cue_values, imagined)
         total = losses["instrumental"] + losses["pavlovian"] + losses.get("model", 0.0)
         if not torch.isfinite(total):
             raise FloatingPointError(

@@ -139,6 +139,29 @@ class ModelConfig:
 
 
 @dataclass(frozen=True)
+class DynaConfig:
+    """Dyna-style planning: imagined transitions from the model, mixed into the Q updates."""
+
+    #: Plan (needs agent.model.enabled).
+    enabled: bool = False
+    #: Imagined transitions per real one (the paper's 4 planning steps).
+    planning_steps: int = 4
+    #: Model steps per rollout, branched from replayed real states.
+    depth: int = 1
+    #: Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
+    imagined_fraction: float = 0.5
+    #: Capacity of the imagined buffer (kept apart from the real one), team transitions.
+    buffer_size: int = 50_000
+    #: Real env steps before planning starts.
+    warmup_steps: int = 2000
+    #: Planning also waits until the model's running move-outcome accuracy reaches this.
+    min_accuracy: float = 0.95
+    #: Drop imagined transitions whose members' move predictions disagree more than this
+    #: (Jensen-Shannon divergence, nats).
+    max_disagreement: float = 0.1
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """The learning agent."""
 
@@ -147,6 +170,7 @@ class AgentConfig:
     pavlovian: PavlovianConfig = field(default_factory=PavlovianConfig)
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
+    dyna: DynaConfig = field(default_factory=DynaConfig)
 
 
 @dataclass(frozen=True)
@@ -220,6 +244,13 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.model.members": (1, 64),
     "agent.model.hidden": (1, 65536),
     "agent.model.lr": (1e-8, 1.0),
+    "agent.dyna.planning_steps": (1, 1000),
+    "agent.dyna.depth": (1, 100),
+    "agent.dyna.imagined_fraction": (0.0, 0.95),
+    "agent.dyna.buffer_size": (1, 10**9),
+    "agent.dyna.warmup_steps": (0, 10**12),
+    "agent.dyna.min_accuracy": (0.0, 1.0),
+    "agent.dyna.max_disagreement": (0.0, 10.0),
     "agent.network.latent": (1, 65536),
     "train.episodes": (1, 10**9),
     "train.buffer_size": (1, 10**9),
@@ -256,6 +287,11 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
             f"agent.exploration.start = {config.agent.exploration.start}"
+        )
+    if config.agent.dyna.enabled and not config.agent.model.enabled:
+        raise ConfigError(
+            f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "
+            "(planning uses the learned model)"
         )
     if not config.train.name or "/" in config.train.name:
         raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")

@@ -29,6 +29,7 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "spe",  # mean state prediction error of this episode's real transitions (empty: no model)
     "loss_model",  # mean transition-model loss since the previous row (empty: no model)
     "model_accuracy",  # mean move-outcome accuracy on the replayed batches since the previous row
+    "imagined_transitions",  # imagined team transitions generated so far (empty: no planning)
 )
 
 

@@ -20,6 +20,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedR
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.cues import CueAssociation
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
+from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.training.checkpoint import CheckpointManager, load_checkpoint
@@ -68,6 +69,16 @@ class Trainer:
             pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
         )
         self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
+        dyna = config.agent.dyna
+        self.planner = (
+            DynaPlanner(dyna.buffer_size, self.device, dqn.gamma, dyna.max_disagreement)
+            if dyna.enabled
+            else None
+        )
+        self.imagined_batch = round(
+            train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
+        )
+        self.model_accuracy = 0.0  # running mean over updates
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
         # Counters.
         self.episodes = 0
@@ -111,6 +122,17 @@ class Trainer:
                 )
                 if transitions is not None:
                     self.replay.extend(transitions)
+                # 3b. Dyna: K imagined transitions per real one, into their own buffer.
+                if self._planning():
+                    dyna = cfg.agent.dyna
+                    self.planner.plan(
+                        self.agent,
+                        self.replay,
+                        dyna.planning_steps * cfg.env.num_envs,
+                        dyna.depth,
+                        tau,
+                        self.generator,
+                    )
                 # 4. Associate cues with what follows them, during the cue phase.
                 if self.episodes < self.cue_learning_episodes:
                     cues = nxt["observation", "vector"][..., CUE_COLUMNS]
@@ -156,9 +178,27 @@ class Trainer:
             print(file=sys.stderr)
         return self.run_dir
 
+    def _planning(self) -> bool:
+        dyna = self.config.agent.dyna
+        return (
+            self.planner is not None
+            and self.env_steps >= dyna.warmup_steps
+            and self.model_accuracy >= dyna.min_accuracy
+            and len(self.replay) >= self.config.train.batch_size
+        )
+
     def _update(self) -> None:
         batch = self.replay.sample()
-        losses = self.agent.update(batch, self.cues.values())
+        imagined = None
+        if (
+            self.planner is not None
+            and self.imagined_batch
+            and len(self.planner.buffer) >= self.imagined_batch
+        ):
+            imagined = self.planner.buffer.sample(self.imagined_batch)
+        losses = self.agent.update(batch, self.cues.values(), imagined)
+        if "model_accuracy" in losses:
+            self.model_accuracy += 0.05 * (losses["model_accuracy"].item() - self.model_accuracy)
         if self.config.train.prioritized:
             batch.set("td_error", losses["td_error"])
             self.replay.update_tensordict_priority(batch)
@@ -230,6 +270,7 @@ class Trainer:
                     "spe": acc["spe"] / steps if has_model else "",
                     "loss_model": self._losses["model"] / count if has_model else "",
                     "model_accuracy": self._losses["model_accuracy"] / count if has_model else "",
+                    "imagined_transitions": self.planner.generated if self.planner is not None else "",
                 }
             )
             for v in self._episode.values():
@@ -271,6 +312,7 @@ class Trainer:
                 "episodes": self.episodes,
                 "env_steps": self.env_steps,
                 "update_credit": self.update_credit,
+                "model_accuracy": self.model_accuracy,
             },
             "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
             "engine": self.engine.state_dict(),
@@ -281,8 +323,12 @@ class Trainer:
                 "losses": dict(self._losses),
             },
         }
+        if self.planner is not None:
+            payload["planner"] = self.planner.state_dict()
         if self.config.train.save_buffer:
             payload["replay"] = self.replay.state_dict()
+            if self.planner is not None:
+                payload["imagined_replay"] = self.planner.buffer.state_dict()
         return self.checkpoints.save(payload, self.episodes, score)
 
     @classmethod
@@ -305,6 +351,11 @@ class Trainer:
         trainer.episodes = int(counters["episodes"])
         trainer.env_steps = int(counters["env_steps"])
         trainer.update_credit = float(counters["update_credit"])
+        trainer.model_accuracy = float(counters.get("model_accuracy", 0.0))
+        if trainer.planner is not None and "planner" in state:
+            trainer.planner.load_state_dict(state["planner"])
+            if "imagined_replay" in state:
+                trainer.planner.buffer.load_state_dict(state["imagined_replay"])
         torch.set_rng_state(state["rng"]["torch"])
         trainer.generator.set_state(state["rng"]["agent"])
         trainer.engine.load_state_dict(state["engine"])

@@ -1,0 +1,144 @@
+"""Planning with the learned transition model: imagined successors, Dyna rollouts, Q_MB.
+
+An imagined successor of an agent's observation under an action (one ensemble member, or
+the member mean) is: the patch shifted by the predicted displacement (the cells coming
+into view are unknown and read as free), and the vector plus the predicted change. The
+team's reward and termination come from the model's heads.
+
+* :func:`model_based_q`: Q_MB(s, a) = mean_e [r_e + gamma (1 - d_e) max_a' Qbar(s'_e, a')],
+  a one-step lookahead through each member with the target network: "one model step plus
+  the cached tail", distinct from the cached Q_MF (algorithm_notes section 4).
+* :class:`DynaPlanner`: K imagined transitions per real one, branched from replayed real
+  states with the current softmax policy, kept in their own buffer (never in the real
+  one), dropped where the members disagree, only after a warm-up.
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDict
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+
+from pavrl.envs.geometry import NUM_ACTIONS
+from pavrl.models.world_model import model_inputs
+
+
+def shift_patch(patch: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor:
+    """The egocentric patch [..., C, P, P] after moving by ``displacement`` [...] (0 up .. 4 stay).
+
+    Row 0 is the +y edge: moving up brings a new top row into view (read as 0) and moves
+    everything else one row down.
+    """
+    zero_row = torch.zeros_like(patch[..., :1, :])
+    zero_col = torch.zeros_like(patch[..., :, :1])
+    shifted = torch.stack(
+        [
+            torch.cat([zero_row, patch[..., :-1, :]], dim=-2),  # up
+            torch.cat([patch[..., 1:, :], zero_row], dim=-2),  # down
+            torch.cat([zero_col, patch[..., :, :-1]], dim=-1),  # left
+            torch.cat([patch[..., :, 1:], zero_col], dim=-1),  # right
+            patch,  # stay
+        ]
+    )  # [5, ..., C, P, P]
+    index = displacement.reshape(1, *displacement.shape, 1, 1, 1).expand(1, *patch.shape)
+    return shifted.gather(0, index).squeeze(0)
+
+
+@torch.no_grad()
+def imagine(agent, observation: TensorDict, action: torch.Tensor) -> dict[str, torch.Tensor]:
+    """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...].
+
+    Returns tensors with a leading member dim M: ``patch`` and ``vector`` of the imagined
+    successor, ``reward``, ``done`` probability, ``cues`` probabilities, ``probs`` of the
+    displacement, and ``disagreement`` [...] (Jensen-Shannon divergence of the members'
+    displacement distributions, max over agents).
+    """
+    latent = agent.network.encoder(observation["patch"], observation["vector"])
+    inputs = model_inputs(latent, observation["patch"], observation["vector"])
+    pred = agent.model(inputs, action)
+    probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
+    displacement = probs.argmax(dim=-1)
+    members = probs.shape[0]
+    patch = shift_patch(observation["patch"].expand(members, *observation["patch"].shape), displacement)
+    vector = observation["vector"] + pred["next_vector_delta"]
+    mean = probs.mean(dim=0)
+    entropy = lambda p: -(p * torch.log(p.clamp_min(1e-8))).sum(-1)  # noqa: E731
+    disagreement = (entropy(mean) - entropy(probs).mean(dim=0)).amax(dim=-1)
+    return {
+        "patch": patch,
+        "vector": vector,
+        "reward": pred["reward_mean"],
+        "done": torch.sigmoid(pred["done"]),
+        "cues": torch.sigmoid(pred["cues"]),
+        "probs": probs,
+        "disagreement": disagreement,
+    }
+
+
+@torch.no_grad()
+def model_based_q(agent, observation: TensorDict, gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
+    """Q_MB [..., A, 5] and its spread over members (std) for every action of every agent."""
+    lead = observation["vector"].shape[:-1]  # [..., A]
+    q_values = []
+    for action in range(NUM_ACTIONS):  # five actions: a fixed, small loop of batched work
+        chosen = torch.full(lead, action, dtype=torch.long, device=observation["vector"].device)
+        outcome = imagine(agent, observation, chosen)
+        q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])  # [M, ..., A, 5]
+        q_values.append(outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values)
+    per_member = torch.stack(q_values, dim=-1)  # [M, ..., A, 5]
+    return per_member.mean(dim=0), per_member.std(dim=0, unbiased=False)
+
+
+class DynaPlanner:
+    """Generates and stores imagined transitions; its buffer is separate from the real one."""
+
+    def __init__(self, capacity: int, device: torch.device, gamma: float, max_disagreement: float) -> None:
+        self.buffer = ReplayBuffer(storage=LazyTensorStorage(capacity, device=device))
+        self.gamma = gamma
+        self.max_disagreement = max_disagreement
+        self.generated = 0
+        self.dropped = 0
+
+    @torch.no_grad()
+    def plan(
+        self, agent, real: ReplayBuffer, count: int, depth: int, tau: float, generator: torch.Generator
+    ) -> None:
+        """Branch ``count`` rollouts of ``depth`` model steps from replayed real states."""
+        start = real.sample(count)
+        observation = start["observation"]
+        for _ in range(depth):
+            action = agent.act(observation, None, tau, generator)
+            outcome = imagine(agent, observation, action)
+            member = torch.randint(
+                0, outcome["patch"].shape[0], (1,), generator=generator, device=generator.device
+            ).item()
+            # The team terminates when the agents' predicted termination says so on average.
+            done = outcome["done"][member].mean(dim=-1) > 0.5
+            keep = outcome["disagreement"] <= self.max_disagreement
+            self.dropped += int((~keep).sum())
+            next_observation = TensorDict(
+                {"patch": outcome["patch"][member], "vector": outcome["vector"][member]},
+                batch_size=observation.batch_size,
+            )
+            transitions = TensorDict(
+                {
+                    "observation": observation,
+                    "action": action,
+                    "reward": outcome["reward"][member],
+                    "next_observation": next_observation,
+                    "bootstrap_discount": self.gamma * (~done).float(),
+                },
+                batch_size=observation.batch_size,
+            )[keep]
+            if transitions.numel():
+                self.buffer.extend(transitions)
+                self.generated += transitions.numel()
+            observation = next_observation[~done]
+            if observation.numel() == 0:
+                break
+
+    def state_dict(self) -> dict:
+        return {"generated": self.generated, "dropped": self.dropped}
+
+    def load_state_dict(self, state: dict) -> None:
+        self.generated, self.dropped = int(state["generated"]), int(state["dropped"])
