@@ -169,6 +169,38 @@ agent:
     # Drop imagined transitions whose members' move predictions disagree more than this (Jensen-
     # Shannon divergence, nats).
     max_disagreement: 0.1
+  # How much the model-based values count: Q_hyb = w Q_MB + (1 - w) Q_MF (algorithm_notes 1).
+  arbitration:
+    # "none": model-free only (w = 0); "lee": w = Lee's P_MB, no learning; "learned": a learned w.
+    mode: none
+    # Real env steps before the model-based system enters (then P_MB starts at 0.5).
+    warmup_steps: 2000
+    # Pearce-Hall rate of the model-free reliability.
+    pearce_hall_rate: 0.05
+    # |RPE| at which the model-free system counts as fully surprised.
+    rpe_max: 10.0
+    # Bin edges of the state prediction errors (small, medium, large).
+    spe_bins: [0.3, 0.7]
+    # Window of the SPE bin counts, in agent transitions (exponential discounting).
+    spe_window: 320.0
+    # Lee dynamics: amplitude of the MF -> MB rate alpha.
+    mf_to_mb_amplitude: 1.0
+    # alpha at chi_MF = 1.
+    mf_to_mb_at_one: 0.01
+    # Lee dynamics: amplitude of the MB -> MF rate beta.
+    mb_to_mf_amplitude: 0.5
+    # beta at chi_MB = 1.
+    mb_to_mf_at_one: 0.1
+    # Time step of the dynamics per env step.
+    dt: 0.1
+    # Learned weight w = sigmoid(kappa (chi_MB - chi_MF) + bias): initial kappa.
+    kappa_init: 5.0
+    # Initial bias.
+    bias_init: 0.0
+    # Adam learning rate of kappa and bias.
+    lr: 0.01
+    # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
+    kl_weight: 0.1
 # Budgets, replay and bookkeeping.
 train:
   # Run name: results go to ``<runs_dir>/<name>``.

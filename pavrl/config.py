@@ -23,8 +23,9 @@ def _unknown_key_message(where: str, path: str, key: str, valid: list[str]) -> s
     return f"{where}: unknown key {path!r}{hint}"
 
 
-def build_dataclass(cls: type[T], values: Mapping[str, Any] | None, where: str = "config",
-                    prefix: str = "") -> T:
+def build_dataclass(
+    cls: type[T], values: Mapping[str, Any] | None, where: str = "config", prefix: str = ""
+) -> T:
     """Build ``cls`` from ``values``, recursing into nested dataclass fields.
 
     Args:
@@ -51,8 +52,9 @@ def build_dataclass(cls: type[T], values: Mapping[str, Any] | None, where: str =
                 kwargs[key] = value
                 continue
             if not isinstance(value, Mapping):
-                raise ValueError(f"{where}: {path!r} must be a mapping of "
-                                 f"{hint.__name__} keys, got {value!r}")
+                raise ValueError(
+                    f"{where}: {path!r} must be a mapping of {hint.__name__} keys, got {value!r}"
+                )
             kwargs[key] = build_dataclass(hint, value, where, prefix=f"{path}.")
             continue
         kwargs[key] = _coerce(value, hint, where, path)

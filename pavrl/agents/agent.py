@@ -26,6 +26,8 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from pavrl.agents.arbitration import Arbitrator
+from pavrl.agents.planning import model_based_q, model_based_q_taken
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
@@ -37,6 +39,12 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
     if isinstance(episode, torch.Tensor):
         return (start * decay ** episode.float()).clamp(min=floor)
     return max(floor, start * decay**episode)
+
+
+def hybrid_q(q_mb: torch.Tensor, q_mf: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [A] per agent and Q [..., A, actions]."""
+    w = w[:, None]
+    return w * q_mb + (1.0 - w) * q_mf
 
 
 def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
@@ -54,7 +62,12 @@ class PavlovianAgent(nn.Module):
     """
 
     def __init__(
-        self, num_agents: int, patch_size: int, num_vector_features: int, config: AgentConfig
+        self,
+        num_agents: int,
+        patch_size: int,
+        num_vector_features: int,
+        config: AgentConfig,
+        for_inference: bool = False,
     ) -> None:
         super().__init__()
         self.config = config
@@ -80,22 +93,36 @@ class PavlovianAgent(nn.Module):
                 config.network.latent, num_vector_features, config.model.hidden, config.model.members
             )
             groups.append({"params": list(self.model.parameters()), "lr": config.model.lr})
-        self.optimizer = torch.optim.Adam(groups)
+        self.arbitrator: Arbitrator | None = None
+        if config.arbitration.mode != "none":
+            self.arbitrator = Arbitrator(config.arbitration, num_agents)
+            groups.append({"params": list(self.arbitrator.parameters()), "lr": config.arbitration.lr})
+        # Inference needs no optimizer (nor replay, nor cue learner).
+        self.optimizer = None if for_inference else torch.optim.Adam(groups)
         self.updates = 0
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def action_preferences(
-        self, observation: TensorDict, successors: TensorDict | None
+        self, observation: TensorDict, successors: TensorDict | None, pavlovian_weight: float | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Q [E, A, 5] and w_P * B_P [E, A, 5] (zeros without successors or with w_P = 0)."""
+        """Q [E, A, 5] (Q_hyb when arbitration is on) and w_P * B_P [E, A, 5] (zeros without
+        successors or with w_P = 0); ``pavlovian_weight`` overrides the configured w_P."""
         q, _ = self.network(observation["patch"], observation["vector"])
-        weight = self.config.pavlovian.weight
+        w = self.arbitration_weight()
+        if w is not None and bool((w > 0).any()):
+            q_mb, _ = model_based_q(self, observation, self.config.dqn.gamma)
+            q = hybrid_q(q_mb, q, w)
+        weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
         if successors is None or weight == 0.0:
             return q, torch.zeros_like(q)
         latent = self.network.encoder(successors["patch"], successors["vector"])
         values = self.network.pavlovian_value(latent)  # [E, 5, A]
         return q, weight * pavlovian_bias(values)
+
+    def arbitration_weight(self) -> torch.Tensor | None:
+        """w [A], the share of Q_MB in the policy's values (None without arbitration)."""
+        return None if self.arbitrator is None else self.arbitrator.weight()
 
     @torch.no_grad()
     def act(
@@ -104,9 +131,10 @@ class PavlovianAgent(nn.Module):
         successors: TensorDict | None,
         tau: float | torch.Tensor | None,
         generator: torch.Generator | None = None,
+        pavlovian_weight: float | None = None,
     ) -> torch.Tensor:
         """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
-        q, bias = self.action_preferences(observation, successors)
+        q, bias = self.action_preferences(observation, successors, pavlovian_weight)
         preference = q + bias
         if tau is None:
             return preference.argmax(dim=-1)
@@ -170,6 +198,14 @@ class PavlovianAgent(nn.Module):
             "pavlovian": pavlovian,
             "td_error": td_error.amax(dim=-1),
         }
+        if self.arbitrator is not None:
+            self.arbitrator.observe_rpe(td_error)
+            if self.config.arbitration.mode == "learned" and bool(self.arbitrator.active):
+                q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
+                q_mb = model_based_q_taken(self, obs, batch["action"], self.config.dqn.gamma)
+                losses["arbitration"] = self.arbitrator.loss(
+                    q_mb, q_taken, target, self.config.arbitration.kl_weight
+                )
         if self.model is not None:
             done = batch["step_terminated"][:, None].expand_as(batch["action"])
             inputs = model_inputs(latent, obs["patch"], obs["vector"])
@@ -194,7 +230,12 @@ class PavlovianAgent(nn.Module):
     ) -> dict[str, torch.Tensor]:
         """One gradient step on every loss, then the target-network update."""
         losses = self.losses(batch, cue_values, imagined)
-        total = losses["instrumental"] + losses["pavlovian"] + losses.get("model", 0.0)
+        total = (
+            losses["instrumental"]
+            + losses["pavlovian"]
+            + losses.get("model", 0.0)
+            + losses.get("arbitration", 0.0)
+        )
         if not torch.isfinite(total):
             raise FloatingPointError(
                 f"non-finite loss at update {self.updates}: instrumental "
@@ -229,6 +270,8 @@ class PavlovianAgent(nn.Module):
         }
         if self.model is not None:
             state["model"] = self.model.state_dict()
+        if self.arbitrator is not None:
+            state["arbitrator"] = self.arbitrator.state_dict()
         return state
 
     def load_training_state(self, state: dict) -> None:
@@ -238,3 +281,5 @@ class PavlovianAgent(nn.Module):
         self.updates = int(state["updates"])
         if self.model is not None:
             self.model.load_state_dict(state["model"])
+        if self.arbitrator is not None:
+            self.arbitrator.load_state_dict(state["arbitrator"])

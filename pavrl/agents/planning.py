@@ -89,6 +89,14 @@ def model_based_q(agent, observation: TensorDict, gamma: float) -> tuple[torch.T
     return per_member.mean(dim=0), per_member.std(dim=0, unbiased=False)
 
 
+@torch.no_grad()
+def model_based_q_taken(agent, observation: TensorDict, action: torch.Tensor, gamma: float) -> torch.Tensor:
+    """Q_MB(s, a) [..., A] for the given actions only (see :func:`model_based_q`)."""
+    outcome = imagine(agent, observation, action)
+    q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])
+    return (outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values).mean(dim=0)
+
+
 class DynaPlanner:
     """Generates and stores imagined transitions; its buffer is separate from the real one."""
 

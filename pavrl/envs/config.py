@@ -70,7 +70,8 @@ class LocalizationConfig:
             raise ValueError(f"peb_threshold_m must be > 0, got {self.peb_threshold_m}")
 
     @classmethod
-    def from_options(cls, options: dict[str, Any] | None = None,
-                     where: str = "options") -> LocalizationConfig:
+    def from_options(
+        cls, options: dict[str, Any] | None = None, where: str = "options"
+    ) -> LocalizationConfig:
         """Build from keyword options (``radio`` may be a nested mapping), strictly."""
         return build_dataclass(cls, options, where)

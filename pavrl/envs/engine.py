@@ -56,6 +56,7 @@ CUE_EVENTS: tuple[str, ...] = ("entered_gate", "entered_gps_denied", "nlos")
 #: gather patches from a strided view of the map instead (same result, slower).
 PATCH_TABLE_MAX_BYTES = 256 * 2**20
 
+
 def _tensordict(source: dict, num_envs: int, device: torch.device) -> TensorDict:
     """A TensorDict [num_envs] built without per-entry validation.
 
@@ -87,9 +88,15 @@ class BatchedLocalization:
     table with one gather.
     """
 
-    def __init__(self, grid_map: GridMap | str, num_envs: int = 1, device: str | torch.device = "cpu",
-                 seed: int | None = 0, config: LocalizationConfig | None = None,
-                 auto_reset: bool = True) -> None:
+    def __init__(
+        self,
+        grid_map: GridMap | str,
+        num_envs: int = 1,
+        device: str | torch.device = "cpu",
+        seed: int | None = 0,
+        config: LocalizationConfig | None = None,
+        auto_reset: bool = True,
+    ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         self.map = grid_map if isinstance(grid_map, GridMap) else load_map(grid_map)
@@ -119,8 +126,17 @@ class BatchedLocalization:
         tables = cell_tables(m, cfg.radio)
         ys, xs = np.mgrid[0 : m.height, 0 : m.width]
         features = np.stack(
-            [tables.snr_db / cfg.snr_norm_db, m.los, ~m.gps_denied, m.gates, m.gps_denied,
-             tables.snr_db, np.sqrt(tables.position_var_m2), xs, ys],
+            [
+                tables.snr_db / cfg.snr_norm_db,
+                m.los,
+                ~m.gps_denied,
+                m.gates,
+                m.gps_denied,
+                tables.snr_db,
+                np.sqrt(tables.position_var_m2),
+                xs,
+                ys,
+            ],
             axis=-1,
         ).reshape(num_cells, 9)
         self._cell_features = torch.from_numpy(features).float().to(dev)
@@ -147,19 +163,24 @@ class BatchedLocalization:
         source = torch.zeros(4, hp, wp, dtype=torch.uint8)
         source[0] = 1
         for channel, layer in enumerate((m.obstacles, m.gps_denied, m.gates)):
-            source[channel, r:r + m.height, r:r + m.width] = torch.from_numpy(layer[::-1].copy())
+            source[channel, r : r + m.height, r : r + m.width] = torch.from_numpy(layer[::-1].copy())
         self._patch_view = source.to(dev).as_strided(
-            (hp * wp - (p - 1) * (wp + 1), 4, p, p), (1, hp * wp, wp, 1))
+            (hp * wp - (p - 1) * (wp + 1), 4, p, p), (1, hp * wp, wp, 1)
+        )
         cells = torch.arange(num_cells)
         self._patch_top_left = ((m.height - 1 - cells // m.width) * wp + cells % m.width).to(dev)
         # Where it fits, copy every cell's patch into one contiguous table: gathering
         # contiguous rows is ~10x faster than gathering from the strided view.
         table_bytes = num_cells * 4 * p * p
-        self._patch_table = (self._patch_view[self._patch_top_left].contiguous()
-                             if table_bytes <= PATCH_TABLE_MAX_BYTES else None)
+        self._patch_table = (
+            self._patch_view[self._patch_top_left].contiguous()
+            if table_bytes <= PATCH_TABLE_MAX_BYTES
+            else None
+        )
         self._start_cells = torch.tensor([y * m.width + x for x, y in m.starts], device=dev)
         self._cue_values = torch.tensor(
-            [cfg.gate_cue_value, cfg.gps_denied_cue_value, cfg.nlos_cue_value], device=dev)
+            [cfg.gate_cue_value, cfg.gps_denied_cue_value, cfg.nlos_cue_value], device=dev
+        )
         self._map_size = torch.tensor([m.width, m.height], dtype=torch.float32, device=dev)
         self._agent_one_hot = torch.zeros(self.num_agents, MAX_AGENTS, device=dev)
         self._agent_one_hot[torch.arange(self.num_agents), torch.arange(self.num_agents)] = 1.0
@@ -200,7 +221,9 @@ class BatchedLocalization:
         collided, events = self._no_events(self.num_envs)
         return TensorDict(
             {"observation": observation, "info": self._info(self._features, collided, events, peb)},
-            batch_size=[self.num_envs], device=self.device)
+            batch_size=[self.num_envs],
+            device=self.device,
+        )
 
     def step(self, actions: torch.Tensor) -> TensorDict:
         """Move every agent of every env by ``actions`` (LongTensor [E, A], values 0..4).
@@ -211,8 +234,9 @@ class BatchedLocalization:
         cfg = self.config
         actions = torch.as_tensor(actions, device=self.device)
         if actions.shape != (self.num_envs, self.num_agents):
-            raise ValueError(f"actions must have shape {(self.num_envs, self.num_agents)}, "
-                             f"got {tuple(actions.shape)}")
+            raise ValueError(
+                f"actions must have shape {(self.num_envs, self.num_agents)}, got {tuple(actions.shape)}"
+            )
         lowest, highest = torch.aminmax(actions)
         if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
             raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
@@ -223,8 +247,8 @@ class BatchedLocalization:
         self.steps = self.steps + 1
 
         # Flags are 0/1, so "entered" is new > old.
-        entered = features[..., _GATE:_GPS_DENIED + 1] > prev_features[..., _GATE:_GPS_DENIED + 1]
-        events = torch.cat([entered, features[..., _LOS:_LOS + 1] < 0.5], dim=-1)
+        entered = features[..., _GATE : _GPS_DENIED + 1] > prev_features[..., _GATE : _GPS_DENIED + 1]
+        events = torch.cat([entered, features[..., _LOS : _LOS + 1] < 0.5], dim=-1)
         cue_reward = events.float() @ self._cue_values
 
         peb, contribution = self._peb_and_contribution(cell)
@@ -244,9 +268,17 @@ class BatchedLocalization:
         n, dev = self.num_envs, self.device
         reward = _tensordict({"instrumental": instrumental, "cue": cue_reward}, n, dev)
         outcome = _tensordict(
-            {"observation": next_observation, "reward": reward, "terminated": terminated,
-             "truncated": truncated, "done": done, "info": self._info(features, collided, events, peb)},
-            n, dev)
+            {
+                "observation": next_observation,
+                "reward": reward,
+                "terminated": terminated,
+                "truncated": truncated,
+                "done": done,
+                "info": self._info(features, collided, events, peb),
+            },
+            n,
+            dev,
+        )
         result = _tensordict({"next": outcome, "observation": next_observation}, n, dev)
         if self.auto_reset and bool(done.any()):
             # Only the finished envs change: reset them and splice their first observation
@@ -286,24 +318,32 @@ class BatchedLocalization:
         # Agent k's own features in its world, [E, 5, A].
         own = features.view(e, n, a, a, -1)[:, :, mover, mover]
         now = self._features[:, None, :, :]
-        entered = own[..., _GATE:_GPS_DENIED + 1] > now[..., _GATE:_GPS_DENIED + 1]
-        events = torch.cat([entered, own[..., _LOS:_LOS + 1] < 0.5], dim=-1)  # [E, 5, A, 3]
+        entered = own[..., _GATE : _GPS_DENIED + 1] > now[..., _GATE : _GPS_DENIED + 1]
+        events = torch.cat([entered, own[..., _LOS : _LOS + 1] < 0.5], dim=-1)  # [E, 5, A, 3]
         world_events = torch.zeros(e, n, a, a, 3, dtype=torch.bool, device=self.device)
         world_events[:, :, mover, mover] = events
         # A blocked move leaves the agent where hovering does, with the same observation.
         no_collision = torch.zeros(e * n * a, a, dtype=torch.bool, device=self.device)
         peb = self._peb_and_contribution(flat)[0]
         steps = (self.steps + 1)[:, None, None].expand(e, n, a).reshape(-1)
-        observation = self._observe(flat, features, no_collision,
-                                    world_events.view(-1, a, 3), peb, steps, noise=False)
-        picked = {key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
-                  for key, value in observation.items()}
+        observation = self._observe(
+            flat, features, no_collision, world_events.view(-1, a, 3), peb, steps, noise=False
+        )
+        picked = {
+            key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
+            for key, value in observation.items()
+        }
         return TensorDict(picked, batch_size=[e, n, a], device=self.device)
 
     def state_dict(self) -> dict:
         """The engine's dynamic state (positions, counters, random stream)."""
-        return {"cell": self.cell, "steps": self.steps, "features": self._features,
-                "contribution": self._contribution, "generator": self.generator.get_state()}
+        return {
+            "cell": self.cell,
+            "steps": self.steps,
+            "features": self._features,
+            "contribution": self._contribution,
+            "generator": self.generator.get_state(),
+        }
 
     def load_state_dict(self, state: dict) -> None:
         self.cell = state["cell"].to(self.device)
@@ -333,8 +373,9 @@ class BatchedLocalization:
         """Observation and PEB of envs ``rows`` right after their reset."""
         cell = self.cell[rows]
         peb = self._peb_and_contribution(cell)[0]
-        observation = self._observe(cell, self._features[rows], *self._no_events(rows.numel()), peb,
-                                    self.steps[rows])
+        observation = self._observe(
+            cell, self._features[rows], *self._no_events(rows.numel()), peb, self.steps[rows]
+        )
         return observation, peb
 
     # ------------------------------------------------------------------ dynamics
@@ -381,9 +422,16 @@ class BatchedLocalization:
         return peb[:, 0].float(), contribution
 
     # ------------------------------------------------------------------ observations
-    def _observe(self, cell: torch.Tensor, features: torch.Tensor, collided: torch.Tensor,
-                 events: torch.Tensor, peb: torch.Tensor, steps: torch.Tensor,
-                 noise: bool = True) -> TensorDict:
+    def _observe(
+        self,
+        cell: torch.Tensor,
+        features: torch.Tensor,
+        collided: torch.Tensor,
+        events: torch.Tensor,
+        peb: torch.Tensor,
+        steps: torch.Tensor,
+        noise: bool = True,
+    ) -> TensorDict:
         num_envs, num_agents = cell.shape
         p = self.patch_size
         flat = cell.reshape(-1)
@@ -394,24 +442,25 @@ class BatchedLocalization:
         # Other agents: agent j at offset (dx, dy) from agent i is a one in i's agent
         # channel (patch row r - dy, column r + dx); agents stand in distinct cells, so
         # plain assignment is exact.
-        xy = features[..., _X:_Y + 1].long()  # [E, A, 2]
+        xy = features[..., _X : _Y + 1].long()  # [E, A, 2]
         xy_t = xy.transpose(0, 1).contiguous()  # [A, E, 2]
         offset = xy_t.index_select(0, self._pair_j) - xy_t.index_select(0, self._pair_i)
         seen = offset.abs().amax(dim=-1) <= p // 2  # [A*(A-1), E]
-        centres = (self._pair_patch_centre if num_envs <= self.num_envs
-                   else self._patch_centres(num_envs))[:, :num_envs]
+        centres = (self._pair_patch_centre if num_envs <= self.num_envs else self._patch_centres(num_envs))[
+            :, :num_envs
+        ]
         where = centres - offset[..., 1] * p + offset[..., 0]
         patch.view(-1)[where[seen]] = 1
         patch = patch.view(num_envs, num_agents, 4, p, p)
 
-        position = features[..., _X:_Y + 1]
+        position = features[..., _X : _Y + 1]
         if noise:
             draw = torch.randn(num_envs, num_agents, 2, generator=self.generator, device=self.device)
             position = position + draw * features[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)
         torch.div(position, self._map_size, out=vector[..., 0:2])
-        vector[..., 2:5] = features[..., :_GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
+        vector[..., 2:5] = features[..., : _GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
         vector[..., 5:8] = events
         vector[..., 8] = collided
         vector[..., 9] = (torch.log10(peb) / 3.0)[:, None]
@@ -419,18 +468,21 @@ class BatchedLocalization:
         vector[..., 11:] = self._agent_one_hot
         return _tensordict({"patch": patch, "vector": vector}, num_envs, self.device)
 
-    def _info(self, features: torch.Tensor, collided: torch.Tensor, events: torch.Tensor,
-              peb: torch.Tensor) -> TensorDict:
+    def _info(
+        self, features: torch.Tensor, collided: torch.Tensor, events: torch.Tensor, peb: torch.Tensor
+    ) -> TensorDict:
         # self.steps is replaced, never modified in place, so it needs no copy.
         return _tensordict(
             {
                 "peb": peb,
                 "success": peb <= self.config.peb_threshold_m,
                 "steps": self.steps,
-                "position": features[..., _X:_Y + 1].long(),
+                "position": features[..., _X : _Y + 1].long(),
                 "los": features[..., _LOS] > 0.5,
                 "gps_denied": features[..., _GPS_DENIED] > 0.5,
                 "collision": collided,
                 "cue_events": events,
             },
-            self.num_envs, self.device)
+            self.num_envs,
+            self.device,
+        )

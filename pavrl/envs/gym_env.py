@@ -35,21 +35,30 @@ class UAVLocalizationEnv(gymnasium.Env):
 
     metadata = {"render_modes": list(RENDER_MODES), "render_fps": 8}
 
-    def __init__(self, map: GridMap | str = "paper", agent_index: int = 0,
-                 teammates: str = "shortest_path", render_mode: str | None = None,
-                 device: str = "cpu", **options: Any) -> None:
+    def __init__(
+        self,
+        map: GridMap | str = "paper",
+        agent_index: int = 0,
+        teammates: str = "shortest_path",
+        render_mode: str | None = None,
+        device: str = "cpu",
+        **options: Any,
+    ) -> None:
         if teammates not in TEAMMATE_POLICIES:
             raise ValueError(f"teammates must be one of {TEAMMATE_POLICIES}, got {teammates!r}")
         self.config = LocalizationConfig.from_options(options, "UAVLocalization-v0")
         self.grid_map = map if isinstance(map, GridMap) else load_map(map)
         if not 0 <= agent_index < self.grid_map.num_agents:
-            raise ValueError(f"agent_index={agent_index} but the map has "
-                             f"{self.grid_map.num_agents} agents")
+            raise ValueError(f"agent_index={agent_index} but the map has {self.grid_map.num_agents} agents")
         self.agent_index = agent_index
-        self.engine = BatchedLocalization(self.grid_map, num_envs=1, device=device, seed=None,
-                                          config=self.config, auto_reset=False)
-        self.teammate_policy = (ShortestPathPolicy(self.grid_map, device=device)
-                                if teammates == "shortest_path" else HoverPolicy())
+        self.engine = BatchedLocalization(
+            self.grid_map, num_envs=1, device=device, seed=None, config=self.config, auto_reset=False
+        )
+        self.teammate_policy = (
+            ShortestPathPolicy(self.grid_map, device=device)
+            if teammates == "shortest_path"
+            else HoverPolicy()
+        )
         self._renderer = EpisodeRenderer(self.grid_map, render_mode)
         self.render_mode = render_mode
         self.observation_space = agent_observation_space(self.config)
@@ -57,8 +66,10 @@ class UAVLocalizationEnv(gymnasium.Env):
 
     def _observation(self, observation: Any) -> dict[str, np.ndarray]:
         k = self.agent_index
-        return {"patch": observation["patch"][0, k].cpu().numpy(),
-                "vector": observation["vector"][0, k].cpu().numpy()}
+        return {
+            "patch": observation["patch"][0, k].cpu().numpy(),
+            "vector": observation["vector"][0, k].cpu().numpy(),
+        }
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -82,8 +93,13 @@ class UAVLocalizationEnv(gymnasium.Env):
         reward = float(instrumental[k] + self.config.cue_reward_weight * cue[k])
         info = agent_infos(out["info"], instrumental, cue)[k]
         self._renderer.record(out["info", "position"][0].cpu().numpy())
-        return (self._observation(out["observation"]), reward, bool(out["terminated"][0]),
-                bool(out["truncated"][0]), info)
+        return (
+            self._observation(out["observation"]),
+            reward,
+            bool(out["terminated"][0]),
+            bool(out["truncated"][0]),
+            info,
+        )
 
     def render(self):
         return self._renderer.render()
@@ -93,6 +109,6 @@ def register() -> None:
     """Register ``pavrl/UAVLocalization-v0`` with Gymnasium (idempotent)."""
     env_id = "pavrl/UAVLocalization-v0"
     if env_id not in gymnasium.registry:
-        gymnasium.register(id=env_id, entry_point="pavrl.envs.gym_env:UAVLocalizationEnv",
-                           disable_env_checker=False)
-
+        gymnasium.register(
+            id=env_id, entry_point="pavrl.envs.gym_env:UAVLocalizationEnv", disable_env_checker=False
+        )

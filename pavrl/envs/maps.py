@@ -131,8 +131,7 @@ def load_map(name_or_path: str | os.PathLike) -> GridMap:
             f"{path}: file is {size} bytes, larger than any map of at most "
             f"{MAX_MAP_SIDE} x {MAX_MAP_SIDE} cells"
         )
-    return parse_map(path.read_text(encoding="utf-8", errors="replace"), source=str(path),
-                     name=path.stem)
+    return parse_map(path.read_text(encoding="utf-8", errors="replace"), source=str(path), name=path.stem)
 
 
 def map_from_spec(spec: str | os.PathLike) -> GridMap:
@@ -194,18 +193,20 @@ def parse_map(text: str, source: str = "<string>", name: str = "custom") -> Grid
     if not targets:
         raise ValueError(f"{source}: no target: the map needs exactly one 'T'")
     if len(targets) > 1:
-        raise ValueError(f"{at(targets[1])}: several targets: a second 'T' "
-                         f"(the first is at {at(targets[0])})")
+        raise ValueError(
+            f"{at(targets[1])}: several targets: a second 'T' (the first is at {at(targets[0])})"
+        )
     starts: list[tuple[int, int]] = []
     for digit in range(1, 10):
         cells = where(str(digit))
         if len(cells) > 1:
-            raise ValueError(f"{at(cells[1])}: agent {digit} appears twice "
-                             f"(also at {at(cells[0])})")
+            raise ValueError(f"{at(cells[1])}: agent {digit} appears twice (also at {at(cells[0])})")
         if cells:
             if len(starts) != digit - 1:
-                raise ValueError(f"{at(cells[0])}: agent {digit} is given but agent "
-                                 f"{len(starts) + 1} is missing; number agents 1..N")
+                raise ValueError(
+                    f"{at(cells[0])}: agent {digit} is given but agent "
+                    f"{len(starts) + 1} is missing; number agents 1..N"
+                )
             starts.append(cells[0])
     if not starts:
         raise ValueError(f"{source}: no agent: the map needs agent starts '1'..'9'")
@@ -220,8 +221,7 @@ def parse_map(text: str, source: str = "<string>", name: str = "custom") -> Grid
     dist = grid_map.distance_to_target
     for k, p in enumerate(starts):
         if dist[p[1], p[0]] < 0:
-            raise ValueError(f"{at(p)}: agent {k + 1} at {p} cannot reach the target at "
-                             f"{grid_map.target}")
+            raise ValueError(f"{at(p)}: agent {k + 1} at {p} cannot reach the target at {grid_map.target}")
     return grid_map
 
 
@@ -239,8 +239,9 @@ def _wall_lines(length: int, rng: np.random.Generator, lo: int, hi: int) -> list
     return lines
 
 
-def _union_find_tree(num_nodes: int, edges: np.ndarray, rng: np.random.Generator,
-                     extra_edge_fraction: float) -> np.ndarray:
+def _union_find_tree(
+    num_nodes: int, edges: np.ndarray, rng: np.random.Generator, extra_edge_fraction: float
+) -> np.ndarray:
     """Random spanning tree of a room graph (Kruskal on shuffled edges) plus extra edges."""
     parent = list(range(num_nodes))
 
@@ -299,8 +300,7 @@ def generate_map(
     """
     for label, side in (("width", width), ("height", height)):
         if not MIN_GENERATED_SIDE <= side <= MAX_MAP_SIDE:
-            raise ValueError(f"generate_map: {label}={side} is outside "
-                             f"{MIN_GENERATED_SIDE}..{MAX_MAP_SIDE}")
+            raise ValueError(f"generate_map: {label}={side} is outside {MIN_GENERATED_SIDE}..{MAX_MAP_SIDE}")
     if not 1 <= num_agents <= MAX_AGENTS:
         raise ValueError(f"generate_map: num_agents={num_agents} is outside 1..{MAX_AGENTS}")
     lo, hi = room_size
@@ -311,8 +311,10 @@ def generate_map(
     ys = _wall_lines(height, rng, lo, hi)
     nx, ny = len(xs) - 1, len(ys) - 1
     if nx * ny < 2:
-        raise ValueError(f"generate_map: room_size={room_size} leaves a single room on a "
-                         f"{width} x {height} map; lower its maximum")
+        raise ValueError(
+            f"generate_map: room_size={room_size} leaves a single room on a "
+            f"{width} x {height} map; lower its maximum"
+        )
     obstacles = np.zeros((height, width), dtype=bool)
     obstacles[:, xs] = True
     obstacles[ys, :] = True
@@ -360,7 +362,7 @@ def generate_map(
     room_x0, room_x1 = xs[ti] + 1, xs[ti + 1] - 1
     room_y0, room_y1 = ys[tj] + 1, ys[tj + 1] - 1
     in_target_room = np.zeros_like(obstacles)
-    in_target_room[room_y0:room_y1 + 1, room_x0:room_x1 + 1] = True
+    in_target_room[room_y0 : room_y1 + 1, room_x0 : room_x1 + 1] = True
     target = (int(rng.integers(room_x0 + 1, room_x1)), int(rng.integers(room_y0 + 1, room_y1)))
 
     # Obstacle blocks, each with a free ring so that free space stays connected.
@@ -375,9 +377,8 @@ def generate_map(
         ring = (slice(max(y - 1, 0), y + s + 1), slice(max(x - 1, 0), x + s + 1))
         # The ring must be free and away from walls, so the block touches nothing.
         outer = (slice(max(y - 2, 0), y + s + 2), slice(max(x - 2, 0), x + s + 2))
-        if (y + s + 1 < height and x + s + 1 < width and blocked_ok[ring].all()
-                and not obstacles[outer].any()):
-            obstacles[y:y + s, x:x + s] = True
+        if y + s + 1 < height and x + s + 1 < width and blocked_ok[ring].all() and not obstacles[outer].any():
+            obstacles[y : y + s, x : x + s] = True
 
     # GPS-denied rectangles outside the target room, on free non-gate cells.
     gps_denied = np.zeros_like(obstacles)
@@ -388,7 +389,7 @@ def generate_map(
     pw = rng.integers(2, 7, size=num_patches)
     ph = rng.integers(2, 7, size=num_patches)
     for x, y, w, h in zip(px.tolist(), py.tolist(), pw.tolist(), ph.tolist(), strict=True):
-        gps_denied[y:y + h, x:x + w] = True
+        gps_denied[y : y + h, x : x + w] = True
     gps_denied &= ~obstacles & ~gates & ~in_target_room
 
     dist = distance_field(~obstacles, [target])
@@ -405,13 +406,19 @@ def generate_map(
         order = np.argsort(-dist[cy, cx], kind="stable")[:num_agents]
         cy, cx = cy[order], cx[order]
     if cx.size < num_agents:
-        raise ValueError(f"generate_map: only {cx.size} start cells for {num_agents} agents on a "
-                         f"{width} x {height} map")
+        raise ValueError(
+            f"generate_map: only {cx.size} start cells for {num_agents} agents on a {width} x {height} map"
+        )
     pick = rng.choice(cx.size, size=num_agents, replace=False)
     starts = tuple((int(cx[k]), int(cy[k])) for k in pick)
     gps_denied[target[1], target[0]] = False
-    grid_map = GridMap(obstacles=obstacles, gps_denied=gps_denied, gates=gates,
-                       target=target, starts=starts,
-                       name=f"generated-{width}x{height}-seed{seed}")
+    grid_map = GridMap(
+        obstacles=obstacles,
+        gps_denied=gps_denied,
+        gates=gates,
+        target=target,
+        starts=starts,
+        name=f"generated-{width}x{height}-seed{seed}",
+    )
     grid_map.__dict__["distance_to_target"] = dist  # already computed above
     return grid_map

@@ -22,8 +22,7 @@ def agent_observation_space(config: LocalizationConfig) -> gymnasium.spaces.Dict
     return gymnasium.spaces.Dict(
         {
             "patch": gymnasium.spaces.Box(0, 1, shape=(4, p, p), dtype=np.uint8),
-            "vector": gymnasium.spaces.Box(-np.inf, np.inf, shape=(len(VECTOR_FEATURES),),
-                                           dtype=np.float32),
+            "vector": gymnasium.spaces.Box(-np.inf, np.inf, shape=(len(VECTOR_FEATURES),), dtype=np.float32),
         }
     )
 
@@ -63,18 +62,28 @@ class LocalizationParallelEnv(ParallelEnv):
     at once.
     """
 
-    metadata = {"name": "pavrl_uav_localization_v0", "render_modes": list(RENDER_MODES),
-                "is_parallelizable": True, "render_fps": 8}
+    metadata = {
+        "name": "pavrl_uav_localization_v0",
+        "render_modes": list(RENDER_MODES),
+        "is_parallelizable": True,
+        "render_fps": 8,
+    }
 
-    def __init__(self, map: GridMap | str = "paper", render_mode: str | None = None,
-                 device: str = "cpu", config: LocalizationConfig | None = None,
-                 **options: Any) -> None:
+    def __init__(
+        self,
+        map: GridMap | str = "paper",
+        render_mode: str | None = None,
+        device: str = "cpu",
+        config: LocalizationConfig | None = None,
+        **options: Any,
+    ) -> None:
         if config is not None and options:
             raise ValueError("give either config or keyword options, not both")
         self.config = config or LocalizationConfig.from_options(options, "parallel_env()")
         self.grid_map = map if isinstance(map, GridMap) else load_map(map)
-        self.engine = BatchedLocalization(self.grid_map, num_envs=1, device=device, seed=None,
-                                          config=self.config, auto_reset=False)
+        self.engine = BatchedLocalization(
+            self.grid_map, num_envs=1, device=device, seed=None, config=self.config, auto_reset=False
+        )
         self._renderer = EpisodeRenderer(self.grid_map, render_mode)
         self.render_mode = render_mode
         self.possible_agents = [f"uav_{k}" for k in range(self.grid_map.num_agents)]
@@ -133,8 +142,9 @@ class LocalizationParallelEnv(ParallelEnv):
         pass
 
 
-def parallel_env(map: GridMap | str = "paper", render_mode: str | None = None,
-                 **options: Any) -> LocalizationParallelEnv:
+def parallel_env(
+    map: GridMap | str = "paper", render_mode: str | None = None, **options: Any
+) -> LocalizationParallelEnv:
     """The PettingZoo ParallelEnv of the task on ``map`` (a name, path or GridMap).
 
     Keyword options are :class:`~pavrl.envs.config.LocalizationConfig` fields (``radio``

@@ -35,8 +35,10 @@ def line_of_sight_goals(grid_map: GridMap, max_radius: int = 3) -> list[tuple[in
     cy, cx = np.nonzero(mask)
     taken = np.zeros(cx.size, dtype=bool)
     goals: list[tuple[int, int] | None] = [None] * grid_map.num_agents
-    order = sorted(range(grid_map.num_agents),
-                   key=lambda k: grid_map.distance_to_target[grid_map.starts[k][1], grid_map.starts[k][0]])
+    order = sorted(
+        range(grid_map.num_agents),
+        key=lambda k: grid_map.distance_to_target[grid_map.starts[k][1], grid_map.starts[k][0]],
+    )
     for k in order:
         cost = np.where(taken, np.iinfo(np.int32).max, from_start[k][cy, cx])
         best = int(np.argmin(cost))
@@ -52,8 +54,12 @@ class ShortestPathPolicy:
     collision rules settle conflicts (the blocked agent waits a step).
     """
 
-    def __init__(self, grid_map: GridMap, goals: list[tuple[int, int]] | None = None,
-                 device: str | torch.device = "cpu") -> None:
+    def __init__(
+        self,
+        grid_map: GridMap,
+        goals: list[tuple[int, int]] | None = None,
+        device: str | torch.device = "cpu",
+    ) -> None:
         self.map = grid_map
         self.goals = goals or line_of_sight_goals(grid_map)
         fields = np.stack([distance_field(grid_map.free, [g]).ravel() for g in self.goals])

@@ -125,8 +125,7 @@ def cell_tables(grid_map: GridMap, radio: RadioConfig) -> CellTables:
     distance = np.hypot(dx, dy)
     snr = snr_db(distance, grid_map.los, radio)
     std = range_std_m(snr, radio)
-    position_var = np.where(grid_map.gps_denied, radio.gps_denied_position_var_m2,
-                            radio.gps_position_var_m2)
+    position_var = np.where(grid_map.gps_denied, radio.gps_denied_position_var_m2, radio.gps_position_var_m2)
     # The agent's own position error adds to the range variance along the bearing
     # (Schur complement + Sherman-Morrison); an agent on the target has no bearing.
     with np.errstate(invalid="ignore", divide="ignore"):
@@ -138,8 +137,9 @@ def cell_tables(grid_map: GridMap, radio: RadioConfig) -> CellTables:
     return CellTables(snr_db=snr, range_std_m=std, position_var_m2=position_var, fisher=fisher)
 
 
-def peb_from_information(jxx: torch.Tensor, jxy: torch.Tensor, jyy: torch.Tensor,
-                         max_peb_m: float) -> torch.Tensor:
+def peb_from_information(
+    jxx: torch.Tensor, jxy: torch.Tensor, jyy: torch.Tensor, max_peb_m: float
+) -> torch.Tensor:
     """PEB sqrt(tr(J^-1)) in metres from the entries of J = [[jxx, jxy], [jxy, jyy]] (1/m^2).
 
     Returns ``max_peb_m`` where J is singular (fewer than two independent bearings) and
@@ -158,8 +158,9 @@ def peb_from_fisher(fisher: torch.Tensor, max_peb_m: float) -> torch.Tensor:
     return peb_from_information(*fisher.unbind(-1), max_peb_m)
 
 
-def team_peb(grid_map: GridMap, positions: list[tuple[int, int]] | np.ndarray,
-             radio: RadioConfig | None = None) -> float:
+def team_peb(
+    grid_map: GridMap, positions: list[tuple[int, int]] | np.ndarray, radio: RadioConfig | None = None
+) -> float:
     """Team PEB in metres of agents standing at ``positions`` (x, y) on ``grid_map``."""
     radio = radio or RadioConfig()
     tables = cell_tables(grid_map, radio)

@@ -16,8 +16,15 @@ TARGET_RGB = (220, 20, 20)
 LOS_RGB = (225, 240, 255)
 #: One colour per agent (the paper's MATLAB order, then more).
 AGENT_RGB = (
-    (0, 114, 189), (217, 83, 25), (119, 172, 48), (126, 47, 142), (77, 190, 238),
-    (162, 20, 47), (46, 139, 87), (218, 112, 214), (0, 0, 255),
+    (0, 114, 189),
+    (217, 83, 25),
+    (119, 172, 48),
+    (126, 47, 142),
+    (77, 190, 238),
+    (162, 20, 47),
+    (46, 139, 87),
+    (218, 112, 214),
+    (0, 0, 255),
 )
 
 
@@ -34,9 +41,13 @@ def map_rgb(grid_map: GridMap, show_los: bool = False) -> np.ndarray:
     return img[::-1]
 
 
-def render_rgb(grid_map: GridMap, positions: np.ndarray | None = None,
-               trails: list[np.ndarray] | None = None, cell_px: int = 12,
-               show_los: bool = False) -> np.ndarray:
+def render_rgb(
+    grid_map: GridMap,
+    positions: np.ndarray | None = None,
+    trails: list[np.ndarray] | None = None,
+    cell_px: int = 12,
+    show_los: bool = False,
+) -> np.ndarray:
     """Draw the map, each agent's trail (small squares) and position (large squares).
 
     Args:
@@ -55,7 +66,7 @@ def render_rgb(grid_map: GridMap, positions: np.ndarray | None = None,
     def paint(x: int, y: int, rgb: tuple[int, int, int], margin: int) -> None:
         r0, c0 = (top - y) * cell_px + margin, x * cell_px + margin
         size = cell_px - 2 * margin
-        img[r0:r0 + size, c0:c0 + size] = rgb
+        img[r0 : r0 + size, c0 : c0 + size] = rgb
 
     for step in trails or []:
         for k, (x, y) in enumerate(np.asarray(step).reshape(-1, 2)):

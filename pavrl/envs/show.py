@@ -26,13 +26,17 @@ from pavrl.envs.render import AGENT_RGB, render_rgb
 POLICIES = ("shortest_path", "random", "hover", "none")
 
 
-def play_episode(grid_map: GridMap, policy: str, seed: int = 0,
-                 max_steps: int | None = None) -> tuple[list[np.ndarray], dict]:
+def play_episode(
+    grid_map: GridMap, policy: str, seed: int = 0, max_steps: int | None = None
+) -> tuple[list[np.ndarray], dict]:
     """Run one episode of a scripted team; return its (A, 2) positions per step and a summary."""
     config = LocalizationConfig() if max_steps is None else LocalizationConfig(max_steps=max_steps)
     engine = BatchedLocalization(grid_map, num_envs=1, seed=seed, config=config, auto_reset=False)
-    act = {"shortest_path": lambda: ShortestPathPolicy(grid_map), "random": lambda: RandomPolicy(seed),
-           "hover": HoverPolicy}[policy]()
+    act = {
+        "shortest_path": lambda: ShortestPathPolicy(grid_map),
+        "random": lambda: RandomPolicy(seed),
+        "hover": HoverPolicy,
+    }[policy]()
     out = engine.reset()
     trail = [out["info", "position"][0].numpy().copy()]
     peb, steps, success, collisions = float(out["info", "peb"][0]), 0, False, 0
@@ -48,8 +52,9 @@ def play_episode(grid_map: GridMap, policy: str, seed: int = 0,
     return trail, {"steps": steps, "final_peb_m": peb, "success": success, "collisions": collisions}
 
 
-def save_figure(grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | None = None,
-                title: str | None = None) -> None:
+def save_figure(
+    grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | None = None, title: str | None = None
+) -> None:
     """Write the map (and a team's trail) as a labelled PNG with axes in metres."""
     import matplotlib
 
@@ -72,8 +77,12 @@ def save_figure(grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | N
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.set_title(title or f"map '{grid_map.name}': {grid_map.width} x {grid_map.height} cells of 1 m")
-    legend = [Patch(facecolor="black", label="obstacle"), Patch(facecolor="#aaaaaa", label="GPS-denied"),
-              Patch(facecolor="#ffd700", label="gate"), Patch(facecolor="#dc1414", label="target")]
+    legend = [
+        Patch(facecolor="black", label="obstacle"),
+        Patch(facecolor="#aaaaaa", label="GPS-denied"),
+        Patch(facecolor="#ffd700", label="gate"),
+        Patch(facecolor="#dc1414", label="target"),
+    ]
     ax.legend(handles=legend, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
@@ -81,13 +90,23 @@ def save_figure(grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | N
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m pavrl.envs.show", description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
-    parser.add_argument("--map", default="paper",
-                        help="map name (configs/maps/NAME.txt), map file path, or 'generated:WxH:SEED'")
+    parser = argparse.ArgumentParser(
+        prog="python -m pavrl.envs.show",
+        description=__doc__,
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument(
+        "--map",
+        default="paper",
+        help="map name (configs/maps/NAME.txt), map file path, or 'generated:WxH:SEED'",
+    )
     parser.add_argument("--out", default="scenario.png", help="PNG to write")
-    parser.add_argument("--policy", choices=POLICIES, default="shortest_path",
-                        help="scripted team to play one episode with ('none': just draw the map)")
+    parser.add_argument(
+        "--policy",
+        choices=POLICIES,
+        default="shortest_path",
+        help="scripted team to play one episode with ('none': just draw the map)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     args = parser.parse_args(argv)
     try:
@@ -100,9 +119,11 @@ def main(argv: list[str] | None = None) -> int:
     trail = None
     if args.policy != "none":
         trail, summary = play_episode(grid_map, args.policy, seed=args.seed)
-        print(f"{args.policy} team on '{grid_map.name}': {summary['steps']} steps, "
-              f"final PEB {summary['final_peb_m']:.3f} m, "
-              f"{'success' if summary['success'] else 'no success'}, {summary['collisions']} collisions")
+        print(
+            f"{args.policy} team on '{grid_map.name}': {summary['steps']} steps, "
+            f"final PEB {summary['final_peb_m']:.3f} m, "
+            f"{'success' if summary['success'] else 'no success'}, {summary['collisions']} collisions"
+        )
     save_figure(grid_map, out, trail)
     print(f"wrote {out}")
     return 0

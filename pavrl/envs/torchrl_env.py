@@ -35,16 +35,23 @@ class TorchRLLocalization(EnvBase):
     Finished envs are reset by torchrl (``"_reset"``), e.g. in ``step_and_maybe_reset``.
     """
 
-    def __init__(self, map: GridMap | str = "paper", num_envs: int = 1, device: str = "cpu",
-                 seed: int | None = 0, config: LocalizationConfig | None = None,
-                 **options: Any) -> None:
+    def __init__(
+        self,
+        map: GridMap | str = "paper",
+        num_envs: int = 1,
+        device: str = "cpu",
+        seed: int | None = 0,
+        config: LocalizationConfig | None = None,
+        **options: Any,
+    ) -> None:
         if config is not None and options:
             raise ValueError("give either config or keyword options, not both")
         config = config or LocalizationConfig.from_options(options, "TorchRLLocalization()")
         super().__init__(device=device, batch_size=torch.Size([num_envs]))
         grid_map = map if isinstance(map, GridMap) else load_map(map)
-        self.engine = BatchedLocalization(grid_map, num_envs=num_envs, device=device, seed=seed,
-                                          config=config, auto_reset=False)
+        self.engine = BatchedLocalization(
+            grid_map, num_envs=num_envs, device=device, seed=seed, config=config, auto_reset=False
+        )
         self.config = config
         self._make_specs()
 
@@ -78,8 +85,11 @@ class TorchRLLocalization(EnvBase):
             shape=(e,),
         )
         self.full_action_spec = Composite(
-            {GROUP: Composite({"action": Categorical(NUM_ACTIONS, shape=agent_shape, device=dev)},
-                              shape=agent_shape)},
+            {
+                GROUP: Composite(
+                    {"action": Categorical(NUM_ACTIONS, shape=agent_shape, device=dev)}, shape=agent_shape
+                )
+            },
             shape=(e,),
         )
         self.full_reward_spec = Composite(
@@ -91,8 +101,9 @@ class TorchRLLocalization(EnvBase):
             shape=(e,),
         )
 
-    def _pack(self, observation: TensorDictBase, info: TensorDictBase,
-              instrumental: torch.Tensor, cue: torch.Tensor) -> TensorDict:
+    def _pack(
+        self, observation: TensorDictBase, info: TensorDictBase, instrumental: torch.Tensor, cue: torch.Tensor
+    ) -> TensorDict:
         uav = TensorDict(
             {
                 "observation": observation.exclude(),
@@ -106,8 +117,9 @@ class TorchRLLocalization(EnvBase):
             batch_size=instrumental.shape,
             device=self.device,
         )
-        return TensorDict({GROUP: uav, "peb": info["peb"][:, None]}, batch_size=self.batch_size,
-                          device=self.device)
+        return TensorDict(
+            {GROUP: uav, "peb": info["peb"][:, None]}, batch_size=self.batch_size, device=self.device
+        )
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs: Any) -> TensorDictBase:
         mask = None

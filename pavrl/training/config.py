@@ -162,6 +162,42 @@ class DynaConfig:
 
 
 @dataclass(frozen=True)
+class ArbitrationConfig:
+    """How much the model-based values count: Q_hyb = w Q_MB + (1 - w) Q_MF (algorithm_notes 1)."""
+
+    #: "none": model-free only (w = 0); "lee": w = Lee's P_MB, no learning; "learned": a learned w.
+    mode: Literal["none", "lee", "learned"] = "none"
+    #: Real env steps before the model-based system enters (then P_MB starts at 0.5).
+    warmup_steps: int = 2000
+    #: Pearce-Hall rate of the model-free reliability.
+    pearce_hall_rate: float = 0.05
+    #: |RPE| at which the model-free system counts as fully surprised.
+    rpe_max: float = 10.0
+    #: Bin edges of the state prediction errors (small, medium, large).
+    spe_bins: tuple[float, float] = (0.3, 0.7)
+    #: Window of the SPE bin counts, in agent transitions (exponential discounting).
+    spe_window: float = 320.0
+    #: Lee dynamics: amplitude of the MF -> MB rate alpha.
+    mf_to_mb_amplitude: float = 1.0
+    #: alpha at chi_MF = 1.
+    mf_to_mb_at_one: float = 0.01
+    #: Lee dynamics: amplitude of the MB -> MF rate beta.
+    mb_to_mf_amplitude: float = 0.5
+    #: beta at chi_MB = 1.
+    mb_to_mf_at_one: float = 0.1
+    #: Time step of the dynamics per env step.
+    dt: float = 0.1
+    #: Learned weight w = sigmoid(kappa (chi_MB - chi_MF) + bias): initial kappa.
+    kappa_init: float = 5.0
+    #: Initial bias.
+    bias_init: float = 0.0
+    #: Adam learning rate of kappa and bias.
+    lr: float = 1e-2
+    #: Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
+    kl_weight: float = 0.1
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """The learning agent."""
 
@@ -171,6 +207,7 @@ class AgentConfig:
     exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
     model: ModelConfig = field(default_factory=ModelConfig)
     dyna: DynaConfig = field(default_factory=DynaConfig)
+    arbitration: ArbitrationConfig = field(default_factory=ArbitrationConfig)
 
 
 @dataclass(frozen=True)
@@ -244,6 +281,13 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.model.members": (1, 64),
     "agent.model.hidden": (1, 65536),
     "agent.model.lr": (1e-8, 1.0),
+    "agent.arbitration.warmup_steps": (0, 10**12),
+    "agent.arbitration.pearce_hall_rate": (1e-8, 1.0),
+    "agent.arbitration.rpe_max": (1e-8, 1e9),
+    "agent.arbitration.spe_window": (1.0, 1e12),
+    "agent.arbitration.dt": (1e-8, 1.0),
+    "agent.arbitration.lr": (0.0, 1.0),
+    "agent.arbitration.kl_weight": (0.0, 1e6),
     "agent.dyna.planning_steps": (1, 1000),
     "agent.dyna.depth": (1, 100),
     "agent.dyna.imagined_fraction": (0.0, 0.95),
@@ -287,6 +331,11 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
             f"agent.exploration.start = {config.agent.exploration.start}"
+        )
+    if config.agent.arbitration.mode != "none" and not config.agent.model.enabled:
+        raise ConfigError(
+            f"{where}: agent.arbitration.mode = {config.agent.arbitration.mode!r} needs "
+            "agent.model.enabled = true (Q_MB looks ahead through the learned model)"
         )
     if config.agent.dyna.enabled and not config.agent.model.enabled:
         raise ConfigError(

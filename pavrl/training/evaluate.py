@@ -16,57 +16,43 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import pavlovian_bias
+from pavrl.agents.agent import PavlovianAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
-from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap
-from pavrl.models.networks import AgentNetwork
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
-from pavrl.training.config import AgentConfig, Config, ConfigError, config_from_dict
+from pavrl.training.config import Config, ConfigError, config_from_dict
 
 
 class InferenceAgent:
-    """A trained team's greedy policy: argmax over Q + w_P * B_P."""
+    """A trained team's greedy policy: argmax over Q (or Q_hyb) + w_P * B_P.
+
+    Wraps the networks of a checkpoint (and its transition model and arbitrator, which the
+    model-based values need), without optimizer, replay or cue learner.
+    """
 
     def __init__(
-        self,
-        network: AgentNetwork,
-        pavlovian_weight: float,
-        config: Config | None = None,
-        observation_shapes: dict | None = None,
+        self, agent: PavlovianAgent, config: Config | None = None, observation_shapes: dict | None = None
     ) -> None:
-        self.network = network.eval()
-        self.pavlovian_weight = pavlovian_weight
+        self.agent = agent.eval()
+        self.network = agent.network
         self.config = config
         self.observation_shapes = observation_shapes
+        self.pavlovian_weight = agent.config.pavlovian.weight
 
     @torch.no_grad()
-    def act(self, observation: TensorDict, successors: TensorDict | None = None) -> torch.Tensor:
+    def act(
+        self,
+        observation: TensorDict,
+        successors: TensorDict | None = None,
+        pavlovian_weight: float | None = None,
+    ) -> torch.Tensor:
         """Greedy actions [E, A] for observations [E] (and successor observations [E, 5, A])."""
-        q, _ = self.network(observation["patch"], observation["vector"])
-        if successors is not None and self.pavlovian_weight:
-            values = self.network.pavlovian_value(
-                self.network.encoder(successors["patch"], successors["vector"])
-            )
-            q = q + self.pavlovian_weight * pavlovian_bias(values)
-        return q.argmax(dim=-1)
+        return self.agent.act(observation, successors, None, pavlovian_weight=pavlovian_weight)
 
     @property
     def uses_successors(self) -> bool:
         return bool(self.pavlovian_weight)
-
-
-def _network_from(agent_config: AgentConfig, shapes: dict) -> AgentNetwork:
-    num_agents, _, patch_size, _ = shapes["patch"]
-    return AgentNetwork(
-        num_agents,
-        patch_size,
-        shapes["vector"][-1],
-        NUM_ACTIONS,
-        agent_config.network,
-        detach_pavlovian=agent_config.pavlovian.detach_encoder,
-    )
 
 
 def load_agent(path: str | Path, device: str | torch.device = "cpu") -> InferenceAgent:
@@ -76,13 +62,19 @@ def load_agent(path: str | Path, device: str | torch.device = "cpu") -> Inferenc
         config = config_from_dict(state["config"], f"{state['path']} (stored config)")
     except ConfigError as error:
         raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
-    network = _network_from(config.agent, state["observation_shapes"]).to(device)
+    shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
+    num_agents, _, patch_size, _ = shapes["patch"]
+    agent = PavlovianAgent(num_agents, patch_size, shapes["vector"][-1], config.agent, for_inference=True)
     try:
-        network.load_state_dict(state["agent"]["network"])
+        agent.network.load_state_dict(state["agent"]["network"])
+        agent.target_network.load_state_dict(state["agent"]["target_network"])
+        if agent.model is not None:
+            agent.model.load_state_dict(state["agent"]["model"])
+        if agent.arbitrator is not None:
+            agent.arbitrator.load_state_dict(state["agent"]["arbitrator"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
-    shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
-    return InferenceAgent(network, config.agent.pavlovian.weight, config, shapes)
+    return InferenceAgent(agent.to(device), config, shapes)
 
 
 def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:
@@ -114,14 +106,10 @@ def evaluate_greedy(
     ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
     (0: the instrumental values alone).
     """
-    network = agent.network
-    weight = (
-        agent.config.pavlovian.weight if isinstance(agent.config, AgentConfig) else agent.pavlovian_weight
-    )
-    if pavlovian_weight is not None:
-        weight = pavlovian_weight
-    policy = InferenceAgent(network, weight)
-    was_training = network.training
+    learner = agent.agent if isinstance(agent, InferenceAgent) else agent
+    weight = learner.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
+    was_training = learner.training
+    learner.eval()
     engine = BatchedLocalization(
         grid_map, num_envs=episodes, device=device, seed=seed, config=task, auto_reset=False
     )
@@ -134,8 +122,8 @@ def evaluate_greedy(
     gps_denied = torch.zeros(episodes, device=device)
     trajectories = [engine.positions.cpu().numpy()] if record else None
     while not bool(finished.all()):
-        successors = engine.successor_observations() if policy.uses_successors else None
-        out = engine.step(policy.act(observation, successors))["next"]
+        successors = engine.successor_observations() if weight else None
+        out = engine.step(learner.act(observation, successors, None, pavlovian_weight=weight))["next"]
         live = ~finished
         collisions += out["info", "collision"].sum(-1) * live
         gps_denied += out["info", "gps_denied"].sum(-1) * live
@@ -147,7 +135,7 @@ def evaluate_greedy(
         if record:
             trajectories.append(out["info", "position"].cpu().numpy())
         observation = out["observation"]
-    network.train(was_training)
+    learner.train(was_training)
     report: dict[str, Any] = {
         "episodes": episodes,
         "pavlovian_weight": weight,

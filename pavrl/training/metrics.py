@@ -30,6 +30,10 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "loss_model",  # mean transition-model loss since the previous row (empty: no model)
     "model_accuracy",  # mean move-outcome accuracy on the replayed batches since the previous row
     "imagined_transitions",  # imagined team transitions generated so far (empty: no planning)
+    "arbitration_weight",  # w, the share of Q_MB in the policy's values, mean over agents
+    "chi_mf",  # model-free reliability (Pearce-Hall on |RPE|), mean over agents
+    "chi_mb",  # model-based reliability (Dirichlet on SPE), mean over agents
+    "p_mb",  # Lee's P_MB, mean over agents
 )
 
 
@@ -110,7 +114,15 @@ class MetricsLogger:
                 self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)
             for key in ("cue_value_gate", "cue_value_gps_denied", "cue_value_nlos"):
                 self._tensorboard.add_scalar(f"cues/{key[10:]}", row[key], step)
-            for key in ("spe", "loss_model", "model_accuracy"):
+            for key in (
+                "spe",
+                "loss_model",
+                "model_accuracy",
+                "arbitration_weight",
+                "chi_mf",
+                "chi_mb",
+                "p_mb",
+            ):
                 if row[key] != "":
                     self._tensorboard.add_scalar(f"model/{key}", row[key], step)
 

@@ -146,6 +146,13 @@ class Trainer:
                         self.observation, actions, nxt["observation", "vector"]
                     )
                     self._episode["spe"] += spe.mean(dim=-1)
+                    arbitrator = self.agent.arbitrator
+                    if arbitrator is not None:
+                        # Reliabilities follow the prediction errors; the MB system enters after warm-up.
+                        arbitrator.observe_spe(spe)
+                        if self.env_steps >= cfg.agent.arbitration.warmup_steps:
+                            arbitrator.activate()
+                        arbitrator.step_dynamics()
                 for row in self._finished_episodes(nxt, tau):
                     logger.log_episode(row)
                 self.observation = out["observation"]
@@ -210,6 +217,18 @@ class Trainer:
         self._losses["count"] += 1
 
     # ------------------------------------------------------------------ episode metrics
+    def _arbitration_columns(self) -> dict:
+        arbitrator = self.agent.arbitrator
+        if arbitrator is None:
+            return {"arbitration_weight": "", "chi_mf": "", "chi_mb": "", "p_mb": ""}
+        with torch.no_grad():
+            return {
+                "arbitration_weight": float(arbitrator.weight().mean()),
+                "chi_mf": float(arbitrator.chi_mf.mean()),
+                "chi_mb": float(arbitrator.chi_mb().mean()),
+                "p_mb": float(arbitrator.p_mb.mean()),
+            }
+
     @staticmethod
     def _fresh_losses() -> dict[str, float]:
         return {"instrumental": 0.0, "pavlovian": 0.0, "model": 0.0, "model_accuracy": 0.0, "count": 0}
@@ -271,6 +290,7 @@ class Trainer:
                     "loss_model": self._losses["model"] / count if has_model else "",
                     "model_accuracy": self._losses["model_accuracy"] / count if has_model else "",
                     "imagined_transitions": self.planner.generated if self.planner is not None else "",
+                    **self._arbitration_columns(),
                 }
             )
             for v in self._episode.values():

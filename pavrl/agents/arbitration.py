@@ -1,0 +1,113 @@
+"""Arbitration between model-free and model-based values by their reliability.
+
+Per agent (algorithm_notes section 1, Lee et al. 2014; Geerts et al. 2020):
+
+* model-free reliability, Pearce-Hall on reward prediction errors:
+  chi_MF <- chi_MF + eta (1 - min(|RPE|, d_max) / d_max - chi_MF);
+* model-based reliability from state prediction errors: SPEs binned into [0, b1), [b1, b2),
+  [b2, 1], discounted counts n_k over a window, Dirichlet(1 + n) posterior, and
+  chi_MB = (E_0 / V_0) / sum_k (E_k / V_k), the normalised inverse Fano factor of the
+  "small error" bin;
+* Lee's two-state dynamics P <- P + dt [alpha(chi_MF) (1 - P) - beta(chi_MB) P] with
+  alpha(chi) = A_a / (1 + exp(B_a chi)), beta(chi) = A_b / (1 + exp(B_b chi)),
+  B = ln(A / rate_at_one - 1);
+* the learned weight w = sigmoid(kappa (chi_MB - chi_MF) + b), trained to make
+  Q_hyb = w sg(Q_MB) + (1 - w) sg(Q_MF) match the return target, plus
+  kl_weight * KL(Bern(w) || Bern(P)) (algorithm_notes 1.4 B).
+
+``mode``: "none" (w = 0, no model-based values), "lee" (w = P, no learning), "learned".
+Before ``warmup_steps`` real steps w = 0; then P starts at 0.5.
+"""
+
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+
+from pavrl.training.config import ArbitrationConfig
+
+
+class Arbitrator(nn.Module):
+    """Reliabilities and the arbitration weight of each agent."""
+
+    def __init__(self, config: ArbitrationConfig, num_agents: int) -> None:
+        super().__init__()
+        self.config = config
+        self.kappa = nn.Parameter(torch.full((), config.kappa_init))
+        self.bias = nn.Parameter(torch.full((), config.bias_init))
+        self.register_buffer("chi_mf", torch.full((num_agents,), 0.5))
+        self.register_buffer("spe_counts", torch.zeros(num_agents, 3))
+        self.register_buffer("p_mb", torch.zeros(num_agents))
+        self.register_buffer("active", torch.zeros((), dtype=torch.bool))
+
+    # ------------------------------------------------------------------ reliabilities
+    @torch.no_grad()
+    def observe_rpe(self, rpe: torch.Tensor) -> None:
+        """Update chi_MF from reward prediction errors [B, A]."""
+        d_max = self.config.rpe_max
+        surprise = rpe.abs().clamp(max=d_max).mean(dim=0) / d_max
+        self.chi_mf += self.config.pearce_hall_rate * (1.0 - surprise - self.chi_mf)
+
+    @torch.no_grad()
+    def observe_spe(self, spe: torch.Tensor) -> None:
+        """Count state prediction errors [E, A] into the three bins (discounted over the window)."""
+        low, high = self.config.spe_bins
+        bins = torch.stack([spe < low, (spe >= low) & (spe < high), spe >= high], dim=-1).float().sum(dim=0)
+        decay = math.exp(-spe.shape[0] / self.config.spe_window)
+        self.spe_counts.mul_(decay).add_(bins)
+
+    def chi_mb(self) -> torch.Tensor:
+        """Model-based reliability [A] in [0, 1] from the Dirichlet posterior over SPE bins."""
+        n = self.spe_counts
+        k = n.shape[-1]
+        total = n.sum(dim=-1, keepdim=True)
+        mean = (1.0 + n) / (k + total)
+        var = (1.0 + n) * (k + total - 1.0 - n) / ((k + total) ** 2 * (k + total + 1.0))
+        precision = mean / var
+        return precision[..., 0] / precision.sum(dim=-1)
+
+    @torch.no_grad()
+    def step_dynamics(self) -> None:
+        """One env step of Lee's two-state dynamics of P_MB."""
+        if not bool(self.active):
+            return
+        cfg = self.config
+
+        def rate(chi: torch.Tensor, amplitude: float, at_one: float) -> torch.Tensor:
+            slope = math.log(amplitude / at_one - 1.0)
+            return amplitude / (1.0 + torch.exp(slope * chi))
+
+        alpha = rate(self.chi_mf, cfg.mf_to_mb_amplitude, cfg.mf_to_mb_at_one)
+        beta = rate(self.chi_mb(), cfg.mb_to_mf_amplitude, cfg.mb_to_mf_at_one)
+        self.p_mb += cfg.dt * (alpha * (1.0 - self.p_mb) - beta * self.p_mb)
+        self.p_mb.clamp_(0.0, 1.0)
+
+    @torch.no_grad()
+    def activate(self) -> None:
+        """End of warm-up: the model-based system enters, P_MB from 0.5."""
+        if not bool(self.active):
+            self.active.fill_(True)
+            self.p_mb.fill_(0.5)
+
+    # ------------------------------------------------------------------ the weight
+    def weight(self) -> torch.Tensor:
+        """w [A] in [0, 1]: the share of Q_MB in Q_hyb."""
+        if self.config.mode == "none" or not bool(self.active):
+            return torch.zeros_like(self.p_mb)
+        if self.config.mode == "lee":
+            return self.p_mb
+        return torch.sigmoid(self.kappa * (self.chi_mb() - self.chi_mf) + self.bias)
+
+    def loss(
+        self, q_mb: torch.Tensor, q_mf: torch.Tensor, target: torch.Tensor, kl_weight: float
+    ) -> torch.Tensor:
+        """MSE of w sg(Q_MB) + (1 - w) sg(Q_MF) to the return target, plus KL to Lee's P."""
+        w = self.weight()
+        hybrid = w * q_mb.detach() + (1.0 - w) * q_mf.detach()
+        mse = ((target.detach() - hybrid) ** 2).mean()
+        p = self.p_mb.clamp(1e-4, 1 - 1e-4)
+        wc = w.clamp(1e-4, 1 - 1e-4)
+        kl = (wc * torch.log(wc / p) + (1 - wc) * torch.log((1 - wc) / (1 - p))).mean()
+        return mse + kl_weight * kl
