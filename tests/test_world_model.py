@@ -1,9 +1,11 @@
+import pytest
 import torch
 
+from pavrl.agents.arbitration import Arbitrator
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, displacement_class, model_inputs
-from pavrl.training.config import NetworkConfig
+from pavrl.training.config import ArbitrationConfig, NetworkConfig
 
 
 def collect(engine, steps, generator):
@@ -19,8 +21,14 @@ def collect(engine, steps, generator):
         dones.append(out["next", "terminated"][:, None].expand(-1, engine.num_agents))
         observation = out["observation"]
     stack = torch.cat
-    return (torch.cat([o["patch"] for o in obs]), torch.cat([o["vector"] for o in obs]), stack(actions),
-            stack(next_vectors), stack(rewards), stack(dones))
+    return (
+        torch.cat([o["patch"] for o in obs]),
+        torch.cat([o["vector"] for o in obs]),
+        stack(actions),
+        stack(next_vectors),
+        stack(rewards),
+        stack(dones),
+    )
 
 
 def test_displacement_class_reads_the_collision_flag():
@@ -30,7 +38,9 @@ def test_displacement_class_reads_the_collision_flag():
     assert displacement_class(action, next_vector).tolist() == [0, 4, 3, 4]
 
 
-def test_model_learns_move_outcomes_to_99_percent(paper_map):
+@pytest.fixture(scope="module")
+def trained_model(paper_map):
+    """A transition ensemble trained on random-walk transitions of the paper map, and test data."""
     torch.manual_seed(0)
     generator = torch.Generator().manual_seed(0)
     engine = BatchedLocalization(paper_map, num_envs=16, seed=0)
@@ -51,8 +61,38 @@ def test_model_learns_move_outcomes_to_99_percent(paper_map):
         optimizer.zero_grad()
         loss.backward()
         optimizer.step()
-    test_inputs = inputs(test[0], test[1])
+    return model, inputs(test[0], test[1]), test
+
+
+def test_model_learns_move_outcomes_to_99_percent(trained_model):
+    model, test_inputs, test = trained_model
     _, diagnostics = model.loss(test_inputs, test[1], test[2], test[4], test[3], test[5])
     assert float(diagnostics["accuracy"]) >= 0.99
     spe = model.state_prediction_error(test_inputs, test[2], test[3])
     assert spe.shape == test[2].shape and float(spe.mean()) < 0.05
+
+
+def test_arbitration_weight_falls_when_the_model_is_corrupted(trained_model):
+    model, test_inputs, test = trained_model
+    clean = model.state_prediction_error(test_inputs, test[2], test[3])
+    def corrupt(module, args, out):
+        # Replace the move logits by noise: the model now guesses the outcome.
+        return torch.cat([5.0 * torch.randn_like(out[..., :5]), out[..., 5:]], dim=-1)
+
+    handle = model.layers[-1].register_forward_hook(corrupt)
+    try:
+        noisy = model.state_prediction_error(test_inputs, test[2], test[3])
+    finally:
+        handle.remove()
+    assert float(noisy.mean()) > float(clean.mean()) + 0.2
+    trusting, doubting = (Arbitrator(ArbitrationConfig(mode="learned"), 4) for _ in range(2))
+    for arbitrator, spe in ((trusting, clean), (doubting, noisy)):
+        arbitrator.activate()
+        arbitrator.observe_rpe(torch.full((64, 4), 2.0))
+        for rows in spe.split(16):
+            arbitrator.observe_spe(rows)
+            arbitrator.step_dynamics()
+    w_trusting, w_doubting = trusting.weight(), doubting.weight()
+    print(f"w with the trained model {w_trusting.mean():.3f}, corrupted {w_doubting.mean():.3f}")
+    assert (w_doubting < w_trusting - 0.2).all()
+    assert (doubting.p_mb < trusting.p_mb).all()

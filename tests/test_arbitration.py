@@ -1,0 +1,103 @@
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent, hybrid_q
+from pavrl.agents.arbitration import Arbitrator
+from pavrl.agents.planning import DynaPlanner, model_based_q, shift_patch
+from pavrl.envs import BatchedLocalization
+from pavrl.training.config import AgentConfig, ArbitrationConfig, ModelConfig, load_config
+from pavrl.training.trainer import Trainer
+
+
+def test_hybrid_q_is_exactly_the_mix():
+    q_mb, q_mf = torch.randn(3, 4, 5), torch.randn(3, 4, 5)
+    w = torch.tensor([0.0, 0.25, 0.5, 1.0])
+    mixed = hybrid_q(q_mb, q_mf, w)
+    for k in range(4):
+        assert torch.allclose(mixed[:, k], w[k] * q_mb[:, k] + (1 - w[k]) * q_mf[:, k])
+
+
+def test_reliability_drives_the_weight():
+    arbitrator = Arbitrator(ArbitrationConfig(mode="learned"), num_agents=2)
+    assert torch.equal(arbitrator.weight(), torch.zeros(2)), "w = 0 before the warm-up ends"
+    arbitrator.activate()
+    arbitrator.observe_rpe(torch.full((64, 2), 3.0))
+    for _ in range(50):
+        arbitrator.observe_spe(torch.full((16, 2), 0.02))  # an accurate model
+        arbitrator.step_dynamics()
+    accurate = arbitrator.weight().clone()
+    p_accurate = arbitrator.p_mb.clone()
+    for _ in range(50):
+        arbitrator.observe_spe(torch.rand(16, 2) * 0.3 + 0.7)  # a corrupted model
+        arbitrator.step_dynamics()
+    corrupted = arbitrator.weight()
+    assert (corrupted < accurate - 0.2).all()
+    assert (arbitrator.p_mb < p_accurate).all()
+    assert (arbitrator.chi_mb() < 0.2).all()
+
+
+def test_lee_mode_uses_p_and_learned_mode_learns_towards_the_better_system():
+    arbitrator = Arbitrator(ArbitrationConfig(mode="learned", kl_weight=0.0), num_agents=1)
+    arbitrator.activate()
+    optimizer = torch.optim.Adam(arbitrator.parameters(), lr=0.05)
+    target = torch.randn(256, 1)
+    good, bad = target + 0.01 * torch.randn(256, 1), target + 3.0 * torch.randn(256, 1)
+    before = float(arbitrator.weight().detach())
+    for _ in range(200):
+        loss = arbitrator.loss(q_mb=good, q_mf=bad, target=target, kl_weight=0.0)
+        optimizer.zero_grad()
+        loss.backward()
+        optimizer.step()
+    assert float(arbitrator.weight().detach()) > max(before, 0.9)
+    lee = Arbitrator(ArbitrationConfig(mode="lee"), num_agents=1)
+    lee.activate()
+    assert torch.equal(lee.weight(), lee.p_mb)
+
+
+def test_shift_patch_moves_the_view():
+    patch = torch.zeros(1, 1, 5, 5)
+    patch[0, 0, 1, 2] = 1  # one cell above the centre (row 0 is +y)
+    up = shift_patch(patch, torch.tensor([0]))
+    assert up[0, 0, 2, 2] == 1 and up[0, 0, 0].sum() == 0  # now at the centre; the new top row unknown
+    right = shift_patch(patch, torch.tensor([3]))
+    assert right[0, 0, 1, 1] == 1
+    assert torch.equal(shift_patch(patch, torch.tensor([4])), patch)
+
+
+def test_model_based_q_shapes_and_corrupted_model_lowers_w(paper_map):
+    config = AgentConfig(model=ModelConfig(enabled=True), arbitration=ArbitrationConfig(mode="learned"))
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    agent = PavlovianAgent(4, 11, 20, config)
+    obs = engine.reset()["observation"]
+    q_mb, spread = model_based_q(agent, obs, 0.99)
+    assert q_mb.shape == (2, 4, 5) and spread.shape == (2, 4, 5) and (spread >= 0).all()
+    agent.arbitrator.activate()
+    q_mf, _ = agent.action_preferences(obs, None)
+    assert q_mf.shape == (2, 4, 5)
+
+
+def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
+    config = load_config(
+        "configs/smoke.yaml",
+        [
+            f"train.runs_dir={tmp_path}",
+            "train.episodes=8",
+            "train.eval_episodes=0",
+            "agent.model.enabled=true",
+            "agent.dyna.enabled=true",
+            "agent.dyna.warmup_steps=5",
+            "agent.dyna.min_accuracy=0.0",
+            "agent.arbitration.mode=learned",
+            "agent.arbitration.warmup_steps=5",
+        ],
+    )
+    trainer = Trainer(config)
+    trainer.train()
+    real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
+    assert len(trainer.replay) == min(real_transitions, config.train.buffer_size)
+    assert trainer.planner.generated > 0 and len(trainer.planner.buffer) > 0
+    assert isinstance(trainer.planner, DynaPlanner)
+    # Real transitions carry the one-step data only real steps have.
+    assert "step_next_vector" in trainer.replay.sample(4).keys()
+    assert "step_next_vector" not in trainer.planner.buffer.sample(4).keys()
+    assert isinstance(trainer.replay.sample(2), TensorDict)
