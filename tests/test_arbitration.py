@@ -101,3 +101,15 @@ def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
     assert "step_next_vector" in trainer.replay.sample(4).keys()
     assert "step_next_vector" not in trainer.planner.buffer.sample(4).keys()
     assert isinstance(trainer.replay.sample(2), TensorDict)
+
+
+def test_model_successors_have_the_engines_layout(paper_map):
+    from pavrl.agents.planning import model_successors
+
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    agent = PavlovianAgent(4, 11, 20, AgentConfig(model=ModelConfig(enabled=True)))
+    imagined = model_successors(agent, obs)
+    real = engine.successor_observations()
+    assert imagined.batch_size == real.batch_size
+    assert imagined["patch"].shape == real["patch"].shape and imagined["vector"].shape == real["vector"].shape

@@ -27,7 +27,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator
-from pavrl.agents.planning import model_based_q, model_based_q_taken
+from pavrl.agents.planning import model_based_q, model_based_q_taken, model_successors
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
@@ -119,6 +119,15 @@ class PavlovianAgent(nn.Module):
         latent = self.network.encoder(successors["patch"], successors["vector"])
         values = self.network.pavlovian_value(latent)  # [E, 5, A]
         return q, weight * pavlovian_bias(values)
+
+    @torch.no_grad()
+    def successors(self, observation: TensorDict, engine) -> TensorDict:
+        """Successor observations [E, 5, A] for the Pavlovian bias: the learned model's once
+        arbitration trusts it (w > 0.5 on average), the engine's known kinematics before."""
+        w = self.arbitration_weight()
+        if w is not None and float(w.mean()) > 0.5:
+            return model_successors(self, observation)
+        return engine.successor_observations()
 
     def arbitration_weight(self) -> torch.Tensor | None:
         """w [A], the share of Q_MB in the policy's values (None without arbitration)."""

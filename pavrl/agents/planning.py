@@ -90,6 +90,24 @@ def model_based_q(agent, observation: TensorDict, gamma: float) -> tuple[torch.T
 
 
 @torch.no_grad()
+def model_successors(agent, observation: TensorDict) -> TensorDict:
+    """Imagined successor observations [E, 5, A] under each action, from the member mean:
+    the learned-model counterpart of :meth:`BatchedLocalization.successor_observations`."""
+    lead = observation["vector"].shape[:-1]  # [E, A]
+    patches, vectors = [], []
+    for action in range(NUM_ACTIONS):
+        chosen = torch.full(lead, action, dtype=torch.long, device=observation["vector"].device)
+        outcome = imagine(agent, observation, chosen)
+        displacement = outcome["probs"].mean(dim=0).argmax(dim=-1)
+        patches.append(shift_patch(observation["patch"], displacement))
+        vectors.append(outcome["vector"].mean(dim=0))
+    return TensorDict(
+        {"patch": torch.stack(patches, dim=1), "vector": torch.stack(vectors, dim=1)},
+        batch_size=[lead[0], NUM_ACTIONS, lead[1]],
+    )
+
+
+@torch.no_grad()
 def model_based_q_taken(agent, observation: TensorDict, action: torch.Tensor, gamma: float) -> torch.Tensor:
     """Q_MB(s, a) [..., A] for the given actions only (see :func:`model_based_q`)."""
     outcome = imagine(agent, observation, action)

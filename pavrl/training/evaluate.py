@@ -122,7 +122,7 @@ def evaluate_greedy(
     gps_denied = torch.zeros(episodes, device=device)
     trajectories = [engine.positions.cpu().numpy()] if record else None
     while not bool(finished.all()):
-        successors = engine.successor_observations() if weight else None
+        successors = learner.successors(observation, engine) if weight else None
         out = engine.step(learner.act(observation, successors, None, pavlovian_weight=weight))["next"]
         live = ~finished
         collisions += out["info", "collision"].sum(-1) * live

@@ -105,7 +105,7 @@ class Trainer:
             while self.episodes < cfg.train.episodes:
                 # 1. Act: softmax over Q plus the Pavlovian bias, at this episode's temperature.
                 tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
-                successors = self.engine.successor_observations() if use_bias else None
+                successors = self.agent.successors(self.observation, self.engine) if use_bias else None
                 actions = self.agent.act(self.observation, successors, tau, self.generator)
                 # 2. Step every env; finished envs restart on their own.
                 out = self.engine.step(actions)
