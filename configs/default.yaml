@@ -213,6 +213,8 @@ train:
   device: cpu
   # Finished episodes to train for (over all envs).
   episodes: 200
+  # Stop after this many batched env steps as well (0: no step limit).
+  max_env_steps: 0
   # Replay capacity, in team transitions (one env step of all agents).
   buffer_size: 50000
   # Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.

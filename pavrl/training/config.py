@@ -224,6 +224,8 @@ class TrainConfig:
     device: str = "cpu"
     #: Finished episodes to train for (over all envs).
     episodes: int = 200
+    #: Stop after this many batched env steps as well (0: no step limit).
+    max_env_steps: int = 0
     #: Replay capacity, in team transitions (one env step of all agents).
     buffer_size: int = 50_000
     #: Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.
@@ -297,6 +299,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.dyna.max_disagreement": (0.0, 10.0),
     "agent.network.latent": (1, 65536),
     "train.episodes": (1, 10**9),
+    "train.max_env_steps": (0, 10**12),
     "train.buffer_size": (1, 10**9),
     "train.batch_size": (1, 10**7),
     "train.updates_per_step": (0.0, 1000.0),

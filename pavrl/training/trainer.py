@@ -102,7 +102,8 @@ class Trainer:
         started, last_print, steps_at_start = time.perf_counter(), time.perf_counter(), self.env_steps
         next_checkpoint = (self.episodes // cfg.train.checkpoint_every + 1) * cfg.train.checkpoint_every
         try:
-            while self.episodes < cfg.train.episodes:
+            step_limit = cfg.train.max_env_steps or float("inf")
+            while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
                 # 1. Act: softmax over Q plus the Pavlovian bias, at this episode's temperature.
                 tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
                 successors = self.agent.successors(self.observation, self.engine) if use_bias else None
