@@ -35,6 +35,12 @@ env:
     # front ends (0: instrumental only, the paper's condition i; 1: both). The engine and every front
     # end's infos report the two apart.
     cue_reward_weight: 0.0
+    # Battery capacity in moves (the paper's "internal environment"); 0: no battery (the paper). With
+    # a battery each agent observes its level (1 full .. 0 empty, an extra last vector feature), every
+    # step drains it, and an empty agent can only hover.
+    battery_capacity: 0.0
+    # Battery drained by a hovering step, relative to a move.
+    battery_hover_drain: 0.5
     # Side of the egocentric observation patch, cells (odd).
     patch_size: 11
     # SNR is observed divided by this, dB.
@@ -201,6 +207,15 @@ agent:
     lr: 0.01
     # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
     kl_weight: 0.1
+  # The motivational gate: the internal state (the battery, env.task.battery_capacity > 0)
+  motivation:
+    # Use the gate.
+    enabled: false
+    # w_P is multiplied by 1 + pavlovian_gain * (1 - battery): more reflexive as energy runs out.
+    pavlovian_gain: 1.0
+    # Learning rates are multiplied by min_learning_scale + (1 - min_learning_scale) * battery (the
+    # batch's mean level).
+    min_learning_scale: 0.2
 # Budgets, replay and bookkeeping.
 train:
   # Run name: results go to ``<runs_dir>/<name>``.

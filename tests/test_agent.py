@@ -283,3 +283,36 @@ def test_potential_based_shaping_adds_discounted_potential_difference():
     # At termination (bootstrap discount 0) the potential of the terminal state is 0.
     terminal = batch["bootstrap_discount"] == 0
     assert torch.allclose((y_shaped - y_plain)[terminal], -v_now[terminal], atol=1e-5)
+
+
+def test_motivational_gate_scales_bias_and_learning_rate():
+    from pavrl.training.config import MotivationConfig
+
+    gated = AgentConfig(
+        pavlovian=PavlovianConfig(weight=1.0), motivation=MotivationConfig(enabled=True, pavlovian_gain=1.0)
+    )
+    agent = PavlovianAgent(A, P, F + 1, gated)
+    plain = PavlovianAgent(A, P, F + 1, AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
+    plain.load_state_dict(agent.state_dict())
+    obs = observations(2)
+    obs = TensorDict(
+        {"patch": obs["patch"], "vector": torch.cat([obs["vector"], torch.zeros(2, A, 1)], -1)},
+        batch_size=[2],
+    )  # empty batteries
+    successors = TensorDict(
+        {
+            "patch": obs["patch"][:, None].expand(2, 5, A, 4, P, P),
+            "vector": obs["vector"][:, None].expand(2, 5, A, F + 1) + torch.randn(2, 5, A, F + 1),
+        },
+        batch_size=[2, 5, A],
+    )
+    _, bias_gated = agent.action_preferences(obs, successors)
+    _, bias_plain = plain.action_preferences(obs, successors)
+    assert torch.allclose(bias_gated, 2.0 * bias_plain, atol=1e-6)
+    batch = batch_of(6)
+    batch["observation", "vector"] = torch.cat([batch["observation", "vector"], torch.zeros(6, A, 1)], -1)
+    batch["next_observation", "vector"] = torch.cat(
+        [batch["next_observation", "vector"], torch.zeros(6, A, 1)], -1
+    )
+    agent.update(batch, torch.tensor([5.0, -5.0, -2.0]))
+    assert agent.optimizer.param_groups[0]["lr"] == pytest.approx(0.2 * agent.config.dqn.lr)

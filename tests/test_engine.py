@@ -21,8 +21,9 @@ CORRIDOR = """\
 
 
 def make(text, num_envs=1, **options):
-    return BatchedLocalization(parse_map(text), num_envs=num_envs, seed=0,
-                               config=LocalizationConfig(**options), auto_reset=False)
+    return BatchedLocalization(
+        parse_map(text), num_envs=num_envs, seed=0, config=LocalizationConfig(**options), auto_reset=False
+    )
 
 
 def step(engine, *actions):
@@ -121,8 +122,8 @@ def test_instrumental_reward_adds_up_to_its_potentials(paper_map):
     for k in range(paper_map.num_agents):
         expected = (
             config.snr_progress_weight * (snr[end[k][1], end[k][0]] - snr[start[k][1], start[k][0]]) / 10
-            + config.contribution_weight * (_contribution(paper_map, end, k, radio)
-                                            - _contribution(paper_map, start, k, radio))
+            + config.contribution_weight
+            * (_contribution(paper_map, end, k, radio) - _contribution(paper_map, start, k, radio))
             + config.success_bonus
             - config.collision_penalty * collisions[k]
         )
@@ -234,7 +235,7 @@ def test_observation_layout_and_noise(paper_map):
     obs = engine.reset()["observation"]
     assert obs["patch"].shape == (3, 4, 4, 11, 11) and obs["patch"].dtype == torch.uint8
     assert obs["vector"].shape == (3, 4, len(VECTOR_FEATURES)) and obs["vector"].dtype == torch.float32
-    agent_id = obs["vector"][0, :, VECTOR_FEATURES.index("agent_id_0"):]
+    agent_id = obs["vector"][0, :, VECTOR_FEATURES.index("agent_id_0") :]
     assert torch.equal(agent_id[:, :4], torch.eye(4))
     # The starts have GPS: the position estimate is exact there.
     x_col = VECTOR_FEATURES.index("position_estimate_x")
@@ -274,3 +275,19 @@ def test_cuda_matches_cpu(paper_map):
         a, b = cpu.step(actions)["next"], gpu.step(actions.cuda())["next"]
         assert torch.equal(a["info", "position"], b["info", "position"].cpu())
         assert torch.allclose(a["reward", "instrumental"], b["reward", "instrumental"].cpu(), atol=1e-5)
+
+
+def test_battery_drains_is_observed_and_empty_agents_hover():
+    engine = make(CORRIDOR, battery_capacity=3.0, battery_hover_drain=0.5)
+    assert engine.num_vector_features == len(VECTOR_FEATURES) + 1
+    out = step(engine, DOWN, HOVER, HOVER)
+    level = out["observation", "vector"][0, :, -1]
+    assert torch.allclose(level, torch.tensor([2 / 3, 2.5 / 3, 2.5 / 3]))
+    step(engine, RIGHT, HOVER, HOVER)
+    step(engine, RIGHT, HOVER, HOVER)  # agent 1 is now empty, at (3, 2)
+    out = step(engine, RIGHT, HOVER, HOVER)
+    assert positions(out)[0] == (3, 2), "an empty battery only allows hovering"
+    assert float(out["observation", "vector"][0, 0, -1]) == 0.0
+    engine.reset()
+    assert torch.equal(engine.battery, torch.ones_like(engine.battery))
+    assert make(CORRIDOR).num_vector_features == len(VECTOR_FEATURES)

@@ -99,6 +99,7 @@ class PavlovianAgent(nn.Module):
             groups.append({"params": list(self.arbitrator.parameters()), "lr": config.arbitration.lr})
         # Inference needs no optimizer (nor replay, nor cue learner).
         self.optimizer = None if for_inference else torch.optim.Adam(groups)
+        self._base_lrs = [group["lr"] for group in groups]
         self.updates = 0
 
     # ------------------------------------------------------------------ acting
@@ -118,6 +119,11 @@ class PavlovianAgent(nn.Module):
             return q, torch.zeros_like(q)
         latent = self.network.encoder(successors["patch"], successors["vector"])
         values = self.network.pavlovian_value(latent)  # [E, 5, A]
+        motivation = self.config.motivation
+        if motivation.enabled:
+            # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
+            battery = observation["vector"][..., -1:]  # [E, A, 1]
+            return q, weight * (1.0 + motivation.pavlovian_gain * (1.0 - battery)) * pavlovian_bias(values)
         return q, weight * pavlovian_bias(values)
 
     @torch.no_grad()
@@ -250,6 +256,12 @@ class PavlovianAgent(nn.Module):
                 f"non-finite loss at update {self.updates}: instrumental "
                 f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}"
             )
+        if self.config.motivation.enabled:
+            # The motivational gate scales the learning rates with the batch's battery level.
+            low = self.config.motivation.min_learning_scale
+            scale = low + (1.0 - low) * float(batch["observation", "vector"][..., -1].mean())
+            for group, base in zip(self.optimizer.param_groups, self._base_lrs, strict=True):
+                group["lr"] = base * scale
         self.optimizer.zero_grad(set_to_none=True)
         total.backward()
         if self.config.dqn.grad_clip > 0:

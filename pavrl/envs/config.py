@@ -54,6 +54,12 @@ class LocalizationConfig:
     #: and torchrl front ends (0: instrumental only, the paper's condition i; 1: both).
     #: The engine and every front end's infos report the two apart.
     cue_reward_weight: float = 0.0
+    #: Battery capacity in moves (the paper's "internal environment"); 0: no battery (the paper).
+    #: With a battery each agent observes its level (1 full .. 0 empty, an extra last vector
+    #: feature), every step drains it, and an empty agent can only hover.
+    battery_capacity: float = 0.0
+    #: Battery drained by a hovering step, relative to a move.
+    battery_hover_drain: float = 0.5
     #: Side of the egocentric observation patch, cells (odd).
     patch_size: int = 11
     #: SNR is observed divided by this, dB.
@@ -66,6 +72,8 @@ class LocalizationConfig:
             raise ValueError(f"patch_size must be a positive odd number, got {self.patch_size}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.battery_capacity < 0 or self.battery_hover_drain < 0:
+            raise ValueError("battery_capacity and battery_hover_drain must be >= 0")
         if not self.peb_threshold_m > 0:
             raise ValueError(f"peb_threshold_m must be > 0, got {self.peb_threshold_m}")
 

@@ -28,7 +28,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.geometry import ACTION_DELTAS, NUM_ACTIONS
+from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
 from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map
 from pavrl.envs.radio import cell_tables, peb_from_information
 
@@ -47,6 +47,13 @@ VECTOR_FEATURES: tuple[str, ...] = (
     "time_fraction",  # steps / max_steps
     *(f"agent_id_{k}" for k in range(MAX_AGENTS)),  # one-hot
 )
+
+
+def vector_features(config: LocalizationConfig) -> tuple[str, ...]:
+    """Names of the observation vector's entries under ``config`` (a battery adds one)."""
+    return VECTOR_FEATURES + (("battery",) if config.battery_capacity > 0 else ())
+
+
 #: Channels of the observation patch, in order.
 PATCH_CHANNELS: tuple[str, ...] = ("obstacle", "gps_denied", "gate", "agent")
 #: Cue events, in the order of ``cue_events`` and of the cue values.
@@ -106,7 +113,8 @@ class BatchedLocalization:
         self.num_agents = self.map.num_agents
         self.auto_reset = auto_reset
         self.patch_size = self.config.patch_size
-        self.num_vector_features = len(VECTOR_FEATURES)
+        self.num_vector_features = len(vector_features(self.config))
+        self.has_battery = self.config.battery_capacity > 0
         self._build_static_tables()
         self.generator = torch.Generator(device=self.device)
         self.seed(seed)
@@ -115,6 +123,7 @@ class BatchedLocalization:
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         self._features = torch.zeros(*shape, 9, device=self.device)
         self._contribution = torch.zeros(shape, device=self.device)
+        self.battery = torch.ones(shape, device=self.device)  # level, 1 full .. 0 empty
         # State only: drawing no noise here makes (seed, reset) reproduce what
         # constructing with that seed and resetting gives.
         self._reset_state(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
@@ -241,7 +250,13 @@ class BatchedLocalization:
         if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
             raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
         prev_features = self._features
-        cell, collided = self._move(self.cell, actions.long())
+        actions = actions.long()
+        if self.has_battery:
+            # An empty battery only allows hovering; every step drains it.
+            actions = torch.where(self.battery > 0, actions, torch.full_like(actions, HOVER))
+            drain = torch.where(actions == HOVER, self.config.battery_hover_drain, 1.0)
+            self.battery = (self.battery - drain / self.config.battery_capacity).clamp_(min=0.0)
+        cell, collided = self._move(self.cell, actions)
         features = self._gather_rows(self._cell_features, cell)  # [E, A, 9]
         self.cell, self._features = cell, features
         self.steps = self.steps + 1
@@ -264,7 +279,9 @@ class BatchedLocalization:
         truncated = (self.steps >= cfg.max_steps) & ~terminated
         done = terminated | truncated
 
-        next_observation = self._observe(cell, features, collided, events, peb, self.steps)
+        next_observation = self._observe(
+            cell, features, collided, events, peb, self.steps, battery=self.battery
+        )
         n, dev = self.num_envs, self.device
         reward = _tensordict({"instrumental": instrumental, "cue": cue_reward}, n, dev)
         outcome = _tensordict(
@@ -326,8 +343,16 @@ class BatchedLocalization:
         no_collision = torch.zeros(e * n * a, a, dtype=torch.bool, device=self.device)
         peb = self._peb_and_contribution(flat)[0]
         steps = (self.steps + 1)[:, None, None].expand(e, n, a).reshape(-1)
+        battery = self.battery[:, None, None, :].expand(e, n, a, a).reshape(-1, a)
         observation = self._observe(
-            flat, features, no_collision, world_events.view(-1, a, 3), peb, steps, noise=False
+            flat,
+            features,
+            no_collision,
+            world_events.view(-1, a, 3),
+            peb,
+            steps,
+            noise=False,
+            battery=battery,
         )
         picked = {
             key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
@@ -342,6 +367,7 @@ class BatchedLocalization:
             "steps": self.steps,
             "features": self._features,
             "contribution": self._contribution,
+            "battery": self.battery,
             "generator": self.generator.get_state(),
         }
 
@@ -350,6 +376,7 @@ class BatchedLocalization:
         self.steps = state["steps"].to(self.device)
         self._features = state["features"].to(self.device)
         self._contribution = state["contribution"].to(self.device)
+        self.battery = state["battery"].to(self.device)
         self.generator.set_state(state["generator"])
 
     # ------------------------------------------------------------------ state
@@ -359,6 +386,7 @@ class BatchedLocalization:
         return torch.index_select(table, 0, cell.reshape(-1)).view(*cell.shape, table.shape[-1])
 
     def _reset_state(self, env_mask: torch.Tensor) -> None:
+        self.battery = torch.where(env_mask[:, None], torch.ones_like(self.battery), self.battery)
         self.cell = torch.where(env_mask[:, None], self._start_cells, self.cell)
         self.steps = torch.where(env_mask, torch.zeros_like(self.steps), self.steps)
         self._features = self._gather_rows(self._cell_features, self.cell)
@@ -374,7 +402,12 @@ class BatchedLocalization:
         cell = self.cell[rows]
         peb = self._peb_and_contribution(cell)[0]
         observation = self._observe(
-            cell, self._features[rows], *self._no_events(rows.numel()), peb, self.steps[rows]
+            cell,
+            self._features[rows],
+            *self._no_events(rows.numel()),
+            peb,
+            self.steps[rows],
+            battery=self.battery[rows],
         )
         return observation, peb
 
@@ -431,6 +464,7 @@ class BatchedLocalization:
         peb: torch.Tensor,
         steps: torch.Tensor,
         noise: bool = True,
+        battery: torch.Tensor | None = None,
     ) -> TensorDict:
         num_envs, num_agents = cell.shape
         p = self.patch_size
@@ -465,7 +499,9 @@ class BatchedLocalization:
         vector[..., 8] = collided
         vector[..., 9] = (torch.log10(peb) / 3.0)[:, None]
         vector[..., 10] = (steps.float() / self.config.max_steps)[:, None]
-        vector[..., 11:] = self._agent_one_hot
+        vector[..., 11 : 11 + MAX_AGENTS] = self._agent_one_hot
+        if self.has_battery:
+            vector[..., 11 + MAX_AGENTS] = battery
         return _tensordict({"patch": patch, "vector": vector}, num_envs, self.device)
 
     def _info(

@@ -10,7 +10,7 @@ import torch
 from pettingzoo import ParallelEnv
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.engine import VECTOR_FEATURES, BatchedLocalization
+from pavrl.envs.engine import BatchedLocalization, vector_features
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap, load_map
 from pavrl.envs.render import RENDER_MODES, EpisodeRenderer
@@ -22,7 +22,9 @@ def agent_observation_space(config: LocalizationConfig) -> gymnasium.spaces.Dict
     return gymnasium.spaces.Dict(
         {
             "patch": gymnasium.spaces.Box(0, 1, shape=(4, p, p), dtype=np.uint8),
-            "vector": gymnasium.spaces.Box(-np.inf, np.inf, shape=(len(VECTOR_FEATURES),), dtype=np.float32),
+            "vector": gymnasium.spaces.Box(
+                -np.inf, np.inf, shape=(len(vector_features(config)),), dtype=np.float32
+            ),
         }
     )
 

@@ -198,6 +198,20 @@ class ArbitrationConfig:
 
 
 @dataclass(frozen=True)
+class MotivationConfig:
+    """The motivational gate: the internal state (the battery, env.task.battery_capacity > 0)
+    scales the Pavlovian weight and the learning rates."""
+
+    #: Use the gate.
+    enabled: bool = False
+    #: w_P is multiplied by 1 + pavlovian_gain * (1 - battery): more reflexive as energy runs out.
+    pavlovian_gain: float = 1.0
+    #: Learning rates are multiplied by min_learning_scale + (1 - min_learning_scale) * battery
+    #: (the batch's mean level).
+    min_learning_scale: float = 0.2
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """The learning agent."""
 
@@ -208,6 +222,7 @@ class AgentConfig:
     model: ModelConfig = field(default_factory=ModelConfig)
     dyna: DynaConfig = field(default_factory=DynaConfig)
     arbitration: ArbitrationConfig = field(default_factory=ArbitrationConfig)
+    motivation: MotivationConfig = field(default_factory=MotivationConfig)
 
 
 @dataclass(frozen=True)
@@ -283,6 +298,8 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.model.members": (1, 64),
     "agent.model.hidden": (1, 65536),
     "agent.model.lr": (1e-8, 1.0),
+    "agent.motivation.pavlovian_gain": (0.0, 1e6),
+    "agent.motivation.min_learning_scale": (0.0, 1.0),
     "agent.arbitration.warmup_steps": (0, 10**12),
     "agent.arbitration.pearce_hall_rate": (1e-8, 1.0),
     "agent.arbitration.rpe_max": (1e-8, 1e9),
@@ -334,6 +351,11 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
             f"agent.exploration.start = {config.agent.exploration.start}"
+        )
+    if config.agent.motivation.enabled and not config.env.task.battery_capacity > 0:
+        raise ConfigError(
+            f"{where}: agent.motivation.enabled = true needs env.task.battery_capacity > 0 "
+            "(the gate reads the battery)"
         )
     if config.agent.arbitration.mode != "none" and not config.agent.model.enabled:
         raise ConfigError(
