@@ -73,6 +73,7 @@ def read_csv(path: Path) -> list[dict]:
 
 def summarize(condition: str, runs: list[dict]) -> dict:
     curves, competence, final_steps, gps, collisions = [], [], [], [], []
+    competence_no_bias, final_no_bias = [], []
     for run in runs:
         rows = read_csv(run["run_dir"] / "metrics.csv")[: run["episodes"]]
         curves.append([int(r["episode_steps"]) for r in rows])
@@ -82,6 +83,10 @@ def summarize(condition: str, runs: list[dict]) -> dict:
         good = [int(e["episode"]) for e in evaluations if float(e["success_rate"]) >= COMPETENT]
         competence.append(good[0] if good else None)
         final_steps.append(float(evaluations[-1]["mean_steps"]))
+        if evaluations[-1].get("success_rate_no_bias"):
+            plain = [int(e["episode"]) for e in evaluations if float(e["success_rate_no_bias"]) >= COMPETENT]
+            competence_no_bias.append(plain[0] if plain else None)
+            final_no_bias.append(float(evaluations[-1]["mean_steps_no_bias"]))
     reached = [c for c in competence if c is not None]
     return {
         "condition": condition,
@@ -94,6 +99,8 @@ def summarize(condition: str, runs: list[dict]) -> dict:
         "mean_gps_denied_steps_per_episode": statistics.mean(gps),
         "mean_collisions_per_episode": statistics.mean(collisions),
         "wall_clock_s": [run["seconds"] for run in runs],
+        "episodes_to_competence_no_bias": competence_no_bias or None,
+        "final_greedy_steps_no_bias": final_no_bias or None,
     }
 
 
@@ -140,6 +147,24 @@ def markdown(summaries: list[dict]) -> str:
             f"({per_seed}) | {statistics.mean(s['final_greedy_steps']):.1f} ({finals}) | "
             f"{s['mean_gps_denied_steps_per_episode']:.1f} | {s['mean_collisions_per_episode']:.1f} | "
             f"{statistics.mean(s['wall_clock_s']):.0f} |"
+        )
+    lines += [
+        "",
+        "Greedy evaluation with w_P = 0 (the instrumental values alone) of the Pavlovian conditions:",
+        "",
+        "| condition | runs competent | median episodes to competence (per seed) | final greedy steps (per seed) |",
+        "|---|---:|---|---|",
+    ]
+    for s in summaries:
+        if not s["episodes_to_competence_no_bias"]:
+            continue
+        reached = [c for c in s["episodes_to_competence_no_bias"] if c is not None]
+        per_seed = ", ".join("-" if c is None else str(c) for c in s["episodes_to_competence_no_bias"])
+        finals = ", ".join(f"{v:.0f}" for v in s["final_greedy_steps_no_bias"])
+        median = statistics.median(reached) if reached else None
+        lines.append(
+            f"| {s['condition']} | {len(reached)} | {median} ({per_seed}) | "
+            f"{statistics.mean(s['final_greedy_steps_no_bias']):.1f} ({finals}) |"
         )
     return "\n".join(lines) + "\n"
 

@@ -46,6 +46,8 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     "mean_final_peb_m",
     "mean_collisions",
     "mean_gps_denied_steps",
+    "success_rate_no_bias",  # the same greedy evaluation with w_P = 0 (empty when w_P = 0 already)
+    "mean_steps_no_bias",
 )
 
 
@@ -86,7 +88,7 @@ class MetricsLogger:
             self._tensorboard = None
 
     def log_evaluation(self, row: dict) -> None:
-        self._eval_writer.writerow({k: row[k] for k in EVALUATION_COLUMNS})
+        self._eval_writer.writerow({k: row.get(k, "") for k in EVALUATION_COLUMNS})
         self._eval_file.flush()
         if self._tensorboard is not None:
             self._tensorboard.add_scalar("eval/success_rate", row["success_rate"], row["episode"])

@@ -313,6 +313,19 @@ class Trainer:
                 device=self.device,
             )
             score = report["success_rate"] - 1e-3 * report["mean_steps"]
+            if self.config.agent.pavlovian.weight > 0:
+                # Also without the Pavlovian bias: what the instrumental values alone achieve.
+                plain = evaluate_greedy(
+                    self.agent,
+                    self.grid_map,
+                    self.config.env.task,
+                    self.config.train.eval_episodes,
+                    seed=self.config.train.seed + 2,
+                    device=self.device,
+                    pavlovian_weight=0.0,
+                )
+                report["success_rate_no_bias"] = plain["success_rate"]
+                report["mean_steps_no_bias"] = plain["mean_steps"]
             if logger is not None:
                 logger.log_evaluation(
                     {
