@@ -152,7 +152,8 @@ def markdown(summaries: list[dict]) -> str:
         "",
         "Greedy evaluation with w_P = 0 (the instrumental values alone) of the Pavlovian conditions:",
         "",
-        "| condition | runs competent | median episodes to competence (per seed) | final greedy steps (per seed) |",
+        "| condition | runs competent | median episodes to competence (per seed) "
+        "| final greedy steps (per seed) |",
         "|---|---:|---|---|",
     ]
     for s in summaries:
