@@ -55,7 +55,10 @@ def run_one(
         done = False
     if not done:
         started = time.perf_counter()
-        Trainer(config).train()
+        if (run_dir / "checkpoints" / "last.pt").exists():  # a killed run: continue it
+            Trainer.resume(run_dir, {"train.episodes": config.train.episodes}).train()
+        else:
+            Trainer(config).train()
         timing_file.write_text(json.dumps({"seconds": time.perf_counter() - started}))
         print(f"{name}: {json.loads(timing_file.read_text())['seconds']:.0f} s", flush=True)
     return {

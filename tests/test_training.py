@@ -206,3 +206,12 @@ def test_prioritized_replay_trains_and_updates_priorities(tmp_path):
     sampler = trainer.replay.sampler
     priorities = torch.tensor([sampler._sum_tree[i] for i in range(len(trainer.replay))])
     assert priorities.std() > 0, "priorities moved away from the uniform initial value"
+
+
+def test_a_fresh_run_never_overwrites_an_existing_one(tmp_path):
+    config = smoke_config(tmp_path, "train.episodes=4", "train.eval_episodes=0")
+    Trainer(config).train()
+    saved = (tmp_path / "smoke" / "metrics.csv").read_bytes()
+    result = run_cli("--config", SMOKE, f"train.runs_dir={tmp_path}")
+    assert result.returncode == 2 and "already holds a run" in result.stderr
+    assert (tmp_path / "smoke" / "metrics.csv").read_bytes() == saved

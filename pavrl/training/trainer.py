@@ -24,7 +24,7 @@ from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.training.checkpoint import CheckpointManager, load_checkpoint
-from pavrl.training.config import Config, config_from_dict, save_config, to_dict
+from pavrl.training.config import Config, ConfigError, config_from_dict, save_config, to_dict
 from pavrl.training.evaluate import evaluate_greedy
 from pavrl.training.metrics import MetricsLogger
 
@@ -93,6 +93,11 @@ class Trainer:
         """Train until ``train.episodes`` episodes have finished; return the run folder."""
         cfg = self.config
         if self.observation is None:
+            if (self.run_dir / "checkpoints" / "last.pt").exists():
+                raise ConfigError(
+                    f"{self.run_dir} already holds a run; continue it with --resume {self.run_dir} "
+                    "or choose another train.name (nothing was overwritten)"
+                )
             self.run_dir.mkdir(parents=True, exist_ok=True)
             save_config(cfg, self.run_dir / "config.yaml")
             self.observation = self.engine.reset()["observation"]
