@@ -76,10 +76,11 @@ def read_csv(path: Path) -> list[dict]:
 
 def summarize(condition: str, runs: list[dict]) -> dict:
     curves, competence, final_steps, gps, collisions = [], [], [], [], []
-    competence_no_bias, final_no_bias = [], []
+    competence_no_bias, final_no_bias, cues = [], [], []
     for run in runs:
         rows = read_csv(run["run_dir"] / "metrics.csv")[: run["episodes"]]
         curves.append([int(r["episode_steps"]) for r in rows])
+        cues.append([float(rows[-1][f"cue_value_{c}"]) for c in ("gate", "gps_denied", "nlos")])
         gps.append(statistics.mean(int(r["gps_denied_steps"]) for r in rows))
         collisions.append(statistics.mean(int(r["collisions"]) for r in rows))
         evaluations = read_csv(run["run_dir"] / "evaluations.csv")
@@ -102,6 +103,7 @@ def summarize(condition: str, runs: list[dict]) -> dict:
         "mean_gps_denied_steps_per_episode": statistics.mean(gps),
         "mean_collisions_per_episode": statistics.mean(collisions),
         "wall_clock_s": [run["seconds"] for run in runs],
+        "cue_values": cues,
         "episodes_to_competence_no_bias": competence_no_bias or None,
         "final_greedy_steps_no_bias": final_no_bias or None,
     }
@@ -170,6 +172,12 @@ def markdown(summaries: list[dict]) -> str:
             f"| {s['condition']} | {len(reached)} | {median} ({per_seed}) | "
             f"{statistics.mean(s['final_greedy_steps_no_bias']):.1f} ({finals}) |"
         )
+    lines += ["", "Cue values at the end of training (gate, GPS-denied, NLOS), per seed:", ""]
+    for s in summaries:
+        if s["condition"] == "paper_instrumental":
+            continue  # w_P = 0: its cue values play no part
+        values = "; ".join("(" + ", ".join(f"{v:+.2f}" for v in seed) + ")" for seed in s["cue_values"])
+        lines.append(f"- {s['condition']}: {values}")
     return "\n".join(lines) + "\n"
 
 
