@@ -45,15 +45,19 @@ def shift_patch(patch: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor
 
 
 @torch.no_grad()
-def imagine(agent, observation: TensorDict, action: torch.Tensor) -> dict[str, torch.Tensor]:
+def imagine(
+    agent, observation: TensorDict, action: torch.Tensor, latent: torch.Tensor | None = None
+) -> dict[str, torch.Tensor]:
     """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...].
 
     Returns tensors with a leading member dim M: ``patch`` and ``vector`` of the imagined
     successor, ``reward``, ``done`` probability, ``cues`` probabilities, ``probs`` of the
     displacement, and ``disagreement`` [...] (Jensen-Shannon divergence of the members'
-    displacement distributions, max over agents).
+    displacement distributions, max over agents). ``latent``: the encoder's output for
+    ``observation`` when the caller has it already.
     """
-    latent = agent.network.encoder(observation["patch"], observation["vector"])
+    if latent is None:
+        latent = agent.network.encoder(observation["patch"], observation["vector"])
     inputs = model_inputs(latent, observation["patch"], observation["vector"])
     pred = agent.model(inputs, action)
     probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
@@ -79,13 +83,18 @@ def imagine(agent, observation: TensorDict, action: torch.Tensor) -> dict[str, t
 def model_based_q(agent, observation: TensorDict, gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
     """Q_MB [..., A, 5] and its spread over members (std) for every action of every agent."""
     lead = observation["vector"].shape[:-1]  # [..., A]
-    q_values = []
-    for action in range(NUM_ACTIONS):  # five actions: a fixed, small loop of batched work
-        chosen = torch.full(lead, action, dtype=torch.long, device=observation["vector"].device)
-        outcome = imagine(agent, observation, chosen)
-        q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])  # [M, ..., A, 5]
-        q_values.append(outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values)
-    per_member = torch.stack(q_values, dim=-1)  # [M, ..., A, 5]
+    n = NUM_ACTIONS
+    # All five actions at once: one encoder pass, one model pass, one target-network pass.
+    latent = agent.network.encoder(observation["patch"], observation["vector"])
+    actions = torch.arange(n, device=latent.device).view(n, *([1] * len(lead))).expand(n, *lead)
+    expanded = TensorDict(
+        {key: value.expand(n, *value.shape) for key, value in observation.items()},
+        batch_size=[n, *observation.batch_size],
+    )
+    outcome = imagine(agent, expanded, actions, latent=latent.expand(n, *latent.shape))
+    q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])  # [M, 5, ..., A, 5]
+    values = outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values  # [M, 5, ..., A]
+    per_member = values.movedim(1, -1)  # [M, ..., A, 5]
     return per_member.mean(dim=0), per_member.std(dim=0, unbiased=False)
 
 
