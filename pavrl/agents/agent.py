@@ -105,12 +105,17 @@ class PavlovianAgent(nn.Module):
     # ------------------------------------------------------------------ acting
     @torch.no_grad()
     def action_preferences(
-        self, observation: TensorDict, successors: TensorDict | None, pavlovian_weight: float | None = None
+        self,
+        observation: TensorDict,
+        successors: TensorDict | None,
+        pavlovian_weight: float | None = None,
+        model_free: bool = False,
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Q [E, A, 5] (Q_hyb when arbitration is on) and w_P * B_P [E, A, 5] (zeros without
-        successors or with w_P = 0); ``pavlovian_weight`` overrides the configured w_P."""
+        """Q [E, A, 5] (Q_hyb when arbitration is on, unless ``model_free``) and w_P * B_P
+        [E, A, 5] (zeros without successors or with w_P = 0); ``pavlovian_weight`` overrides
+        the configured w_P."""
         q, _ = self.network(observation["patch"], observation["vector"])
-        w = self.arbitration_weight()
+        w = None if model_free else self.arbitration_weight()
         if w is not None and bool((w > 0).any()):
             q_mb, _ = model_based_q(self, observation, self.config.dqn.gamma)
             q = hybrid_q(q_mb, q, w)
@@ -147,9 +152,10 @@ class PavlovianAgent(nn.Module):
         tau: float | torch.Tensor | None,
         generator: torch.Generator | None = None,
         pavlovian_weight: float | None = None,
+        model_free: bool = False,
     ) -> torch.Tensor:
         """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
-        q, bias = self.action_preferences(observation, successors, pavlovian_weight)
+        q, bias = self.action_preferences(observation, successors, pavlovian_weight, model_free)
         preference = q + bias
         if tau is None:
             return preference.argmax(dim=-1)

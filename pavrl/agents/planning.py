@@ -138,11 +138,14 @@ class DynaPlanner:
     def plan(
         self, agent, real: ReplayBuffer, count: int, depth: int, tau: float, generator: torch.Generator
     ) -> None:
-        """Branch ``count`` rollouts of ``depth`` model steps from replayed real states."""
+        """Branch ``count`` rollouts of ``depth`` model steps from replayed real states, acting
+        with the model-free softmax policy."""
         start = real.sample(count)
         observation = start["observation"]
         for _ in range(depth):
-            action = agent.act(observation, None, tau, generator)
+            # The model-free softmax: a model lookahead inside imagined rollouts would cost 25
+            # target-network passes per imagined state.
+            action = agent.act(observation, None, tau, generator, model_free=True)
             outcome = imagine(agent, observation, action)
             member = torch.randint(
                 0, outcome["patch"].shape[0], (1,), generator=generator, device=generator.device
