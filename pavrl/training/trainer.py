@@ -305,30 +305,28 @@ class Trainer:
         return rows
 
     # ------------------------------------------------------------------ checkpoints
+    def _evaluate(self, pavlovian_weight: float | None = None) -> dict:
+        """Greedy episodes on the training map (``pavlovian_weight``: override w_P)."""
+        train = self.config.train
+        return evaluate_greedy(
+            self.agent,
+            self.grid_map,
+            self.config.env.task,
+            train.eval_episodes,
+            seed=train.seed + 2,
+            device=self.device,
+            pavlovian_weight=pavlovian_weight,
+        )
+
     def save(self, logger: MetricsLogger | None = None) -> Path:
         """Checkpoint the whole run, after a greedy evaluation that scores it (logged to evaluations.csv)."""
         score = None
         if self.config.train.eval_episodes:
-            report = evaluate_greedy(
-                self.agent,
-                self.grid_map,
-                self.config.env.task,
-                self.config.train.eval_episodes,
-                seed=self.config.train.seed + 2,
-                device=self.device,
-            )
+            report = self._evaluate()
             score = report["success_rate"] - 1e-3 * report["mean_steps"]
             if self.config.agent.pavlovian.weight > 0:
                 # Also without the Pavlovian bias: what the instrumental values alone achieve.
-                plain = evaluate_greedy(
-                    self.agent,
-                    self.grid_map,
-                    self.config.env.task,
-                    self.config.train.eval_episodes,
-                    seed=self.config.train.seed + 2,
-                    device=self.device,
-                    pavlovian_weight=0.0,
-                )
+                plain = self._evaluate(pavlovian_weight=0.0)
                 report["success_rate_no_bias"] = plain["success_rate"]
                 report["mean_steps_no_bias"] = plain["mean_steps"]
             if logger is not None:
