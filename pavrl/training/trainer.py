@@ -294,7 +294,9 @@ class Trainer:
                     "cue_value_nlos": cue_values[2],
                     "spe": acc["spe"] / steps if has_model else "",
                     "loss_model": self._losses["model"] / count if has_model else "",
-                    "model_accuracy": self._losses["model_accuracy"] / count if has_model else "",
+                    "model_accuracy": self._losses["model_accuracy"] / count
+                    if has_model and self._losses["count"]
+                    else "",
                     "imagined_transitions": self.planner.generated if self.planner is not None else "",
                     **self._arbitration_columns(),
                 }
