@@ -215,3 +215,39 @@ def test_a_fresh_run_never_overwrites_an_existing_one(tmp_path):
     result = run_cli("--config", SMOKE, f"train.runs_dir={tmp_path}")
     assert result.returncode == 2 and "already holds a run" in result.stderr
     assert (tmp_path / "smoke" / "metrics.csv").read_bytes() == saved
+
+
+def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
+    full = [
+        "agent.model.enabled=true",
+        "agent.dyna.enabled=true",
+        "agent.dyna.warmup_steps=5",
+        "agent.dyna.min_accuracy=0.0",
+        "agent.arbitration.mode=learned",
+        "agent.arbitration.warmup_steps=5",
+        "agent.pavlovian.weight=1.0",
+        "train.save_buffer=true",
+        "train.eval_episodes=1",
+    ]
+    config = smoke_config(tmp_path, "train.episodes=8", *full)
+    first = Trainer(config)
+    first.train()
+    resumed = Trainer.resume(first.run_dir, {"train.episodes": 12})
+    for name, tensor in first.agent.model.state_dict().items():
+        assert torch.equal(tensor, resumed.agent.model.state_dict()[name]), name
+    for name, tensor in first.agent.arbitrator.state_dict().items():
+        assert torch.equal(tensor, resumed.agent.arbitrator.state_dict()[name]), name
+    assert resumed.planner.generated == first.planner.generated > 0
+    assert len(resumed.planner.buffer) == len(first.planner.buffer)
+    assert resumed.model_accuracy == first.model_accuracy
+    resumed.train()
+    agent = load_agent(first.run_dir / "checkpoints" / "last.pt")
+    assert agent.agent.model is not None and agent.agent.arbitrator is not None
+    observation = resumed.engine.reset()["observation"]
+    assert torch.equal(
+        agent.act(observation, resumed.agent.successors(observation, resumed.engine)),
+        resumed.agent.act(observation, resumed.agent.successors(observation, resumed.engine), None),
+    )
+    with (first.run_dir / "metrics.csv").open() as handle:
+        last = list(csv.DictReader(handle))[-1]
+    assert last["arbitration_weight"] != "" and last["spe"] != ""
