@@ -76,10 +76,12 @@ def read_csv(path: Path) -> list[dict]:
 
 def summarize(condition: str, runs: list[dict]) -> dict:
     curves, competence, final_steps, gps, collisions = [], [], [], [], []
-    competence_no_bias, final_no_bias, cues = [], [], []
+    competence_no_bias, final_no_bias, cues, weights = [], [], [], []
     for run in runs:
         rows = read_csv(run["run_dir"] / "metrics.csv")[: run["episodes"]]
         curves.append([int(r["episode_steps"]) for r in rows])
+        if rows and rows[-1].get("arbitration_weight"):
+            weights.append([float(r["arbitration_weight"]) for r in rows])
         cues.append([float(rows[-1][f"cue_value_{c}"]) for c in ("gate", "gps_denied", "nlos")])
         gps.append(statistics.mean(int(r["gps_denied_steps"]) for r in rows))
         collisions.append(statistics.mean(int(r["collisions"]) for r in rows))
@@ -104,6 +106,7 @@ def summarize(condition: str, runs: list[dict]) -> dict:
         "mean_collisions_per_episode": statistics.mean(collisions),
         "wall_clock_s": [run["seconds"] for run in runs],
         "cue_values": cues,
+        "arbitration_weights": weights,
         "episodes_to_competence_no_bias": competence_no_bias or None,
         "final_greedy_steps_no_bias": final_no_bias or None,
     }
@@ -115,7 +118,9 @@ def plot(summaries: list[dict], path: Path, window: int) -> None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(8, 4.5))
+    arbitrated = [s for s in summaries if s["arbitration_weights"]]
+    fig, axes = plt.subplots(1, 2 if arbitrated else 1, figsize=(14 if arbitrated else 8, 4.5), squeeze=False)
+    ax = axes[0, 0]
     for summary in summaries:
         length = min(len(c) for c in summary["curves"])
         curves = np.array([c[:length] for c in summary["curves"]], dtype=float)
@@ -131,6 +136,21 @@ def plot(summaries: list[dict], path: Path, window: int) -> None:
     ax.set_title("Learning rate on the paper map: mean over seeds, band = min..max")
     ax.legend()
     ax.grid(alpha=0.3)
+    if arbitrated:
+        right = axes[0, 1]
+        for summary in arbitrated:
+            length = min(len(w) for w in summary["arbitration_weights"])
+            w = np.array([c[:length] for c in summary["arbitration_weights"]])
+            (line,) = right.plot(np.arange(1, length + 1), w.mean(axis=0), label=summary["condition"])
+            right.fill_between(
+                np.arange(1, length + 1), w.min(axis=0), w.max(axis=0), color=line.get_color(), alpha=0.2
+            )
+        right.set_xlabel("episode")
+        right.set_ylabel("arbitration weight w (share of Q_MB)")
+        right.set_ylim(0, 1)
+        right.set_title("Arbitration weight over training")
+        right.legend()
+        right.grid(alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
@@ -207,7 +227,10 @@ def main() -> None:
     table = markdown(summaries)
     (args.out / "summary.md").write_text(table)
     (args.out / "summary.json").write_text(
-        json.dumps([{k: v for k, v in s.items() if k != "curves"} for s in summaries], indent=2)
+        json.dumps(
+            [{k: v for k, v in s.items() if k not in ("curves", "arbitration_weights")} for s in summaries],
+            indent=2,
+        )
     )
     print(table)
 
