@@ -181,6 +181,9 @@ agent:
     mode: none
     # Real env steps before the model-based system enters (then P_MB starts at 0.5).
     warmup_steps: 2000
+    # Model steps of the Q_MB lookahead (1: one model step plus the target network's tail; H > 1
+    # follows the target network's greedy actions through the model, MVE-style).
+    lookahead_steps: 1
     # Pearce-Hall rate of the model-free reliability.
     pearce_hall_rate: 0.05
     # |RPE| at which the model-free system counts as fully surprised.

@@ -113,3 +113,35 @@ def test_model_successors_have_the_engines_layout(paper_map):
     real = engine.successor_observations()
     assert imagined.batch_size == real.batch_size
     assert imagined["patch"].shape == real["patch"].shape and imagined["vector"].shape == real["vector"].shape
+
+
+def test_multi_step_lookahead_by_hand(paper_map):
+    from pavrl.agents.planning import imagine, model_based_q_taken
+
+    torch.manual_seed(0)
+    agent = PavlovianAgent(4, 11, 20, AgentConfig(model=ModelConfig(enabled=True, members=2)))
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    action = torch.tensor([[0, 1, 2, 3], [4, 3, 2, 1]])
+    one, _ = model_based_q(agent, obs, 0.9, steps=1)
+    assert torch.allclose(
+        model_based_q_taken(agent, obs, action, 0.9, steps=1),
+        one.gather(-1, action.unsqueeze(-1)).squeeze(-1),
+        atol=1e-5,
+    )
+    two = model_based_q_taken(agent, obs, action, 0.9, steps=2)
+    # By hand, member by member: reward, then the target's greedy action, then its tail.
+    first = imagine(agent, obs, action)
+    expected = []
+    for m in range(2):
+        state = TensorDict({"patch": first["patch"][m], "vector": first["vector"][m]}, batch_size=[2])
+        q, _ = agent.target_network(state["patch"], state["vector"])
+        second = imagine(agent, state, q.argmax(-1))
+        q_end, _ = agent.target_network(second["patch"][m], second["vector"][m])
+        value = first["reward"][m] + 0.9 * (1 - first["done"][m]) * (
+            second["reward"][m] + 0.9 * (1 - second["done"][m]) * q_end.max(-1).values
+        )
+        expected.append(value)
+    assert torch.allclose(two, torch.stack(expected).mean(0), atol=1e-5)
+    q_two, _ = model_based_q(agent, obs, 0.9, steps=2)
+    assert torch.allclose(q_two.gather(-1, action.unsqueeze(-1)).squeeze(-1), two, atol=1e-5)

@@ -117,7 +117,9 @@ class PavlovianAgent(nn.Module):
         q, _ = self.network(observation["patch"], observation["vector"])
         w = None if model_free else self.arbitration_weight()
         if w is not None and bool((w > 0).any()):
-            q_mb, _ = model_based_q(self, observation, self.config.dqn.gamma)
+            q_mb, _ = model_based_q(
+                self, observation, self.config.dqn.gamma, self.config.arbitration.lookahead_steps
+            )
             q = hybrid_q(q_mb, q, w)
         weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
         if successors is None or weight == 0.0:
@@ -223,7 +225,9 @@ class PavlovianAgent(nn.Module):
             self.arbitrator.observe_rpe(td_error)
             if self.config.arbitration.mode == "learned" and bool(self.arbitrator.active):
                 q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
-                q_mb = model_based_q_taken(self, obs, batch["action"], self.config.dqn.gamma)
+                q_mb = model_based_q_taken(
+                    self, obs, batch["action"], self.config.dqn.gamma, self.config.arbitration.lookahead_steps
+                )
                 losses["arbitration"] = self.arbitrator.loss(
                     q_mb, q_taken, target, self.config.arbitration.kl_weight
                 )

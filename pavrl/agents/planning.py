@@ -79,22 +79,59 @@ def imagine(
     }
 
 
+def _member_diagonal(tensor: torch.Tensor) -> torch.Tensor:
+    """[M, M, ...] predictions of every member for every member's branch -> [M, ...] own branch."""
+    members = torch.arange(tensor.shape[0], device=tensor.device)
+    return tensor[members, members]
+
+
 @torch.no_grad()
-def model_based_q(agent, observation: TensorDict, gamma: float) -> tuple[torch.Tensor, torch.Tensor]:
-    """Q_MB [..., A, 5] and its spread over members (std) for every action of every agent."""
+def _lookahead(
+    agent,
+    observation: TensorDict,
+    action: torch.Tensor,
+    gamma: float,
+    steps: int,
+    latent: torch.Tensor | None = None,
+) -> torch.Tensor:
+    """Per-member H-step model value [M, ...]: the model's rewards along the path that takes
+    ``action`` and then the target network's greedy actions, plus gamma^H max_a Qbar at its end
+    (each member follows its own imagined path)."""
+    outcome = imagine(agent, observation, action, latent=latent)
+    total, alive = outcome["reward"], 1.0 - outcome["done"]
+    state = TensorDict(
+        {"patch": outcome["patch"], "vector": outcome["vector"]}, batch_size=outcome["reward"].shape[:-1]
+    )
+    for k in range(1, steps):
+        q, _ = agent.target_network(state["patch"], state["vector"])
+        step = imagine(agent, state, q.argmax(dim=-1))
+        total = total + (gamma**k) * alive * _member_diagonal(step["reward"])
+        alive = alive * (1.0 - _member_diagonal(step["done"]))
+        state = TensorDict(
+            {"patch": _member_diagonal(step["patch"]), "vector": _member_diagonal(step["vector"])},
+            batch_size=state.batch_size,
+        )
+    q_end, _ = agent.target_network(state["patch"], state["vector"])
+    return total + (gamma**steps) * alive * q_end.max(dim=-1).values
+
+
+@torch.no_grad()
+def model_based_q(
+    agent, observation: TensorDict, gamma: float, steps: int = 1
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """Q_MB [..., A, 5] and its spread over members (std) for every action of every agent,
+    looking ``steps`` model steps ahead (1: one model step plus the cached tail)."""
     lead = observation["vector"].shape[:-1]  # [..., A]
     n = NUM_ACTIONS
-    # All five actions at once: one encoder pass, one model pass, one target-network pass.
+    # All five actions at once: one encoder pass, one model pass, one target-network pass a step.
     latent = agent.network.encoder(observation["patch"], observation["vector"])
     actions = torch.arange(n, device=latent.device).view(n, *([1] * len(lead))).expand(n, *lead)
     expanded = TensorDict(
         {key: value.expand(n, *value.shape) for key, value in observation.items()},
         batch_size=[n, *observation.batch_size],
     )
-    outcome = imagine(agent, expanded, actions, latent=latent.expand(n, *latent.shape))
-    q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])  # [M, 5, ..., A, 5]
-    values = outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values  # [M, 5, ..., A]
-    per_member = values.movedim(1, -1)  # [M, ..., A, 5]
+    values = _lookahead(agent, expanded, actions, gamma, steps, latent=latent.expand(n, *latent.shape))
+    per_member = values.movedim(1, -1)  # [M, 5, ..., A] -> [M, ..., A, 5]
     return per_member.mean(dim=0), per_member.std(dim=0, unbiased=False)
 
 
@@ -117,11 +154,11 @@ def model_successors(agent, observation: TensorDict) -> TensorDict:
 
 
 @torch.no_grad()
-def model_based_q_taken(agent, observation: TensorDict, action: torch.Tensor, gamma: float) -> torch.Tensor:
+def model_based_q_taken(
+    agent, observation: TensorDict, action: torch.Tensor, gamma: float, steps: int = 1
+) -> torch.Tensor:
     """Q_MB(s, a) [..., A] for the given actions only (see :func:`model_based_q`)."""
-    outcome = imagine(agent, observation, action)
-    q_next, _ = agent.target_network(outcome["patch"], outcome["vector"])
-    return (outcome["reward"] + gamma * (1.0 - outcome["done"]) * q_next.max(dim=-1).values).mean(dim=0)
+    return _lookahead(agent, observation, action, gamma, steps).mean(dim=0)
 
 
 class DynaPlanner:

@@ -169,6 +169,9 @@ class ArbitrationConfig:
     mode: Literal["none", "lee", "learned"] = "none"
     #: Real env steps before the model-based system enters (then P_MB starts at 0.5).
     warmup_steps: int = 2000
+    #: Model steps of the Q_MB lookahead (1: one model step plus the target network's tail;
+    #: H > 1 follows the target network's greedy actions through the model, MVE-style).
+    lookahead_steps: int = 1
     #: Pearce-Hall rate of the model-free reliability.
     pearce_hall_rate: float = 0.05
     #: |RPE| at which the model-free system counts as fully surprised.
@@ -302,6 +305,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.motivation.min_learning_scale": (0.0, 1.0),
     "agent.arbitration.warmup_steps": (0, 10**12),
     "agent.arbitration.pearce_hall_rate": (1e-8, 1.0),
+    "agent.arbitration.lookahead_steps": (1, 20),
     "agent.arbitration.rpe_max": (1e-8, 1e9),
     "agent.arbitration.spe_window": (1.0, 1e12),
     "agent.arbitration.dt": (1e-8, 1.0),
