@@ -21,8 +21,8 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "gps_denied_steps",  # agent-steps in GPS-denied cells
     "nlos_steps",  # agent-steps out of line of sight
     "temperature",  # softmax temperature of the episode's last step
-    "loss_instrumental",  # mean instrumental loss since the previous row
-    "loss_pavlovian",  # mean Pavlovian loss since the previous row
+    "loss_instrumental",  # mean instrumental loss since the previous row (empty: no update since)
+    "loss_pavlovian",  # mean Pavlovian loss since the previous row (empty: no update since)
     "cue_value_gate",  # the agent's cue values (learned or fixed)
     "cue_value_gps_denied",
     "cue_value_nlos",
@@ -113,7 +113,8 @@ class MetricsLogger:
             ):
                 self._tensorboard.add_scalar(f"charts/{key}", row[key], step)
             for key in ("loss_instrumental", "loss_pavlovian"):
-                self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)
+                if row[key] != "":
+                    self._tensorboard.add_scalar(f"losses/{key[5:]}", row[key], step)
             for key in ("cue_value_gate", "cue_value_gps_denied", "cue_value_nlos"):
                 self._tensorboard.add_scalar(f"cues/{key[10:]}", row[key], step)
             for key in (

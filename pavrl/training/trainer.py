@@ -266,6 +266,7 @@ class Trainer:
         rows = []
         cue_values = self.cues.values().tolist()
         has_model = self.agent.model is not None
+        updated = self._losses["count"] > 0  # losses are empty for rows without an update
         count = max(1, self._losses["count"])
         for e in done.nonzero().squeeze(-1).tolist():
             self.episodes += 1
@@ -287,13 +288,13 @@ class Trainer:
                     "gps_denied_steps": int(acc["gps_denied_steps"]),
                     "nlos_steps": int(acc["nlos_steps"]),
                     "temperature": tau,
-                    "loss_instrumental": self._losses["instrumental"] / count,
-                    "loss_pavlovian": self._losses["pavlovian"] / count,
+                    "loss_instrumental": self._losses["instrumental"] / count if updated else "",
+                    "loss_pavlovian": self._losses["pavlovian"] / count if updated else "",
                     "cue_value_gate": cue_values[0],
                     "cue_value_gps_denied": cue_values[1],
                     "cue_value_nlos": cue_values[2],
                     "spe": acc["spe"] / steps if has_model else "",
-                    "loss_model": self._losses["model"] / count if has_model else "",
+                    "loss_model": self._losses["model"] / count if has_model and updated else "",
                     "model_accuracy": self._losses["model_accuracy"] / count
                     if has_model and self._losses["count"]
                     else "",
