@@ -1,4 +1,5 @@
 import torch
+from conftest import MODEL_BASED_OVERRIDES
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, hybrid_q
@@ -83,12 +84,7 @@ def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
             f"train.runs_dir={tmp_path}",
             "train.episodes=8",
             "train.eval_episodes=0",
-            "agent.model.enabled=true",
-            "agent.dyna.enabled=true",
-            "agent.dyna.warmup_steps=5",
-            "agent.dyna.min_accuracy=0.0",
-            "agent.arbitration.mode=learned",
-            "agent.arbitration.warmup_steps=5",
+            *MODEL_BASED_OVERRIDES,
         ],
     )
     trainer = Trainer(config)

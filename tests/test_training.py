@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pytest
 import torch
+from conftest import MODEL_BASED_OVERRIDES
 
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
@@ -219,12 +220,7 @@ def test_a_fresh_run_never_overwrites_an_existing_one(tmp_path):
 
 def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
     full = [
-        "agent.model.enabled=true",
-        "agent.dyna.enabled=true",
-        "agent.dyna.warmup_steps=5",
-        "agent.dyna.min_accuracy=0.0",
-        "agent.arbitration.mode=learned",
-        "agent.arbitration.warmup_steps=5",
+        *MODEL_BASED_OVERRIDES,
         "agent.pavlovian.weight=1.0",
         "train.save_buffer=true",
         "train.eval_episodes=1",

@@ -6,11 +6,12 @@ into view are unknown and read as free), and the vector plus the predicted chang
 team's reward and termination come from the model's heads.
 
 * :func:`model_based_q`: Q_MB(s, a) = mean_e [r_e + gamma (1 - d_e) max_a' Qbar(s'_e, a')],
-  a one-step lookahead through each member with the target network: "one model step plus
-  the cached tail", distinct from the cached Q_MF (algorithm_notes section 4).
+  a lookahead through each member with the target network: by default one step ("one model
+  step plus the cached tail"), H steps as an option; distinct from the cached Q_MF
+  (algorithm_notes section 4).
 * :class:`DynaPlanner`: K imagined transitions per real one, branched from replayed real
-  states with the current softmax policy, kept in their own buffer (never in the real
-  one), dropped where the members disagree, only after a warm-up.
+  states with the current model-free softmax policy, kept in their own buffer (never in the
+  real one), dropped where the members disagree, only after a warm-up.
 """
 
 from __future__ import annotations
