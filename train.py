@@ -1,6 +1,7 @@
 """Train, resume or evaluate a pavrl agent.
 
     python train.py --config configs/paper_pavlovian.yaml [dotted.key=value ...]
+    python train.py --config configs/study_paper.yaml      # a study: conditions x seeds
     python train.py --resume runs/paper_pavlovian [train.episodes=400 ...]
     python train.py --evaluate runs/paper_pavlovian/checkpoints/best.pt [--episodes 16]
                     [--render trajectories.png] [--pavlovian-weight 0] [env.map=...]
@@ -52,6 +53,18 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.evaluate:
             return _evaluate(args)
+        from pavrl.study.config import is_study_file
+
+        if args.config and is_study_file(args.config):
+            from pavrl.study.runner import run_study
+
+            if args.overrides:
+                raise ConfigError(
+                    f"{args.config} is a study file; put overrides into its conditions, "
+                    "not on the command line"
+                )
+            run_study(args.config)
+            return 0
         from pavrl.training.trainer import Trainer
 
         if args.resume:

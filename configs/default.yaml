@@ -158,8 +158,12 @@ agent:
     lr: 0.001
   # Dyna-style planning: imagined transitions from the model, mixed into the Q updates.
   dyna:
-    # Plan (needs agent.model.enabled).
+    # Plan (needs agent.model.enabled, unless model is "oracle").
     enabled: false
+    # What imagines: "learned" (the transition-model ensemble) or "oracle" (the env's exact simulator
+    # from the stored true state: a perfect model, for measuring what planning can give at best; no
+    # warm-up accuracy gate, nothing dropped).
+    model: learned
     # Imagined transitions per real one (the paper's 4 planning steps).
     planning_steps: 4
     # Model steps per rollout, branched from replayed real states.

@@ -10,6 +10,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import math
+import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
@@ -63,6 +64,16 @@ def build_dataclass(
 
 def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:
     origin = typing.get_origin(hint)
+    if dataclasses.is_dataclass(hint):  # e.g. the entries of a tuple of sections
+        if not isinstance(value, Mapping):
+            raise ValueError(f"{where}: {path!r} must be a mapping of {hint.__name__} keys, got {value!r}")
+        return build_dataclass(hint, value, where, prefix=f"{path}.")
+    if origin in (typing.Union, types.UnionType):
+        options = typing.get_args(hint)
+        if value is None and type(None) in options:
+            return None
+        (option,) = [o for o in options if o is not type(None)]
+        return _coerce(value, option, where, path)
     if hint is bool:
         if not isinstance(value, bool):
             raise ValueError(f"{where}: {path!r} must be true or false, got {value!r}")

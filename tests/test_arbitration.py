@@ -141,3 +141,33 @@ def test_multi_step_lookahead_by_hand(paper_map):
     assert torch.allclose(two, torch.stack(expected).mean(0), atol=1e-5)
     q_two, _ = model_based_q(agent, obs, 0.9, steps=2)
     assert torch.allclose(q_two.gather(-1, action.unsqueeze(-1)).squeeze(-1), two, atol=1e-5)
+
+
+def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
+    """dyna.model = oracle: no learned model; imagined transitions are the simulator's own."""
+    config = load_config(
+        "configs/smoke.yaml",
+        [
+            f"train.runs_dir={tmp_path}",
+            "train.episodes=4",
+            "train.eval_episodes=0",
+            "agent.dyna.enabled=true",
+            "agent.dyna.model=oracle",
+            "agent.dyna.warmup_steps=5",
+            "agent.dyna.depth=2",
+        ],
+    )
+    trainer = Trainer(config)
+    trainer.train()
+    assert trainer.agent.model is None and trainer.planner.oracle is trainer.engine
+    assert trainer.planner.generated > 0 and trainer.planner.dropped == 0
+    real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
+    assert len(trainer.replay) == min(real_transitions, config.train.buffer_size)
+    # Replayed real states carry their true state; stepping them again gives the stored one-step data.
+    real = trainer.replay.sample(32)
+    again = trainer.engine.simulate(real["state"], real["action"])
+    assert torch.equal(again["reward", "instrumental"], real["step_reward"])
+    assert torch.equal(again["terminated"], real["step_terminated"])
+    # Position noise differs between draws; everything else of the next vector must agree.
+    exact = [k for k in range(real["step_next_vector"].shape[-1]) if k not in (0, 1)]
+    assert torch.equal(again["observation", "vector"][..., exact], real["step_next_vector"][..., exact])

@@ -291,3 +291,36 @@ def test_battery_drains_is_observed_and_empty_agents_hover():
     engine.reset()
     assert torch.equal(engine.battery, torch.ones_like(engine.battery))
     assert make(CORRIDOR).num_vector_features == len(VECTOR_FEATURES)
+
+
+@pytest.mark.parametrize("battery", [0.0, 40.0])
+def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery):
+    """simulate() from state() gives exactly what step() gives, for any batch of states."""
+    config = LocalizationConfig(battery_capacity=battery)
+    engine = BatchedLocalization(paper_map, num_envs=6, seed=3, config=config, auto_reset=False)
+    engine.reset()
+    draw = torch.Generator().manual_seed(0)
+    for _ in range(40):
+        actions = torch.randint(0, 5, (6, engine.num_agents), generator=draw)
+        state = engine.state().clone()
+        noise = torch.Generator().manual_seed(0)
+        noise.set_state(engine.generator.get_state())
+        before = engine.generator.get_state()
+        simulated = engine.simulate(state, actions, noise)
+        assert torch.equal(engine.generator.get_state(), before), "simulate drew from the env's stream"
+        assert torch.equal(engine.state()["cell"], state["cell"]), "simulate moved the envs"
+        real = engine.step(actions)["next"]
+        assert torch.equal(simulated["observation", "patch"], real["observation", "patch"])
+        assert torch.equal(simulated["observation", "vector"], real["observation", "vector"])
+        for key in (("reward", "instrumental"), ("reward", "cue"), "terminated", "truncated"):
+            assert torch.equal(simulated[key], real[key]), key
+        assert torch.equal(simulated["state", "cell"], engine.state()["cell"])
+        assert torch.equal(simulated["state", "battery"], engine.battery)
+    # Any number of states, independent of num_envs: rows of a bigger batch match row by row.
+    states = torch.cat([engine.state()] * 3)
+    actions = torch.randint(0, 5, (18, engine.num_agents), generator=draw)
+    many = engine.simulate(states, actions)
+    one = engine.simulate(engine.state()[:1], actions[:1])
+    assert many.batch_size == torch.Size([18])
+    assert torch.equal(many["reward", "instrumental"][:1], one["reward", "instrumental"])
+    assert torch.equal(many["observation", "patch"][:1], one["observation", "patch"])

@@ -9,6 +9,8 @@ emits the transition that starts at the window's oldest step, with
   episode ended), and ``bootstrap_discount`` = gamma^K, or 0 if the episode terminated;
 * ``step_reward``, ``step_next_vector``, ``step_terminated``: the first step alone (one-step
   data for the transition model);
+* ``state``: the env's true state at the first step, when :meth:`NStepWindow.push` is given
+  one (for planning with the exact simulator, ``agent.dyna.model = "oracle"``);
 * ``cue_counts``: sum_k gamma_P^k x(o_(t+k)) of the cue events in the observations
   (arrival events), plus gamma_P^K x(o_(t+K)) when o_(t+K) is terminal, so that the
   Pavlovian target is cue_counts . v + pavlovian_discount * V_P(next_observation) for any
@@ -56,6 +58,7 @@ class NStepWindow:
         next_observation: TensorDict,
         terminated: torch.Tensor,
         done: torch.Tensor,
+        state: TensorDict | None = None,
     ) -> TensorDict | None:
         """Add one batched step; return the n-step transitions now complete, or None.
 
@@ -65,6 +68,7 @@ class NStepWindow:
             reward: [E, A] instrumental reward of the step.
             next_observation: TensorDict [E], the observation after the step (final if done).
             terminated, done: [E] team flags of the step.
+            state: optional TensorDict [E], the envs' true state when ``observation`` was seen.
         """
         step = TensorDict(
             {
@@ -77,6 +81,8 @@ class NStepWindow:
             },
             batch_size=[action.shape[0]],
         )
+        if state is not None:
+            step["state"] = state
         if self._window is None:
             self._window = step.unsqueeze(0).expand(self.n, *step.batch_size).clone()
         self._window[self._count % self.n] = step
@@ -117,7 +123,7 @@ class NStepWindow:
         cue_counts = cue_counts + (final_terminated.float() * p_tail)[:, None, None] * terminal_cues
         pavlovian_discount = torch.where(final_terminated, torch.zeros_like(steps), p_tail)
         first = window[0]
-        return TensorDict(
+        transitions = TensorDict(
             {
                 "observation": first["observation"],
                 "action": first["action"],
@@ -133,3 +139,6 @@ class NStepWindow:
             },
             batch_size=[num_envs],
         )
+        if "state" in first.keys():
+            transitions["state"] = first["state"]
+        return transitions

@@ -11,7 +11,9 @@ team's reward and termination come from the model's heads.
   (algorithm_notes section 4).
 * :class:`DynaPlanner`: K imagined transitions per real one, branched from replayed real
   states with the current model-free softmax policy, kept in their own buffer (never in the
-  real one), dropped where the members disagree, only after a warm-up.
+  real one), dropped where the members disagree, only after a warm-up. With an ``oracle``
+  engine it imagines with the env's exact simulator from the stored true states instead (a
+  perfect model: the bound on what planning can give).
 """
 
 from __future__ import annotations
@@ -163,12 +165,25 @@ def model_based_q_taken(
 
 
 class DynaPlanner:
-    """Generates and stores imagined transitions; its buffer is separate from the real one."""
+    """Generates and stores imagined transitions; its buffer is separate from the real one.
 
-    def __init__(self, capacity: int, device: torch.device, gamma: float, max_disagreement: float) -> None:
+    Args:
+        capacity: imagined buffer size, team transitions.
+        device: where the buffer lives.
+        gamma: discount of the one-step imagined transitions.
+        max_disagreement: drop learned-model transitions whose members disagree more (nats).
+        oracle: a :class:`~pavrl.envs.engine.BatchedLocalization` of the training map to
+            imagine with its exact :meth:`simulate` (the real transitions must carry ``state``),
+            or None to imagine with the agent's learned model.
+    """
+
+    def __init__(
+        self, capacity: int, device: torch.device, gamma: float, max_disagreement: float, oracle=None
+    ) -> None:
         self.buffer = ReplayBuffer(storage=LazyTensorStorage(capacity, device=device))
         self.gamma = gamma
         self.max_disagreement = max_disagreement
+        self.oracle = oracle
         self.generated = 0
         self.dropped = 0
 
@@ -176,42 +191,63 @@ class DynaPlanner:
     def plan(
         self, agent, real: ReplayBuffer, count: int, depth: int, tau: float, generator: torch.Generator
     ) -> None:
-        """Branch ``count`` rollouts of ``depth`` model steps from replayed real states, acting
-        with the model-free softmax policy."""
+        """Branch ``count`` rollouts of ``depth`` steps from replayed real states, acting with
+        the model-free softmax policy."""
         start = real.sample(count)
         observation = start["observation"]
+        state = start["state"] if self.oracle is not None else None
         for _ in range(depth):
             # The model-free softmax: a model lookahead inside imagined rollouts would cost 25
             # target-network passes per imagined state.
             action = agent.act(observation, None, tau, generator, model_free=True)
-            outcome = imagine(agent, observation, action)
-            member = torch.randint(
-                0, outcome["patch"].shape[0], (1,), generator=generator, device=generator.device
-            ).item()
-            # The team terminates when the agents' predicted termination says so on average.
-            done = outcome["done"][member].mean(dim=-1) > 0.5
-            keep = outcome["disagreement"] <= self.max_disagreement
-            self.dropped += int((~keep).sum())
-            next_observation = TensorDict(
-                {"patch": outcome["patch"][member], "vector": outcome["vector"][member]},
-                batch_size=observation.batch_size,
-            )
+            if self.oracle is None:
+                reward, next_observation, terminated, keep = self._learned_step(
+                    agent, observation, action, generator
+                )
+                stop = terminated
+            else:
+                outcome = self.oracle.simulate(state, action, generator)
+                reward, next_observation = outcome["reward", "instrumental"], outcome["observation"]
+                terminated, stop = outcome["terminated"], outcome["terminated"] | outcome["truncated"]
+                keep = torch.ones_like(terminated)
             transitions = TensorDict(
                 {
                     "observation": observation,
                     "action": action,
-                    "reward": outcome["reward"][member],
+                    "reward": reward,
                     "next_observation": next_observation,
-                    "bootstrap_discount": self.gamma * (~done).float(),
+                    "bootstrap_discount": self.gamma * (~terminated).float(),
                 },
                 batch_size=observation.batch_size,
             )[keep]
             if transitions.numel():
                 self.buffer.extend(transitions)
                 self.generated += transitions.numel()
-            observation = next_observation[~done]
+            observation = next_observation[~stop]
+            if state is not None:
+                state = outcome["state"][~stop]
             if observation.numel() == 0:
                 break
+
+    def _learned_step(
+        self, agent, observation: TensorDict, action: torch.Tensor, generator: torch.Generator
+    ) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor]:
+        """One imagined step through a randomly drawn ensemble member: reward [N, A], next
+        observation [N], team termination [N] and which transitions to keep [N]."""
+        outcome = imagine(agent, observation, action)
+        member = torch.randint(
+            0, outcome["patch"].shape[0], (1,), generator=generator, device=generator.device
+        )
+        member = member.item()
+        # The team terminates when the agents' predicted termination says so on average.
+        terminated = outcome["done"][member].mean(dim=-1) > 0.5
+        keep = outcome["disagreement"] <= self.max_disagreement
+        self.dropped += int((~keep).sum())
+        next_observation = TensorDict(
+            {"patch": outcome["patch"][member], "vector": outcome["vector"][member]},
+            batch_size=observation.batch_size,
+        )
+        return outcome["reward"][member], next_observation, terminated, keep
 
     def state_dict(self) -> dict:
         return {"generated": self.generated, "dropped": self.dropped}

@@ -240,7 +240,6 @@ class BatchedLocalization:
         Returns:
             TensorDict [E]; see the module docstring for its keys.
         """
-        cfg = self.config
         actions = torch.as_tensor(actions, device=self.device)
         if actions.shape != (self.num_envs, self.num_agents):
             raise ValueError(
@@ -249,49 +248,23 @@ class BatchedLocalization:
         lowest, highest = torch.aminmax(actions)
         if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
             raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
-        prev_features = self._features
-        actions = actions.long()
-        if self.has_battery:
-            # An empty battery only allows hovering; every step drains it.
-            actions = torch.where(self.battery > 0, actions, torch.full_like(actions, HOVER))
-            drain = torch.where(actions == HOVER, self.config.battery_hover_drain, 1.0)
-            self.battery = (self.battery - drain / self.config.battery_capacity).clamp_(min=0.0)
-        cell, collided = self._move(self.cell, actions)
-        features = self._gather_rows(self._cell_features, cell)  # [E, A, 9]
-        self.cell, self._features = cell, features
-        self.steps = self.steps + 1
-
-        # Flags are 0/1, so "entered" is new > old.
-        entered = features[..., _GATE : _GPS_DENIED + 1] > prev_features[..., _GATE : _GPS_DENIED + 1]
-        events = torch.cat([entered, features[..., _LOS : _LOS + 1] < 0.5], dim=-1)
-        cue_reward = events.float() @ self._cue_values
-
-        peb, contribution = self._peb_and_contribution(cell)
-        success = peb <= cfg.peb_threshold_m
-        instrumental = (
-            (cfg.snr_progress_weight / 10.0) * (features[..., _SNR_DB] - prev_features[..., _SNR_DB])
-            + cfg.contribution_weight * (contribution - self._contribution)
-            - cfg.collision_penalty * collided.float()
-            + (cfg.success_bonus * success.float() - cfg.step_penalty)[:, None]
+        t = self._transition(
+            self.cell, self._features, self._contribution, self.steps, self.battery, actions.long()
         )
-        self._contribution = contribution
-        terminated = success
-        truncated = (self.steps >= cfg.max_steps) & ~terminated
-        done = terminated | truncated
-
-        next_observation = self._observe(
-            cell, features, collided, events, peb, self.steps, battery=self.battery
-        )
+        self.cell, self._features, self._contribution = t["cell"], t["features"], t["contribution"]
+        self.steps, self.battery = t["steps"], t["battery"]
+        done = t["terminated"] | t["truncated"]
+        next_observation = t["observation"]
         n, dev = self.num_envs, self.device
-        reward = _tensordict({"instrumental": instrumental, "cue": cue_reward}, n, dev)
+        reward = _tensordict({"instrumental": t["instrumental"], "cue": t["cue"]}, n, dev)
         outcome = _tensordict(
             {
                 "observation": next_observation,
                 "reward": reward,
-                "terminated": terminated,
-                "truncated": truncated,
+                "terminated": t["terminated"],
+                "truncated": t["truncated"],
                 "done": done,
-                "info": self._info(features, collided, events, peb),
+                "info": self._info(t["features"], t["collided"], t["events"], t["peb"]),
             },
             n,
             dev,
@@ -306,6 +279,45 @@ class BatchedLocalization:
             acting[rows] = self._first_observation(rows)[0]
             result["observation"] = acting
         return result
+
+    def state(self) -> TensorDict:
+        """The envs' true state, TensorDict [E]: ``cell`` [E, A] (flat index y * width + x),
+        ``steps`` [E] and ``battery`` [E, A]; what :meth:`simulate` starts from."""
+        return _tensordict(
+            {"cell": self.cell, "steps": self.steps, "battery": self.battery}, self.num_envs, self.device
+        )
+
+    def simulate(
+        self, state: TensorDict, actions: torch.Tensor, generator: torch.Generator | None = None
+    ) -> TensorDict:
+        """The exact outcome of ``actions`` [N, A] from ``state`` [N] (see :meth:`state`),
+        any N, without touching the envs: the same transition code as :meth:`step`.
+
+        Position noise is drawn from ``generator`` (default: a fresh unseeded one), never from
+        the engine's own stream. Returns TensorDict [N] with ``observation``, ``reward``
+        (``instrumental``, ``cue``), ``terminated``, ``truncated`` and the next ``state``.
+        """
+        cell, steps, battery = state["cell"], state["steps"], state["battery"]
+        n = cell.shape[0]
+        features = self._gather_rows(self._cell_features, cell)
+        contribution = self._peb_and_contribution(cell)[1]
+        if generator is None:
+            generator = torch.Generator(device=self.device)
+        t = self._transition(cell, features, contribution, steps, battery, actions.long(), generator)
+        dev = self.device
+        return _tensordict(
+            {
+                "observation": t["observation"],
+                "reward": _tensordict({"instrumental": t["instrumental"], "cue": t["cue"]}, n, dev),
+                "terminated": t["terminated"],
+                "truncated": t["truncated"],
+                "state": _tensordict(
+                    {"cell": t["cell"], "steps": t["steps"], "battery": t["battery"]}, n, dev
+                ),
+            },
+            n,
+            dev,
+        )
 
     @property
     def positions(self) -> torch.Tensor:
@@ -412,6 +424,62 @@ class BatchedLocalization:
         return observation, peb
 
     # ------------------------------------------------------------------ dynamics
+    def _transition(
+        self,
+        cell: torch.Tensor,
+        prev_features: torch.Tensor,
+        prev_contribution: torch.Tensor,
+        steps: torch.Tensor,
+        battery: torch.Tensor,
+        actions: torch.Tensor,
+        generator: torch.Generator | None = None,
+    ) -> dict[str, torch.Tensor]:
+        """One step of N envs from the given state (no env state is read or written):
+        moves, battery, cue events, rewards, termination and the next observation."""
+        cfg = self.config
+        if self.has_battery:
+            # An empty battery only allows hovering; every step drains it.
+            actions = torch.where(battery > 0, actions, torch.full_like(actions, HOVER))
+            drain = torch.where(actions == HOVER, cfg.battery_hover_drain, 1.0)
+            battery = (battery - drain / cfg.battery_capacity).clamp_(min=0.0)
+        cell, collided = self._move(cell, actions)
+        features = self._gather_rows(self._cell_features, cell)  # [N, A, 9]
+        steps = steps + 1
+
+        # Flags are 0/1, so "entered" is new > old.
+        entered = features[..., _GATE : _GPS_DENIED + 1] > prev_features[..., _GATE : _GPS_DENIED + 1]
+        events = torch.cat([entered, features[..., _LOS : _LOS + 1] < 0.5], dim=-1)
+        cue_reward = events.float() @ self._cue_values
+
+        peb, contribution = self._peb_and_contribution(cell)
+        success = peb <= cfg.peb_threshold_m
+        instrumental = (
+            (cfg.snr_progress_weight / 10.0) * (features[..., _SNR_DB] - prev_features[..., _SNR_DB])
+            + cfg.contribution_weight * (contribution - prev_contribution)
+            - cfg.collision_penalty * collided.float()
+            + (cfg.success_bonus * success.float() - cfg.step_penalty)[:, None]
+        )
+        terminated = success
+        truncated = (steps >= cfg.max_steps) & ~terminated
+        observation = self._observe(
+            cell, features, collided, events, peb, steps, battery=battery, generator=generator
+        )
+        return {
+            "cell": cell,
+            "features": features,
+            "contribution": contribution,
+            "steps": steps,
+            "battery": battery,
+            "collided": collided,
+            "events": events,
+            "peb": peb,
+            "instrumental": instrumental,
+            "cue": cue_reward,
+            "terminated": terminated,
+            "truncated": truncated,
+            "observation": observation,
+        }
+
     def _move(self, cell: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Resolve moves: walls and the map edge block; conflicting agents stay.
 
@@ -465,6 +533,7 @@ class BatchedLocalization:
         steps: torch.Tensor,
         noise: bool = True,
         battery: torch.Tensor | None = None,
+        generator: torch.Generator | None = None,
     ) -> TensorDict:
         num_envs, num_agents = cell.shape
         p = self.patch_size
@@ -489,7 +558,9 @@ class BatchedLocalization:
 
         position = features[..., _X : _Y + 1]
         if noise:
-            draw = torch.randn(num_envs, num_agents, 2, generator=self.generator, device=self.device)
+            draw = torch.randn(
+                num_envs, num_agents, 2, generator=generator or self.generator, device=self.device
+            )
             position = position + draw * features[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)

@@ -142,8 +142,12 @@ class ModelConfig:
 class DynaConfig:
     """Dyna-style planning: imagined transitions from the model, mixed into the Q updates."""
 
-    #: Plan (needs agent.model.enabled).
+    #: Plan (needs agent.model.enabled, unless model is "oracle").
     enabled: bool = False
+    #: What imagines: "learned" (the transition-model ensemble) or "oracle" (the env's exact
+    #: simulator from the stored true state: a perfect model, for measuring what planning
+    #: can give at best; no warm-up accuracy gate, nothing dropped).
+    model: Literal["learned", "oracle"] = "learned"
     #: Imagined transitions per real one (the paper's 4 planning steps).
     planning_steps: int = 4
     #: Model steps per rollout, branched from replayed real states.
@@ -366,10 +370,11 @@ def validate(config: Config, where: str) -> Config:
             f"{where}: agent.arbitration.mode = {config.agent.arbitration.mode!r} needs "
             "agent.model.enabled = true (Q_MB looks ahead through the learned model)"
         )
-    if config.agent.dyna.enabled and not config.agent.model.enabled:
+    dyna = config.agent.dyna
+    if dyna.enabled and dyna.model == "learned" and not config.agent.model.enabled:
         raise ConfigError(
             f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "
-            "(planning uses the learned model)"
+            "(planning uses the learned model; agent.dyna.model = oracle plans with the exact simulator)"
         )
     if not config.train.name or "/" in config.train.name:
         raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")

@@ -71,7 +71,13 @@ class Trainer:
         self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
         dyna = config.agent.dyna
         self.planner = (
-            DynaPlanner(dyna.buffer_size, self.device, dqn.gamma, dyna.max_disagreement)
+            DynaPlanner(
+                dyna.buffer_size,
+                self.device,
+                dqn.gamma,
+                dyna.max_disagreement,
+                oracle=self.engine if dyna.model == "oracle" else None,
+            )
             if dyna.enabled
             else None
         )
@@ -113,6 +119,12 @@ class Trainer:
                 tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
                 successors = self.agent.successors(self.observation, self.engine) if use_bias else None
                 actions = self.agent.act(self.observation, successors, tau, self.generator)
+                # The oracle planner imagines from the true state of what was acted on.
+                acting_state = (
+                    self.engine.state()
+                    if self.planner is not None and self.planner.oracle is not None
+                    else None
+                )
                 # 2. Step every env; finished envs restart on their own.
                 out = self.engine.step(actions)
                 nxt = out["next"]
@@ -125,6 +137,7 @@ class Trainer:
                     nxt["observation"],
                     nxt["terminated"],
                     nxt["done"],
+                    state=acting_state,
                 )
                 if transitions is not None:
                     self.replay.extend(transitions)
@@ -196,7 +209,7 @@ class Trainer:
         return (
             self.planner is not None
             and self.env_steps >= dyna.warmup_steps
-            and self.model_accuracy >= dyna.min_accuracy
+            and (dyna.model == "oracle" or self.model_accuracy >= dyna.min_accuracy)
             and len(self.replay) >= self.config.train.batch_size
         )
 

@@ -1,0 +1,1 @@
+"""Studies: grids of conditions x seeds, their aggregation and statistics."""

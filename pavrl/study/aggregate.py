@@ -1,0 +1,228 @@
+"""Aggregation of a study's finished runs into merged tables and a summary.
+
+Writes into the study folder:
+
+* ``metrics.csv`` and ``evaluations.csv``: every run's rows, with ``condition`` and ``seed``
+  columns in front;
+* ``curves.csv``: per condition and episode, the mean over seeds of the steps to accomplish
+  the mission (the episode length; max_steps where it failed) and its 95% interval;
+* ``runs.csv``: one row per run (episodes to competence, final greedy steps, GPS-denied
+  steps, collisions, wall-clock);
+* ``summary.json`` and ``summary.md``: per condition, and comparisons of every pair of
+  conditions (:mod:`pavrl.study.stats`).
+"""
+
+from __future__ import annotations
+
+import csv
+import json
+import statistics
+from pathlib import Path
+
+import numpy as np
+
+from pavrl.study.config import RunSpec, StudySettings
+from pavrl.study.stats import compare, mean_confidence_interval
+
+#: Columns of runs.csv.
+RUN_COLUMNS: tuple[str, ...] = (
+    "condition",
+    "seed",
+    "episodes",  # training episodes of the run
+    "episodes_to_competence",  # first greedy evaluation with success >= competent_success (empty: never)
+    "final_success_rate",  # last greedy evaluation
+    "final_greedy_steps",  # mean greedy episode length at the last evaluation
+    "episodes_to_competence_no_bias",  # the same judged with w_P = 0 (empty: never, or w_P = 0 already)
+    "final_greedy_steps_no_bias",
+    "gps_denied_steps_per_episode",  # agent-steps in GPS-denied cells, mean over training episodes
+    "collisions_per_episode",  # mean over training episodes
+    "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
+    "wall_clock_s",  # training time of the run, seconds
+)
+
+
+def read_csv(path: Path) -> list[dict]:
+    with path.open(newline="") as handle:
+        return list(csv.DictReader(handle))
+
+
+def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(rows)
+
+
+def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
+    """The per-run numbers of one finished run (a row of runs.csv)."""
+    episodes = spec.config.train.episodes
+    rows = read_csv(run_dir / "metrics.csv")[:episodes]
+    evaluations = read_csv(run_dir / "evaluations.csv")
+
+    def first_competent(key: str) -> int | None:
+        good = [int(e["episode"]) for e in evaluations if e.get(key) and float(e[key]) >= competent]
+        return good[0] if good else None
+
+    last = evaluations[-1]
+    has_no_bias = bool(last.get("success_rate_no_bias"))
+    weight = rows[-1].get("arbitration_weight")
+    return {
+        "condition": spec.condition,
+        "seed": spec.seed,
+        "episodes": episodes,
+        "episodes_to_competence": first_competent("success_rate"),
+        "final_success_rate": float(last["success_rate"]),
+        "final_greedy_steps": float(last["mean_steps"]),
+        "episodes_to_competence_no_bias": first_competent("success_rate_no_bias") if has_no_bias else None,
+        "final_greedy_steps_no_bias": float(last["mean_steps_no_bias"]) if has_no_bias else None,
+        "gps_denied_steps_per_episode": statistics.mean(int(r["gps_denied_steps"]) for r in rows),
+        "collisions_per_episode": statistics.mean(int(r["collisions"]) for r in rows),
+        "final_arbitration_weight": float(weight) if weight else None,
+        "wall_clock_s": json.loads((run_dir / "wall_clock.json").read_text())["seconds"],
+    }
+
+
+def condition_curves(specs: list[RunSpec], run_dirs: dict[str, Path], key: str) -> dict[str, np.ndarray]:
+    """Per condition, an array [seeds, episodes] of metrics.csv column ``key`` (empty: NaN)."""
+    curves: dict[str, list[list[float]]] = {}
+    for spec in specs:
+        rows = read_csv(run_dirs[spec.name] / "metrics.csv")[: spec.config.train.episodes]
+        curves.setdefault(spec.condition, []).append([float(r[key]) if r[key] else np.nan for r in rows])
+    out = {}
+    for condition, runs in curves.items():
+        length = min(len(r) for r in runs)
+        out[condition] = np.array([r[:length] for r in runs], dtype=float)
+    return out
+
+
+def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str, Path]) -> dict:
+    """Write the merged tables and the summary into ``settings.out_dir``; return the summary."""
+    out = Path(settings.out_dir)
+    merged_metrics, merged_evaluations = [], []
+    for spec in specs:
+        prefix = {"condition": spec.condition, "seed": spec.seed}
+        rows = read_csv(run_dirs[spec.name] / "metrics.csv")[: spec.config.train.episodes]
+        merged_metrics += [{**prefix, **r} for r in rows]
+        merged_evaluations += [{**prefix, **r} for r in read_csv(run_dirs[spec.name] / "evaluations.csv")]
+    for name, rows in (("metrics.csv", merged_metrics), ("evaluations.csv", merged_evaluations)):
+        _write_csv(out / name, rows, list(rows[0].keys()))
+
+    curve_rows = []
+    for condition, curves in condition_curves(specs, run_dirs, "episode_steps").items():
+        mean, low, high = mean_confidence_interval(curves)
+        for episode in range(curves.shape[1]):
+            curve_rows.append(
+                {
+                    "condition": condition,
+                    "episode": episode + 1,
+                    "seeds": curves.shape[0],
+                    "mean_steps": mean[episode],
+                    "ci95_low": low[episode],
+                    "ci95_high": high[episode],
+                }
+            )
+    _write_csv(out / "curves.csv", curve_rows, list(curve_rows[0].keys()))
+
+    records = [run_record(spec, run_dirs[spec.name], settings.competent_success) for spec in specs]
+    _write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
+    summary = summarize(settings, records)
+    (out / "summary.json").write_text(json.dumps(summary, indent=2))
+    (out / "summary.md").write_text(markdown(summary))
+    return summary
+
+
+def summarize(settings: StudySettings, records: list[dict]) -> dict:
+    """Per-condition statistics and pairwise comparisons of a study's run records."""
+    conditions = list(dict.fromkeys(r["condition"] for r in records))
+    per_condition = []
+    for condition in conditions:
+        runs = [r for r in records if r["condition"] == condition]
+        reached = [r["episodes_to_competence"] for r in runs if r["episodes_to_competence"] is not None]
+        finals = np.array([r["final_greedy_steps"] for r in runs])
+        mean, low, high = mean_confidence_interval(finals[:, None])
+        entry = {
+            "condition": condition,
+            "runs": len(runs),
+            "competent_runs": len(reached),
+            "median_episodes_to_competence": statistics.median(reached) if reached else None,
+            "episodes_to_competence": [r["episodes_to_competence"] for r in runs],
+            "final_greedy_steps_mean": float(mean[0]),
+            "final_greedy_steps_ci95": [float(low[0]), float(high[0])],
+            "best_final_greedy_steps": float(finals.min()),
+            "gps_denied_steps_per_episode": statistics.mean(r["gps_denied_steps_per_episode"] for r in runs),
+            "collisions_per_episode": statistics.mean(r["collisions_per_episode"] for r in runs),
+            "wall_clock_s_mean": statistics.mean(r["wall_clock_s"] for r in runs),
+            "wall_clock_s_total": sum(r["wall_clock_s"] for r in runs),
+        }
+        if any(r["final_greedy_steps_no_bias"] is not None for r in runs):
+            plain = [r["episodes_to_competence_no_bias"] for r in runs]
+            entry["episodes_to_competence_no_bias"] = plain
+            entry["competent_runs_no_bias"] = sum(p is not None for p in plain)
+        weights = [r["final_arbitration_weight"] for r in runs if r["final_arbitration_weight"] is not None]
+        if weights:
+            entry["final_arbitration_weight_mean"] = statistics.mean(weights)
+        per_condition.append(entry)
+    comparisons = []
+    for i, first in enumerate(conditions):
+        for second in conditions[i + 1 :]:
+            a = [r["episodes_to_competence"] for r in records if r["condition"] == first]
+            b = [r["episodes_to_competence"] for r in records if r["condition"] == second]
+            budget = max(r["episodes"] for r in records if r["condition"] in (first, second))
+            result = compare(a, b, budget, settings.bootstrap_resamples)
+            comparisons.append({"first": first, "second": second, **result})
+    return {
+        "seeds": list(settings.seeds),
+        "competent_success": settings.competent_success,
+        "conditions": per_condition,
+        "comparisons": comparisons,
+    }
+
+
+def _fmt(value, digits: int = 0) -> str:
+    return "-" if value is None else f"{value:.{digits}f}"
+
+
+def markdown(summary: dict) -> str:
+    """The summary as Markdown tables."""
+    lines = [
+        f"Seeds {summary['seeds']}; competent = first greedy evaluation with success >= "
+        f"{summary['competent_success']:.0%}.",
+        "",
+        "| condition | runs | competent | median episodes to competence (per seed) | "
+        "final greedy steps, mean [95% CI] (best) | GPS-denied agent-steps / episode | "
+        "collisions / episode | wall-clock per run (s) |",
+        "|---|---:|---:|---|---|---:|---:|---:|",
+    ]
+    for c in summary["conditions"]:
+        per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence"])
+        low, high = c["final_greedy_steps_ci95"]
+        lines.append(
+            f"| {c['condition']} | {c['runs']} | {c['competent_runs']} | "
+            f"{_fmt(c['median_episodes_to_competence'])} ({per_seed}) | "
+            f"{c['final_greedy_steps_mean']:.1f} [{_fmt(low, 1)}, {_fmt(high, 1)}] "
+            f"({c['best_final_greedy_steps']:.0f}) | {c['gps_denied_steps_per_episode']:.1f} | "
+            f"{c['collisions_per_episode']:.1f} | {c['wall_clock_s_mean']:.0f} |"
+        )
+    biased = [c for c in summary["conditions"] if "episodes_to_competence_no_bias" in c]
+    if biased:
+        lines += ["", "Judged on the instrumental values alone (greedy with w_P = 0):", ""]
+        for c in biased:
+            per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence_no_bias"])
+            lines.append(f"- {c['condition']}: {c['competent_runs_no_bias']} competent ({per_seed})")
+    if summary["comparisons"]:
+        lines += [
+            "",
+            "Episodes to competence, pairwise (never-competent runs ranked last): two-sided "
+            "Mann-Whitney U, rank-biserial effect size r (+1: every run of the first condition "
+            "is faster) and the bootstrap 95% interval of the difference of the medians.",
+            "",
+            "| first | second | U | p | r | median difference [95% CI] |",
+            "|---|---|---:|---:|---:|---|",
+        ]
+        for c in summary["comparisons"]:
+            low, high = c["median_difference_ci95"]
+            lines.append(
+                f"| {c['first']} | {c['second']} | {c['u']:.1f} | {c['p_value']:.3f} | "
+                f"{c['rank_biserial']:+.2f} | {c['median_difference']:+.0f} [{low:+.0f}, {high:+.0f}] |"
+            )
+    return "\n".join(lines) + "\n"

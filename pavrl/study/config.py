@@ -1,0 +1,163 @@
+"""The study file: a grid of conditions x seeds, each run a training config plus overrides.
+
+A study YAML has one top-level section, ``study``::
+
+    study:
+      out_dir: results/paper_study
+      seeds: [0, 1, 2, 3, 4]
+      conditions:
+        - name: paper_instrumental
+          config: paper_instrumental.yaml      # relative to the study file's folder
+        - name: paper_full
+          config: paper_full.yaml
+          overrides: [agent.dyna.planning_steps=8]
+
+``python train.py --config STUDY.yaml`` runs it (see :mod:`pavrl.study.runner`). Loading is
+strict like the training configs': unknown keys name the closest valid key, and every
+condition's training config (with its overrides and the study's own settings) is built
+and validated before the first run starts.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from pavrl.config import build_dataclass
+from pavrl.training.config import Config, ConfigError, load_config
+
+
+@dataclass(frozen=True)
+class ConditionConfig:
+    """One condition of the study: a training config and the overrides that make it."""
+
+    #: Name of the condition (run folders are <name>_seed<seed>).
+    name: str = ""
+    #: Training config file, relative to the study file's folder (or absolute).
+    config: str = ""
+    #: Extra dotted.key=value overrides of this condition.
+    overrides: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class StudySettings:
+    """A grid of conditions x seeds and how its runs are trained and judged."""
+
+    #: Study folder: runs/<condition>_seed<seed>/ per run, merged metrics, summary and figures.
+    out_dir: str = "results/study"
+    #: Seeds of every condition (the paper: 60).
+    seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
+    #: The conditions.
+    conditions: tuple[ConditionConfig, ...] = ()
+    #: Episodes of every run (None: each config's train.episodes).
+    episodes: int | None = None
+    #: Episodes between greedy evaluations (and checkpoints) of every run.
+    eval_every: int = 20
+    #: Greedy evaluation episodes each time.
+    eval_episodes: int = 4
+    #: A run is competent from its first greedy evaluation with this success rate.
+    competent_success: float = 0.9
+    #: Torch intra-op threads of each run (0: torch's default).
+    threads: int = 1
+    #: Episodes of the moving mean in the learning-rate figure.
+    smoothing_window: int = 10
+    #: Bootstrap resamples of the confidence intervals in the summary.
+    bootstrap_resamples: int = 2000
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A study file."""
+
+    #: The study.
+    study: StudySettings = field(default_factory=StudySettings)
+
+
+@dataclass(frozen=True)
+class RunSpec:
+    """One (condition, seed) run of a study, with its resolved training config."""
+
+    condition: str
+    seed: int
+    config: Config
+
+    @property
+    def name(self) -> str:
+        return f"{self.condition}_seed{self.seed}"
+
+
+def is_study_file(path: str | Path) -> bool:
+    """Whether the YAML at ``path`` is a study file (its top level has a ``study`` section)."""
+    try:
+        loaded = yaml.safe_load(Path(path).read_text())
+    except (OSError, yaml.YAMLError):
+        return False
+    return isinstance(loaded, dict) and "study" in loaded
+
+
+def load_study(path: str | Path) -> tuple[StudySettings, list[RunSpec]]:
+    """Read a study file and resolve every run's training config (all checked up front)."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"study file not found: {path}")
+    try:
+        loaded: Any = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    try:
+        settings = build_dataclass(StudyConfig, loaded, str(path)).study
+    except (ValueError, TypeError) as error:
+        raise ConfigError(str(error)) from None
+    if not settings.conditions:
+        raise ConfigError(f"{path}: study.conditions is empty; list at least one condition")
+    if not settings.seeds:
+        raise ConfigError(f"{path}: study.seeds is empty")
+    if len(set(settings.seeds)) != len(settings.seeds):
+        raise ConfigError(f"{path}: study.seeds repeats a seed: {list(settings.seeds)}")
+    for key, low in (("eval_every", 1), ("eval_episodes", 1), ("smoothing_window", 1), ("threads", 0)):
+        if getattr(settings, key) < low:
+            raise ConfigError(f"{path}: study.{key} = {getattr(settings, key)} must be >= {low}")
+    if settings.episodes is not None and settings.episodes < 1:
+        raise ConfigError(f"{path}: study.episodes = {settings.episodes} must be >= 1")
+    if not 0.0 < settings.competent_success <= 1.0:
+        raise ConfigError(f"{path}: study.competent_success = {settings.competent_success} is outside (0, 1]")
+    names = [c.name for c in settings.conditions]
+    for k, condition in enumerate(settings.conditions):
+        where = f"{path}: study.conditions[{k}]"
+        if not condition.name or not condition.name.replace("_", "").replace("-", "").isalnum():
+            raise ConfigError(
+                f"{where}.name = {condition.name!r} must be a non-empty word (letters, digits, _ -)"
+            )
+        if names.count(condition.name) > 1:
+            raise ConfigError(f"{where}.name = {condition.name!r} names two conditions")
+        if not condition.config:
+            raise ConfigError(f"{where}.config is missing (a training config file)")
+    out_dir = Path(settings.out_dir)
+    runs = []
+    for k, condition in enumerate(settings.conditions):
+        config_path = Path(condition.config)
+        if not config_path.is_absolute():
+            config_path = path.parent / config_path
+        for seed in settings.seeds:
+            overrides = [
+                *condition.overrides,
+                f"train.seed={seed}",
+                f"train.name={condition.name}_seed{seed}",
+                f"train.runs_dir={out_dir / 'runs'}",
+                f"train.checkpoint_every={settings.eval_every}",
+                f"train.eval_episodes={settings.eval_episodes}",
+                f"train.threads={settings.threads}",
+                "train.progress_seconds=0",
+            ]
+            if settings.episodes is not None:
+                overrides.append(f"train.episodes={settings.episodes}")
+            try:
+                load_config(config_path, condition.overrides)  # errors that name the user's own input
+                config = load_config(config_path, overrides)
+            except ConfigError as error:
+                raise ConfigError(f"{path}: study.conditions[{k}] ({condition.name}): {error}") from None
+            runs.append(RunSpec(condition.name, seed, config))
+    return settings, runs

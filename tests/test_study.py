@@ -1,0 +1,223 @@
+import csv
+import dataclasses
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from scipy import stats as scipy_stats
+
+from pavrl.study import runner as runner_module
+from pavrl.study.aggregate import aggregate
+from pavrl.study.config import load_study
+from pavrl.study.runner import run_specs, run_status
+from pavrl.study.stats import compare, mean_confidence_interval
+from pavrl.training.config import ConfigError
+from pavrl.training.trainer import Trainer
+
+SMOKE = str(Path("configs/smoke.yaml").resolve())
+
+
+def write_study(tmp_path: Path, **settings) -> Path:
+    study = {
+        "out_dir": str(tmp_path / "study"),
+        "seeds": [0, 1],
+        "episodes": 4,
+        "eval_every": 2,
+        "eval_episodes": 1,
+        "conditions": [
+            {"name": "plain", "config": SMOKE, "overrides": ["agent.pavlovian.weight=0.0"]},
+            {"name": "biased", "config": SMOKE},
+        ],
+    }
+    study.update(settings)
+    path = tmp_path / "study.yaml"
+    path.write_text(yaml.safe_dump({"study": study}))
+    return path
+
+
+def test_grid_expansion(tmp_path):
+    settings, runs = load_study(write_study(tmp_path, seeds=[3, 5, 7]))
+    assert [r.name for r in runs] == [f"{c}_seed{s}" for c in ("plain", "biased") for s in (3, 5, 7)]
+    for run in runs:
+        train = run.config.train
+        assert train.seed == run.seed and train.name == run.name and train.episodes == 4
+        assert Path(train.runs_dir) == tmp_path / "study" / "runs"
+        assert train.checkpoint_every == 2 and train.eval_episodes == 1
+        assert run.config.agent.pavlovian.weight == (1.0 if run.condition == "biased" else 0.0)
+    # Config paths are relative to the study file's folder.
+    (tmp_path / "configs").mkdir()
+    (tmp_path / "configs" / "mine.yaml").write_text("train:\n  episodes: 9\n")
+    path = tmp_path / "configs" / "study.yaml"
+    path.write_text(
+        yaml.safe_dump({"study": {"seeds": [0], "conditions": [{"name": "a", "config": "mine.yaml"}]}})
+    )
+    assert load_study(path)[1][0].config.train.episodes == 9
+
+
+@pytest.mark.parametrize(
+    ("settings", "message"),
+    [
+        ({"seedz": [1]}, "did you mean 'seeds'"),
+        ({"conditions": []}, "study.conditions is empty"),
+        ({"seeds": [1, 1]}, "repeats a seed"),
+        ({"conditions": [{"name": "a", "config": SMOKE}, {"name": "a", "config": SMOKE}]}, "names two"),
+        ({"conditions": [{"name": "a", "config": "nowhere.yaml"}]}, "config file not found"),
+        ({"conditions": [{"name": "a", "config": SMOKE, "overrides": ["agent.dqn.gama=1"]}]}, "(a)"),
+        ({"conditions": [{"name": "a b", "config": SMOKE}]}, "non-empty word"),
+        ({"competent_success": 1.5}, "outside (0, 1]"),
+    ],
+)
+def test_bad_study_files_are_refused_before_any_run(tmp_path, settings, message):
+    path = write_study(tmp_path, **settings)
+    with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
+        load_study(path)
+    assert not (tmp_path / "study").exists()
+
+
+def test_train_cli_runs_a_study_file(tmp_path):
+    def cli(path):
+        return subprocess.run(
+            [sys.executable, "train.py", "--config", str(path)], capture_output=True, text=True, timeout=300
+        )
+
+    bad = cli(
+        write_study(tmp_path, conditions=[{"name": "a", "config": SMOKE, "overrides": ["train.batch=3"]}])
+    )
+    assert bad.returncode == 2 and "unknown key 'train.batch'; did you mean 'batch_size'" in bad.stderr
+    assert "Traceback" not in bad.stderr and not (tmp_path / "study").exists()
+    good = cli(write_study(tmp_path, seeds=[0], episodes=2, conditions=[{"name": "a", "config": SMOKE}]))
+    assert good.returncode == 0, good.stderr
+    for name in ("summary.md", "runs.csv", "curves.csv", "metrics.csv", "learning_rate.png"):
+        assert (tmp_path / "study" / name).exists(), name
+
+
+def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
+    settings, specs = load_study(write_study(tmp_path))
+    real_train_run = runner_module.train_run
+    calls = []
+
+    def killed_after_two(spec, run_dir):
+        if len(calls) == 2:
+            raise KeyboardInterrupt  # the study is killed before its third run
+        calls.append(spec.name)
+        return real_train_run(spec, run_dir)
+
+    monkeypatch.setattr(runner_module, "train_run", killed_after_two)
+    with pytest.raises(KeyboardInterrupt):
+        run_specs(settings, specs, figures=False, log=lambda _: None)
+    out = Path(settings.out_dir)
+    finished = {name: (out / "runs" / name / "metrics.csv").stat().st_mtime_ns for name in calls}
+    # The fourth run was killed mid-way: it has a checkpoint but never finished.
+    partial = specs[3]
+    short = dataclasses.replace(partial.config, train=dataclasses.replace(partial.config.train, episodes=2))
+    Trainer(short, out / "runs" / partial.name).train()
+    assert run_status(partial, out / "runs" / partial.name) == "partial"
+    monkeypatch.setattr(runner_module, "train_run", real_train_run)
+    log = []
+    summary = run_specs(settings, specs, figures=True, log=log.append)
+    assert sum("skipped" in line for line in log) == 2
+    for name, mtime in finished.items():
+        assert (out / "runs" / name / "metrics.csv").stat().st_mtime_ns == mtime, f"{name} was redone"
+    resumed = json.loads((out / "runs" / partial.name / "wall_clock.json").read_text())
+    assert resumed["resumed"] is True
+    assert all(run_status(s, out / "runs" / s.name) == "done" for s in specs)
+    assert [c["runs"] for c in summary["conditions"]] == [2, 2]
+    assert (out / "learning_rate.png").stat().st_size > 0
+    # A study whose conditions changed refuses the old run folders.
+    changed = write_study(
+        tmp_path, conditions=[{"name": "plain", "config": SMOKE, "overrides": ["agent.dqn.gamma=0.9"]}]
+    )
+    with pytest.raises(ConfigError, match="trained with another config"):
+        runner_module.run_study(changed, figures=False, log=lambda _: None)
+
+
+def _fake_run(run_dir: Path, steps: list[int], competent_at: int | None, seconds: float) -> None:
+    run_dir.mkdir(parents=True)
+    with (run_dir / "metrics.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            ["episode", "env_steps", "episode_steps", "gps_denied_steps", "collisions", "arbitration_weight"]
+        )
+        total = 0
+        for k, s in enumerate(steps):
+            total += s
+            writer.writerow([k + 1, total, s, 2, 1, ""])
+    with (run_dir / "evaluations.csv").open("w", newline="") as handle:
+        writer = csv.writer(handle)
+        writer.writerow(
+            [
+                "episode",
+                "env_steps",
+                "success_rate",
+                "mean_steps",
+                "success_rate_no_bias",
+                "mean_steps_no_bias",
+            ]
+        )
+        for episode in range(2, len(steps) + 1, 2):
+            good = competent_at is not None and episode >= competent_at
+            writer.writerow([episode, episode * 10, 1.0 if good else 0.25, 20 if good else 90, "", ""])
+    (run_dir / "wall_clock.json").write_text(json.dumps({"seconds": seconds}))
+
+
+def test_aggregation_on_synthetic_metrics(tmp_path):
+    settings, specs = load_study(write_study(tmp_path, seeds=[0, 1, 2], episodes=6, eval_every=2))
+    out = Path(settings.out_dir)
+    curves = {
+        "plain": [[30, 20, 10, 10, 10, 10], [40, 30, 20, 10, 10, 10], [50, 40, 30, 20, 10, 10]],
+        "biased": [[90, 80, 70, 60, 50, 40]] * 3,
+    }
+    competent = {"plain": [2, 4, 6], "biased": [None, None, 6]}
+    run_dirs = {}
+    for spec in specs:
+        run_dirs[spec.name] = out / "runs" / spec.name
+        _fake_run(
+            run_dirs[spec.name],
+            curves[spec.condition][spec.seed],
+            competent[spec.condition][spec.seed],
+            10.0 + spec.seed,
+        )
+    summary = aggregate(settings, specs, run_dirs)
+    with (out / "curves.csv").open() as handle:
+        rows = [r for r in csv.DictReader(handle) if r["condition"] == "plain"]
+    first = np.array([30.0, 40.0, 50.0])
+    half = scipy_stats.t.ppf(0.975, 2) * first.std(ddof=1) / math.sqrt(3)
+    assert float(rows[0]["mean_steps"]) == pytest.approx(40.0)
+    assert float(rows[0]["ci95_low"]) == pytest.approx(40.0 - half)
+    assert float(rows[5]["ci95_high"]) == pytest.approx(10.0)  # all seeds equal: zero width
+    with (out / "runs.csv").open() as handle:
+        runs = list(csv.DictReader(handle))
+    assert [r["episodes_to_competence"] for r in runs] == ["2", "4", "6", "", "", "6"]
+    plain, biased = summary["conditions"]
+    assert plain["competent_runs"] == 3 and plain["median_episodes_to_competence"] == 4
+    assert biased["competent_runs"] == 1 and plain["final_greedy_steps_mean"] == 20.0
+    assert plain["wall_clock_s_total"] == pytest.approx(33.0)
+    (comparison,) = summary["comparisons"]
+    # plain (2, 4, 6) vs biased (censored 7, 7, 6): plain is faster in 8 of 9 pairs, one tie.
+    assert comparison["rank_biserial"] == pytest.approx(1 - 2 * 0.5 / 9)
+    assert comparison["p_value"] == pytest.approx(
+        scipy_stats.mannwhitneyu([2, 4, 6], [7, 7, 6], alternative="two-sided").pvalue
+    )
+    assert comparison["median_difference"] == -3.0
+    markdown = (out / "summary.md").read_text()
+    assert "| plain | 3 | 3 | 4 (2, 4, 6)" in markdown and "| biased | 3 | 1 | 6 (-, -, 6)" in markdown
+
+
+def test_statistics():
+    values = np.array([[1.0, 10.0], [2.0, 10.0], [3.0, 10.0], [4.0, 10.0]])
+    mean, low, high = mean_confidence_interval(values)
+    assert mean.tolist() == [2.5, 10.0]
+    half = scipy_stats.t.ppf(0.975, 3) * np.std([1, 2, 3, 4], ddof=1) / 2
+    assert low[0] == pytest.approx(2.5 - half) and high[0] == pytest.approx(2.5 + half)
+    assert low[1] == high[1] == 10.0
+    faster = compare([10, 12, 14, 16, 18], [None, None, 40, 50, 60], budget=100)
+    assert faster["rank_biserial"] == 1.0 and faster["p_value"] < 0.05
+    low, high = faster["median_difference_ci95"]
+    assert low <= faster["median_difference"] <= high < 0
+    same = compare([10, 20, 30], [10, 20, 30], budget=100)
+    assert same["rank_biserial"] == 0.0 and same["p_value"] == 1.0
