@@ -10,14 +10,17 @@ def test_nested_options_build_strictly():
     assert config.radio.tx_power_dbm == RadioConfig().tx_power_dbm
 
 
-@pytest.mark.parametrize("options, message", [
-    ({"peb_treshold_m": 1.0}, "unknown key 'peb_treshold_m'; did you mean 'peb_threshold_m'"),
-    ({"radio": {"noise_figure": 3}}, "unknown key 'radio.noise_figure'"),
-    ({"radio": 3}, "'radio' must be a mapping"),
-    ({"patch_size": 2.5}, "'patch_size' must be an integer"),
-    ({"success_bonus": "ten"}, "'success_bonus' must be a number"),
-    ({"success_bonus": float("nan")}, "NaN"),
-])
+@pytest.mark.parametrize(
+    "options, message",
+    [
+        ({"peb_treshold_m": 1.0}, "unknown key 'peb_treshold_m'; did you mean 'peb_threshold_m'"),
+        ({"radio": {"noise_figure": 3}}, "unknown key 'radio.noise_figure'"),
+        ({"radio": 3}, "'radio' must be a mapping"),
+        ({"patch_size": 2.5}, "'patch_size' must be an integer"),
+        ({"success_bonus": "ten"}, "'success_bonus' must be a number"),
+        ({"success_bonus": float("nan")}, "NaN"),
+    ],
+)
 def test_bad_options_name_the_key(options, message):
     with pytest.raises(ValueError, match=message.replace("(", r"\(")):
         build_dataclass(LocalizationConfig, options, where="test.yaml")

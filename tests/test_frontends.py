@@ -9,8 +9,17 @@ import pavrl  # noqa: F401  (registers the Gymnasium id)
 from pavrl.envs import BatchedLocalization, TorchRLLocalization, parallel_env
 from pavrl.envs.policies import ShortestPathPolicy
 
-INFO_KEYS = {"peb", "success", "position", "los", "gps_denied", "collision", "instrumental_reward",
-             "cue_reward", "cue_events"}
+INFO_KEYS = {
+    "peb",
+    "success",
+    "position",
+    "los",
+    "gps_denied",
+    "collision",
+    "instrumental_reward",
+    "cue_reward",
+    "cue_events",
+}
 
 
 def test_pettingzoo_api_and_seed_tests():
@@ -102,8 +111,14 @@ def _engine_trajectory(actions, seed):
     rows = [(first["vector"][0].numpy(), first["patch"][0].numpy(), None, None)]
     for a in actions:
         out = engine.step(torch.tensor([a]))["next"]
-        rows.append((out["observation", "vector"][0].numpy(), out["observation", "patch"][0].numpy(),
-                     out["reward", "instrumental"][0].numpy(), out["info", "position"][0].numpy()))
+        rows.append(
+            (
+                out["observation", "vector"][0].numpy(),
+                out["observation", "patch"][0].numpy(),
+                out["reward", "instrumental"][0].numpy(),
+                out["info", "position"][0].numpy(),
+            )
+        )
     return rows
 
 

@@ -139,9 +139,13 @@ def test_generator_largest_and_smallest():
     assert small.num_agents == 9
 
 
-@pytest.mark.parametrize("args, fragment", [
-    ((15, 20, 0), "width=15"), ((20, 2000, 0), "height=2000"),
-])
+@pytest.mark.parametrize(
+    "args, fragment",
+    [
+        ((15, 20, 0), "width=15"),
+        ((20, 2000, 0), "height=2000"),
+    ],
+)
 def test_generator_rejects_bad_sizes(args, fragment):
     with pytest.raises(ValueError, match=fragment):
         generate_map(*args)

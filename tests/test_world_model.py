@@ -75,6 +75,7 @@ def test_model_learns_move_outcomes_to_99_percent(trained_model):
 def test_arbitration_weight_falls_when_the_model_is_corrupted(trained_model):
     model, test_inputs, test = trained_model
     clean = model.state_prediction_error(test_inputs, test[2], test[3])
+
     def corrupt(module, args, out):
         # Replace the move logits by noise: the model now guesses the outcome.
         return torch.cat([5.0 * torch.randn_like(out[..., :5]), out[..., 5:]], dim=-1)
