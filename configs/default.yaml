@@ -170,6 +170,9 @@ agent:
     depth: 1
     # Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
     imagined_fraction: 0.5
+    # Extra Q updates per real env step on imagined batches alone (Dyna-Q's planning backups, on top
+    # of train.updates_per_step; batches of train.batch_size).
+    planning_updates: 0.0
     # Capacity of the imagined buffer (kept apart from the real one), team transitions.
     buffer_size: 50000
     # Real env steps before planning starts.

@@ -1,8 +1,10 @@
 # Does planning with a perfect model need fewer real steps than no planning?
 #   python train.py --config configs/study_dyna_oracle.yaml
-# On a small generated map (16 x 16, shortest team path 10 steps): model-free DQN alone,
-# with Dyna planning through the env's exact simulator (agent.dyna.model = oracle), and
-# with Dyna through the learned model ensemble; the same budgets and seeds.
+# On a small generated map (16 x 16, oracle bound 9 team steps): model-free DQN alone;
+# Dyna through the env's exact simulator (agent.dyna.model = oracle) and through the learned
+# model ensemble, first with imagined transitions only mixed into the usual updates, then
+# with Dyna-Q's planning backups (2 extra updates per real step on imagined batches); and,
+# as the control for those extra updates, model-free DQN with as many updates on real replay.
 study:
   out_dir: results/dyna_oracle
   seeds: [0, 1, 2, 3, 4]
@@ -12,23 +14,30 @@ study:
   conditions:
     - name: no_planning
       config: paper_instrumental.yaml
-      overrides:
-        - env.map=generated:16x16:0
-        - env.task.max_steps=200
-        - train.learning_starts=100
+      overrides: [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100]
     - name: dyna_oracle
       config: paper_instrumental.yaml
       overrides:
-        - env.map=generated:16x16:0
-        - env.task.max_steps=200
-        - train.learning_starts=100
-        - agent.dyna.enabled=true
-        - agent.dyna.model=oracle
-        - agent.dyna.warmup_steps=100
+        [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
+         agent.dyna.enabled=true, agent.dyna.model=oracle, agent.dyna.warmup_steps=100]
     - name: dyna_learned
       config: paper_dyna.yaml
       overrides:
-        - env.map=generated:16x16:0
-        - env.task.max_steps=200
-        - train.learning_starts=100
-        - agent.dyna.warmup_steps=100
+        [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
+         agent.dyna.warmup_steps=100]
+    - name: replay_2.5x
+      config: paper_instrumental.yaml
+      overrides:
+        [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
+         train.updates_per_step=2.5]
+    - name: dyna_oracle_backups
+      config: paper_instrumental.yaml
+      overrides:
+        [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
+         agent.dyna.enabled=true, agent.dyna.model=oracle, agent.dyna.warmup_steps=100,
+         agent.dyna.planning_updates=2.0]
+    - name: dyna_learned_backups
+      config: paper_dyna.yaml
+      overrides:
+        [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
+         agent.dyna.warmup_steps=100, agent.dyna.planning_updates=2.0]

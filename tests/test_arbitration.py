@@ -1,3 +1,4 @@
+import pytest
 import torch
 from conftest import MODEL_BASED_OVERRIDES
 from tensordict import TensorDict
@@ -155,10 +156,18 @@ def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
             "agent.dyna.model=oracle",
             "agent.dyna.warmup_steps=5",
             "agent.dyna.depth=2",
+            "agent.dyna.planning_updates=2.0",
         ],
     )
     trainer = Trainer(config)
+    backups = []
+    real_backup = trainer.agent.planning_update
+    trainer.agent.planning_update = lambda imagined: backups.append(len(imagined)) or real_backup(imagined)
     trainer.train()
+    # Two planning backups per real step once the imagined buffer holds a batch.
+    assert backups and set(backups) == {config.train.batch_size}
+    real_updates = trainer.agent.updates - len(backups)
+    assert len(backups) == pytest.approx(2 * real_updates, abs=2 * 20)
     assert trainer.agent.model is None and trainer.planner.oracle is trainer.engine
     assert trainer.planner.generated > 0 and trainer.planner.dropped == 0
     real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs

@@ -272,14 +272,29 @@ class PavlovianAgent(nn.Module):
             scale = low + (1.0 - low) * float(batch["observation", "vector"][..., -1].mean())
             for group, base in zip(self.optimizer.param_groups, self._base_lrs, strict=True):
                 group["lr"] = base * scale
+        self._gradient_step(total)
+        return losses
+
+    def planning_update(self, imagined: TensorDict) -> torch.Tensor:
+        """One Dyna-Q planning backup: a gradient step on the Q loss of imagined transitions
+        alone (no Pavlovian or model loss: imagined data carry no cue counts), then the
+        target-network update. Returns the loss."""
+        q, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
+        target, _ = self.q_targets(imagined)
+        loss = self._q_loss(q, imagined, target)[0].mean()
+        if not torch.isfinite(loss):
+            raise FloatingPointError(f"non-finite planning loss at update {self.updates}: {float(loss)}")
+        self._gradient_step(loss)
+        return loss
+
+    def _gradient_step(self, loss: torch.Tensor) -> None:
         self.optimizer.zero_grad(set_to_none=True)
-        total.backward()
+        loss.backward()
         if self.config.dqn.grad_clip > 0:
             nn.utils.clip_grad_norm_(self.parameters(), self.config.dqn.grad_clip)
         self.optimizer.step()
         self.updates += 1
         self._update_target()
-        return losses
 
     @torch.no_grad()
     def _update_target(self) -> None:

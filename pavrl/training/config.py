@@ -154,6 +154,9 @@ class DynaConfig:
     depth: int = 1
     #: Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
     imagined_fraction: float = 0.5
+    #: Extra Q updates per real env step on imagined batches alone (Dyna-Q's planning
+    #: backups, on top of train.updates_per_step; batches of train.batch_size).
+    planning_updates: float = 0.0
     #: Capacity of the imagined buffer (kept apart from the real one), team transitions.
     buffer_size: int = 50_000
     #: Real env steps before planning starts.
@@ -318,6 +321,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.dyna.planning_steps": (1, 1000),
     "agent.dyna.depth": (1, 100),
     "agent.dyna.imagined_fraction": (0.0, 0.95),
+    "agent.dyna.planning_updates": (0.0, 100.0),
     "agent.dyna.buffer_size": (1, 10**9),
     "agent.dyna.warmup_steps": (0, 10**12),
     "agent.dyna.min_accuracy": (0.0, 1.0),

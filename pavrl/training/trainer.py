@@ -90,6 +90,7 @@ class Trainer:
         self.episodes = 0
         self.env_steps = 0
         self.update_credit = 0.0
+        self.planning_credit = 0.0
         self.observation: TensorDict | None = None
         self._episode = self._fresh_accumulators()
         self._losses = self._fresh_losses()
@@ -181,6 +182,12 @@ class Trainer:
                     while self.update_credit >= 1.0:
                         self.update_credit -= 1.0
                         self._update()
+                    # 6b. Dyna-Q planning backups on imagined transitions alone.
+                    if self.planner is not None and len(self.planner.buffer) >= cfg.train.batch_size:
+                        self.planning_credit += cfg.agent.dyna.planning_updates
+                        while self.planning_credit >= 1.0:
+                            self.planning_credit -= 1.0
+                            self.agent.planning_update(self.planner.buffer.sample(cfg.train.batch_size))
                 # 7. Checkpoint (and evaluate) every checkpoint_every episodes.
                 if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes:
                     self.save(logger)
@@ -365,6 +372,7 @@ class Trainer:
                 "episodes": self.episodes,
                 "env_steps": self.env_steps,
                 "update_credit": self.update_credit,
+                "planning_credit": self.planning_credit,
                 "model_accuracy": self.model_accuracy,
             },
             "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
@@ -404,6 +412,7 @@ class Trainer:
         trainer.episodes = int(counters["episodes"])
         trainer.env_steps = int(counters["env_steps"])
         trainer.update_credit = float(counters["update_credit"])
+        trainer.planning_credit = float(counters.get("planning_credit", 0.0))
         trainer.model_accuracy = float(counters.get("model_accuracy", 0.0))
         if trainer.planner is not None and "planner" in state:
             trainer.planner.load_state_dict(state["planner"])
