@@ -25,7 +25,7 @@ study:
       overrides:
         [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
          agent.dyna.warmup_steps=100]
-    - name: replay_2.5x
+    - name: more_replay
       config: paper_instrumental.yaml
       overrides:
         [env.map=generated:16x16:0, env.task.max_steps=200, train.learning_starts=100,
