@@ -185,3 +185,17 @@ def oracle_bound(
             if bool(out["next", "truncated"][0]):
                 break
     return OracleBound(steps, tuple(goals), peb, achieved)
+
+
+def paper_trajectories() -> dict[str, list[list[tuple[int, int]]]] | None:
+    """The paper's final greedy trajectories on its map, per condition ("instrumental_only",
+    "pavlovian"): (x, y) per agent and step (configs/maps/paper_trajectories.json)."""
+    import json
+
+    from pavrl.envs.maps import maps_dir
+
+    path = maps_dir() / "paper_trajectories.json"
+    if not path.exists():
+        return None
+    data = json.loads(path.read_text())["trajectories_xy"]
+    return {name: [[tuple(p) for p in agent] for agent in team] for name, team in data.items()}

@@ -21,8 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
+from pavrl.envs.maps import map_from_spec
+from pavrl.envs.oracle import oracle_bound, paper_trajectories
 from pavrl.study.config import RunSpec, StudySettings
-from pavrl.study.stats import compare, mean_confidence_interval
+from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
 
 #: Columns of runs.csv.
 RUN_COLUMNS: tuple[str, ...] = (
@@ -30,6 +32,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "seed",
     "episodes",  # training episodes of the run
     "episodes_to_competence",  # first greedy evaluation with success >= competent_success (empty: never)
+    "env_steps_to_competence",  # real env steps (one env, one step) at that evaluation
     "final_success_rate",  # last greedy evaluation
     "final_greedy_steps",  # mean greedy episode length at the last evaluation
     "episodes_to_competence_no_bias",  # the same judged with w_P = 0 (empty: never, or w_P = 0 already)
@@ -59,8 +62,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     rows = read_csv(run_dir / "metrics.csv")[:episodes]
     evaluations = read_csv(run_dir / "evaluations.csv")
 
-    def first_competent(key: str) -> int | None:
-        good = [int(e["episode"]) for e in evaluations if e.get(key) and float(e[key]) >= competent]
+    def first_competent(key: str, column: str = "episode") -> int | None:
+        good = [int(e[column]) for e in evaluations if e.get(key) and float(e[key]) >= competent]
         return good[0] if good else None
 
     last = evaluations[-1]
@@ -71,6 +74,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "seed": spec.seed,
         "episodes": episodes,
         "episodes_to_competence": first_competent("success_rate"),
+        "env_steps_to_competence": first_competent("success_rate", "env_steps"),
         "final_success_rate": float(last["success_rate"]),
         "final_greedy_steps": float(last["mean_steps"]),
         "episodes_to_competence_no_bias": first_competent("success_rate_no_bias") if has_no_bias else None,
@@ -126,6 +130,7 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
     records = [run_record(spec, run_dirs[spec.name], settings.competent_success) for spec in specs]
     _write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
     summary = summarize(settings, records)
+    summary.update(references(specs))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "summary.md").write_text(markdown(summary))
     return summary
@@ -138,16 +143,18 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
     for condition in conditions:
         runs = [r for r in records if r["condition"] == condition]
         reached = [r["episodes_to_competence"] for r in runs if r["episodes_to_competence"] is not None]
+        steps = [r["env_steps_to_competence"] for r in runs if r["env_steps_to_competence"] is not None]
         finals = np.array([r["final_greedy_steps"] for r in runs])
-        mean, low, high = mean_confidence_interval(finals[:, None])
+        low, high = bootstrap_mean_interval(finals, settings.bootstrap_resamples)
         entry = {
             "condition": condition,
             "runs": len(runs),
             "competent_runs": len(reached),
             "median_episodes_to_competence": statistics.median(reached) if reached else None,
             "episodes_to_competence": [r["episodes_to_competence"] for r in runs],
-            "final_greedy_steps_mean": float(mean[0]),
-            "final_greedy_steps_ci95": [float(low[0]), float(high[0])],
+            "median_env_steps_to_competence": statistics.median(steps) if steps else None,
+            "final_greedy_steps_mean": float(finals.mean()),
+            "final_greedy_steps_ci95": [low, high],
             "best_final_greedy_steps": float(finals.min()),
             "gps_denied_steps_per_episode": statistics.mean(r["gps_denied_steps_per_episode"] for r in runs),
             "collisions_per_episode": statistics.mean(r["collisions_per_episode"] for r in runs),
@@ -178,6 +185,32 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
     }
 
 
+def references(specs: list[RunSpec]) -> dict:
+    """The oracle bound of the study's map (when every run shares one map and task), and the
+    paper's own final trajectories' steps on the paper map."""
+    tasks = {(spec.config.env.map, spec.config.env.task) for spec in specs}
+    if len(tasks) != 1:
+        return {}
+    ((map_spec, task),) = tasks
+    bound = oracle_bound(map_from_spec(map_spec), task)
+    found = {
+        "oracle": {
+            "map": map_spec,
+            "steps": bound.steps,
+            "achieved_steps": bound.achieved_steps,
+            "tight": bound.tight,
+            "cells": [list(c) for c in bound.cells],
+            "peb_m": bound.peb_m,
+        }
+    }
+    trajectories = paper_trajectories() if map_spec == "paper" else None
+    if trajectories:
+        found["paper_final_steps"] = {
+            name: max(len(agent) - 1 for agent in team) for name, team in trajectories.items()
+        }
+    return found
+
+
 def _fmt(value, digits: int = 0) -> str:
     return "-" if value is None else f"{value:.{digits}f}"
 
@@ -189,9 +222,10 @@ def markdown(summary: dict) -> str:
         f"{summary['competent_success']:.0%}.",
         "",
         "| condition | runs | competent | median episodes to competence (per seed) | "
-        "final greedy steps, mean [95% CI] (best) | GPS-denied agent-steps / episode | "
+        "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (best) | "
+        "GPS-denied agent-steps / episode | "
         "collisions / episode | wall-clock per run (s) |",
-        "|---|---:|---:|---|---|---:|---:|---:|",
+        "|---|---:|---:|---|---:|---|---:|---:|---:|",
     ]
     for c in summary["conditions"]:
         per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence"])
@@ -199,10 +233,26 @@ def markdown(summary: dict) -> str:
         lines.append(
             f"| {c['condition']} | {c['runs']} | {c['competent_runs']} | "
             f"{_fmt(c['median_episodes_to_competence'])} ({per_seed}) | "
+            f"{_fmt(c['median_env_steps_to_competence'])} | "
             f"{c['final_greedy_steps_mean']:.1f} [{_fmt(low, 1)}, {_fmt(high, 1)}] "
             f"({c['best_final_greedy_steps']:.0f}) | {c['gps_denied_steps_per_episode']:.1f} | "
             f"{c['collisions_per_episode']:.1f} | {c['wall_clock_s_mean']:.0f} |"
         )
+    oracle = summary.get("oracle")
+    if oracle and oracle["steps"] is not None:
+        proof = (
+            "tight: a real play reaches it"
+            if oracle["tight"]
+            else f"best play found {_fmt(oracle['achieved_steps'])}"
+        )
+        lines += [
+            "",
+            f"Oracle bound on {oracle['map']}: no team can localize the target in fewer than "
+            f"{oracle['steps']} steps ({proof}).",
+        ]
+    if summary.get("paper_final_steps"):
+        shown = ", ".join(f"{k} {v}" for k, v in summary["paper_final_steps"].items())
+        lines.append(f"The paper's final greedy trajectories take {shown} steps.")
     biased = [c for c in summary["conditions"] if "episodes_to_competence_no_bias" in c]
     if biased:
         lines += ["", "Judged on the instrumental values alone (greedy with w_P = 0):", ""]

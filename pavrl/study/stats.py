@@ -31,6 +31,16 @@ def mean_confidence_interval(
     return mean, mean - half, mean + half
 
 
+def bootstrap_mean_interval(values, resamples: int = 2000, seed: int = 0) -> tuple[float, float]:
+    """Percentile bootstrap 95% interval of the mean (stays inside the data's range, unlike
+    the t interval of a few skewed values)."""
+    values = np.asarray(values, dtype=float)
+    rng = np.random.default_rng(seed)
+    means = rng.choice(values, (resamples, len(values))).mean(axis=1)
+    low, high = np.percentile(means, [2.5, 97.5])
+    return float(low), float(high)
+
+
 def censored(episodes_to_competence: list[int | None], budget: int) -> np.ndarray:
     """Episodes to competence with never-competent runs at ``budget + 1``."""
     return np.array([budget + 1 if e is None else e for e in episodes_to_competence], dtype=float)
