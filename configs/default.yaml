@@ -254,6 +254,9 @@ train:
   checkpoint_every: 50
   # Keep this many latest checkpoints (the best by greedy success is kept apart).
   keep_checkpoints: 3
+  # Also checkpoint at the first moment these many episodes have finished, kept apart from the
+  # rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
+  snapshot_episodes: []
   # Save the replay buffer in checkpoints (large; resume then continues exactly).
   save_buffer: false
   # Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).

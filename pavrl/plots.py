@@ -9,7 +9,13 @@ writes into STUDY_DIR:
   and the oracle's fewest team steps as a line where the summary has it (the paper's Fig.
   "Learning rate");
 * ``arbitration_weight.png``: the arbitration weight w over training, for the conditions
-  that arbitrate.
+  that arbitrate;
+* ``pavlovian_values_<condition>.png``: the Pavlovian state value over every free cell, per
+  agent (the others at their starts), at each snapshot of the condition's first seed
+  (``train.snapshot_episodes``, e.g. episodes 1 and 400: the paper's Fig. "Pavlovian values");
+* ``final_trajectories.png``: one greedy episode of each condition's first seed at the end
+  of training, on the map, beside the paper's own final trajectories on the paper map (the
+  paper's Fig. "Final trajectories").
 
 Every figure is titled and labelled with its units, so it reads without the code.
 """
@@ -119,14 +125,108 @@ def arbitration_figure(study_dir: Path) -> Path | None:
     return path
 
 
+def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
+    """Each condition's first-seed run folder."""
+    seed = settings["seeds"][0]
+    return {c["name"]: study_dir / "runs" / f"{c['name']}_seed{seed}" for c in settings["conditions"]}
+
+
+def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
+    from pavrl.envs.maps import map_from_spec
+    from pavrl.training.config import config_from_dict
+    from pavrl.training.evaluate import load_agent, pavlovian_values
+
+    plt = _pyplot()
+    written = []
+    for condition, run_dir in _first_runs(study_dir, settings).items():
+        snapshots = sorted((run_dir / "checkpoints").glob("snapshot_*.pt"))
+        if not snapshots:
+            continue
+        config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+        grid_map = map_from_spec(config.env.map)
+        maps = [pavlovian_values(load_agent(path), grid_map, config.env.task) for path in snapshots]
+        episodes = [int(path.stem.split("_")[1]) for path in snapshots]
+        low, high = np.nanmin(maps), np.nanmax(maps)
+        agents = maps[0].shape[0]
+        fig, axes = plt.subplots(
+            len(maps), agents, figsize=(3.2 * agents, 2.6 * len(maps)), squeeze=False, constrained_layout=True
+        )
+        for row, (values, episode) in enumerate(zip(maps, episodes, strict=True)):
+            for k in range(agents):
+                ax = axes[row, k]
+                extent = (-0.5, grid_map.width - 0.5, -0.5, grid_map.height - 0.5)
+                image = ax.imshow(
+                    values[k], origin="lower", extent=extent, vmin=low, vmax=high, cmap="viridis"
+                )
+                ax.plot(*grid_map.target, "*", color="red", markersize=9, markeredgecolor="black")
+                ax.plot(*grid_map.starts[k], "s", color="white", markersize=5, markeredgecolor="black")
+                ax.set_title(f"agent {k + 1}, after episode {episode}", fontsize=9)
+                ax.set_xlabel("x (m)", fontsize=8)
+                ax.set_ylabel("y (m)", fontsize=8)
+        fig.colorbar(image, ax=axes, label="Pavlovian value V_P (obstacles blank)")
+        fig.suptitle(f"{condition}: Pavlovian state value over the free cells (others at their starts)")
+        path = study_dir / f"pavlovian_values_{condition}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def trajectories_figure(study_dir: Path, settings: dict) -> Path | None:
+    from pavrl.envs.maps import map_from_spec
+    from pavrl.envs.oracle import paper_trajectories
+    from pavrl.envs.show import draw_map
+    from pavrl.training.config import config_from_dict
+    from pavrl.training.evaluate import evaluate_greedy, load_agent
+
+    panels = []
+    for condition, run_dir in _first_runs(study_dir, settings).items():
+        if not (run_dir / "checkpoints" / "last.pt").exists():
+            continue
+        config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+        grid_map = map_from_spec(config.env.map)
+        report = evaluate_greedy(
+            load_agent(run_dir / "checkpoints" / "last.pt"), grid_map, config.env.task, 1, seed=0, record=True
+        )
+        trail = list(report["trajectories"][0])
+        outcome = f"{len(trail) - 1} steps" + ("" if report["success_rate"] else ", target not localized")
+        panels.append((f"{condition} (seed {settings['seeds'][0]}): {outcome}", grid_map, trail))
+    if not panels:
+        return None
+    if panels[0][1].name == "paper":
+        for name, team in (paper_trajectories() or {}).items():
+            trail = [np.array([agent[t] for agent in team]) for t in range(len(team[0]))]
+            panels.append((f"the paper's {name}: {len(trail) - 1} steps", panels[0][1], trail))
+    plt = _pyplot()
+    columns = min(3, len(panels))
+    rows = -(-len(panels) // columns)
+    width, height = panels[0][1].width, panels[0][1].height
+    fig, axes = plt.subplots(
+        rows, columns, figsize=(columns * max(4.0, width / 6), rows * max(3.0, height / 6)), squeeze=False
+    )
+    for ax, (title, grid_map, trail) in zip(axes.flat, panels, strict=False):
+        draw_map(ax, grid_map, trail, legend=False)
+        ax.set_title(title, fontsize=9)
+    for ax in list(axes.flat)[len(panels) :]:
+        ax.axis("off")
+    fig.suptitle("Final greedy trajectories (squares: starts, star: target)")
+    fig.tight_layout()
+    path = study_dir / "final_trajectories.png"
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
 def study_figures(study_dir: str | Path) -> list[Path]:
     """Draw every figure of the study folder; return the paths written."""
     study_dir = Path(study_dir)
     for needed in ("metrics.csv", "summary.json", "study.yaml"):
         if not (study_dir / needed).exists():
             raise FileNotFoundError(f"{study_dir} is not a finished study folder: {needed} is missing")
-    window = yaml.safe_load((study_dir / "study.yaml").read_text())["study"]["smoothing_window"]
-    figures = [learning_rate_figure(study_dir, window), arbitration_figure(study_dir)]
+    settings = yaml.safe_load((study_dir / "study.yaml").read_text())["study"]
+    figures = [learning_rate_figure(study_dir, settings["smoothing_window"]), arbitration_figure(study_dir)]
+    figures += pavlovian_value_figures(study_dir, settings)
+    figures.append(trajectories_figure(study_dir, settings))
     return [f for f in figures if f is not None]
 
 

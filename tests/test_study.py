@@ -31,7 +31,7 @@ def write_study(tmp_path: Path, **settings) -> Path:
         "eval_episodes": 1,
         "conditions": [
             {"name": "plain", "config": SMOKE, "overrides": ["agent.pavlovian.weight=0.0"]},
-            {"name": "biased", "config": SMOKE},
+            {"name": "biased", "config": SMOKE, "overrides": ["train.snapshot_episodes=[1, 4]"]},
         ],
     }
     study.update(settings)
@@ -127,7 +127,10 @@ def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypa
     assert resumed["resumed"] is True
     assert all(run_status(s, out / "runs" / s.name) == "done" for s in specs)
     assert [c["runs"] for c in summary["conditions"]] == [2, 2]
-    assert (out / "learning_rate.png").stat().st_size > 0
+    for figure in ("learning_rate.png", "pavlovian_values_biased.png", "final_trajectories.png"):
+        assert (out / figure).stat().st_size > 0, figure
+    snapshots = sorted(p.name for p in (out / "runs" / "biased_seed0" / "checkpoints").glob("snapshot_*"))
+    assert snapshots == ["snapshot_0000001.pt", "snapshot_0000004.pt"]
     # A study whose conditions changed refuses the old run folders.
     changed = write_study(
         tmp_path, conditions=[{"name": "plain", "config": SMOKE, "overrides": ["agent.dqn.gamma=0.9"]}]
@@ -221,3 +224,22 @@ def test_statistics():
     assert low <= faster["median_difference"] <= high < 0
     same = compare([10, 20, 30], [10, 20, 30], budget=100)
     assert same["rank_biserial"] == 0.0 and same["p_value"] == 1.0
+
+
+def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
+    from pavrl.agents.agent import PavlovianAgent
+    from pavrl.envs import BatchedLocalization, LocalizationConfig
+    from pavrl.training.config import AgentConfig
+    from pavrl.training.evaluate import pavlovian_values
+
+    task = LocalizationConfig()
+    engine = BatchedLocalization(paper_map, num_envs=1, config=task)
+    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, AgentConfig())
+    values = pavlovian_values(agent, paper_map, task)
+    assert values.shape == (4, paper_map.height, paper_map.width)
+    assert np.isnan(values[:, paper_map.obstacles]).all() and not np.isnan(values[:, paper_map.free]).any()
+    # At its start cell, an agent's value is the network's on the (noise-free) first observation.
+    observation = engine.observe(engine.state())
+    _, v = agent.network(observation["patch"], observation["vector"])
+    for k, (x, y) in enumerate(paper_map.starts):
+        assert values[k, y, x] == pytest.approx(float(v[0, k]), abs=1e-6)

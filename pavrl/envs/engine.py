@@ -287,6 +287,17 @@ class BatchedLocalization:
             {"cell": self.cell, "steps": self.steps, "battery": self.battery}, self.num_envs, self.device
         )
 
+    def observe(self, state: TensorDict) -> TensorDict:
+        """Noise-free observations [N] of arbitrary states [N] (see :meth:`state`), as right
+        after a reset there (no cue events, no collision); the envs are not touched."""
+        cell = state["cell"]
+        features = self._gather_rows(self._cell_features, cell)
+        peb = self._peb_and_contribution(cell)[0]
+        collided, events = self._no_events(cell.shape[0])
+        return self._observe(
+            cell, features, collided, events, peb, state["steps"], noise=False, battery=state["battery"]
+        )
+
     def simulate(
         self, state: TensorDict, actions: torch.Tensor, generator: torch.Generator | None = None
     ) -> TensorDict:

@@ -52,19 +52,11 @@ def play_episode(
     return trail, {"steps": steps, "final_peb_m": peb, "success": success, "collisions": collisions}
 
 
-def save_figure(
-    grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | None = None, title: str | None = None
-) -> None:
-    """Write the map (and a team's trail) as a labelled PNG with axes in metres."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+def draw_map(ax, grid_map: GridMap, trail: list[np.ndarray] | None = None, legend: bool = True) -> None:
+    """Draw the map (and a team's trail: (x, y) per agent and step) on matplotlib axes, in metres."""
     from matplotlib.patches import Patch
 
-    cell_px = 1
-    img = render_rgb(grid_map, positions=None, cell_px=cell_px)
-    fig, ax = plt.subplots(figsize=(max(6.0, grid_map.width / 4.5), max(4.0, grid_map.height / 4.5)))
+    img = render_rgb(grid_map, positions=None, cell_px=1)
     ax.imshow(img, extent=(-0.5, grid_map.width - 0.5, -0.5, grid_map.height - 0.5), interpolation="nearest")
     for k, start in enumerate(grid_map.starts):
         colour = np.array(AGENT_RGB[k % len(AGENT_RGB)]) / 255
@@ -76,14 +68,28 @@ def save_figure(
     ax.plot(*grid_map.target, "*", color="red", markersize=14, markeredgecolor="black")
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
+    if legend:
+        handles = [
+            Patch(facecolor="black", label="obstacle"),
+            Patch(facecolor="#aaaaaa", label="GPS-denied"),
+            Patch(facecolor="#ffd700", label="gate"),
+            Patch(facecolor="#dc1414", label="target"),
+        ]
+        ax.legend(handles=handles, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
+
+
+def save_figure(
+    grid_map: GridMap, path: str | Path, trail: list[np.ndarray] | None = None, title: str | None = None
+) -> None:
+    """Write the map (and a team's trail) as a labelled PNG with axes in metres."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(max(6.0, grid_map.width / 4.5), max(4.0, grid_map.height / 4.5)))
+    draw_map(ax, grid_map, trail)
     ax.set_title(title or f"map '{grid_map.name}': {grid_map.width} x {grid_map.height} cells of 1 m")
-    legend = [
-        Patch(facecolor="black", label="obstacle"),
-        Patch(facecolor="#aaaaaa", label="GPS-denied"),
-        Patch(facecolor="#ffd700", label="gate"),
-        Patch(facecolor="#dc1414", label="target"),
-    ]
-    ax.legend(handles=legend, loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

@@ -103,6 +103,12 @@ class CheckpointManager:
             old.unlink()
         return path
 
+    def snapshot(self, path: Path, episodes: int) -> Path:
+        """Keep the checkpoint at ``path`` as ``snapshot_<episodes>.pt``, outside the rotation."""
+        name = f"snapshot_{episodes:07d}.pt"
+        self._link(path, name)
+        return self.folder / name
+
     def _link(self, path: Path, name: str) -> None:
         """Point ``name`` at ``path``'s data (a hard link, swapped in atomically)."""
         temporary = self.folder / f".{name}.tmp"

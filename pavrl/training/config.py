@@ -265,6 +265,9 @@ class TrainConfig:
     checkpoint_every: int = 50
     #: Keep this many latest checkpoints (the best by greedy success is kept apart).
     keep_checkpoints: int = 3
+    #: Also checkpoint at the first moment these many episodes have finished, kept apart from
+    #: the rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
+    snapshot_episodes: tuple[int, ...] = ()
     #: Save the replay buffer in checkpoints (large; resume then continues exactly).
     save_buffer: bool = False
     #: Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).
@@ -379,6 +382,10 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "
             "(planning uses the learned model; agent.dyna.model = oracle plans with the exact simulator)"
+        )
+    if any(e < 1 for e in config.train.snapshot_episodes):
+        raise ConfigError(
+            f"{where}: train.snapshot_episodes = {list(config.train.snapshot_episodes)} must be >= 1"
         )
     if not config.train.name or "/" in config.train.name:
         raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")

@@ -156,3 +156,30 @@ def write_report(report: dict[str, Any], path: str | Path) -> None:
     """``eval.json`` without the raw trajectories."""
     plain = {k: v for k, v in report.items() if k != "trajectories"}
     Path(path).write_text(json.dumps(plain, indent=2) + "\n")
+
+
+@torch.no_grad()
+def pavlovian_values(agent: Any, grid_map: GridMap, task: LocalizationConfig) -> np.ndarray:
+    """The Pavlovian state value V_P [A, H, W] of each agent at each free cell (NaN on
+    obstacles), with the other agents at their starts, at the start of an episode."""
+    engine = BatchedLocalization(grid_map, num_envs=1, config=task)
+    network = agent.network
+    free = np.flatnonzero(grid_map.free.ravel())
+    a = engine.num_agents
+    starts = engine.state()["cell"][0]
+    values = np.full((a, grid_map.height * grid_map.width), np.nan)
+    for k in range(a):
+        cells = starts.repeat(len(free), 1)
+        cells[:, k] = torch.from_numpy(free)
+        state = TensorDict(
+            {
+                "cell": cells,
+                "steps": torch.zeros(len(free), dtype=torch.long),
+                "battery": torch.ones(len(free), a),
+            },
+            batch_size=[len(free)],
+        )
+        observation = engine.observe(state)
+        _, v = network(observation["patch"], observation["vector"])
+        values[k, free] = v[:, k].cpu().numpy()
+    return values.reshape(a, grid_map.height, grid_map.width)

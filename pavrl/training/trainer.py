@@ -113,6 +113,7 @@ class Trainer:
         use_bias = cfg.agent.pavlovian.weight > 0
         started, last_print, steps_at_start = time.perf_counter(), time.perf_counter(), self.env_steps
         next_checkpoint = (self.episodes // cfg.train.checkpoint_every + 1) * cfg.train.checkpoint_every
+        snapshots = sorted(e for e in set(cfg.train.snapshot_episodes) if e > self.episodes)
         try:
             step_limit = cfg.train.max_env_steps or float("inf")
             while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
@@ -188,9 +189,13 @@ class Trainer:
                         while self.planning_credit >= 1.0:
                             self.planning_credit -= 1.0
                             self.agent.planning_update(self.planner.buffer.sample(cfg.train.batch_size))
-                # 7. Checkpoint (and evaluate) every checkpoint_every episodes.
-                if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes:
-                    self.save(logger)
+                # 7. Checkpoint (and evaluate) every checkpoint_every episodes, and at snapshots.
+                due = [e for e in snapshots if e <= self.episodes]
+                if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes or due:
+                    path = self.save(logger)
+                    for episodes in due:
+                        self.checkpoints.snapshot(path, episodes)
+                        snapshots.remove(episodes)
                     while next_checkpoint <= self.episodes:
                         next_checkpoint += cfg.train.checkpoint_every
                 now = time.perf_counter()
