@@ -65,7 +65,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
             run_study(args.config)
             return 0
-        from pavrl.training.trainer import Trainer
+        from pavrl.training.trainer import Trainer, make_trainer
 
         if args.resume:
             run_dir = Path(args.resume)
@@ -75,7 +75,7 @@ def main(argv: list[str] | None = None) -> int:
             trainer = Trainer.resume(run_dir, overrides)
         else:
             config = load_config(args.config, args.overrides)
-            trainer = Trainer(config)
+            trainer = make_trainer(config)
         run_dir = trainer.train()
         print(
             f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"

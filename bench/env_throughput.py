@@ -70,8 +70,9 @@ print(json.dumps({{"peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_ma
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--steps", type=int, default=200, help="timed steps per setting")
     parser.add_argument("--envs", type=int, nargs="+", default=[1, 64, 1024, 4096])
     parser.add_argument("--device", default="cpu")
@@ -84,14 +85,22 @@ def main() -> None:
     print(f"PettingZoo front end (1 env):      {pz:>12,.0f} agent-steps/s")
     for num_envs in args.envs:
         rate = engine_rate(num_envs, args.steps, args.device)
-        print(f"BatchedLocalization {num_envs:>5} envs:   {rate:>12,.0f} agent-steps/s  "
-              f"({rate / pz:,.1f}x PettingZoo)")
-    probe = subprocess.run([sys.executable, "-c", _MEMORY_PROBE.format(device=args.device)],
-                           capture_output=True, text=True, check=True)
+        print(
+            f"BatchedLocalization {num_envs:>5} envs:   {rate:>12,.0f} agent-steps/s  "
+            f"({rate / pz:,.1f}x PettingZoo)"
+        )
+    probe = subprocess.run(
+        [sys.executable, "-c", _MEMORY_PROBE.format(device=args.device)],
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     mem = json.loads(probe.stdout.strip().splitlines()[-1])
-    print(f"64 envs of a generated 1024x1024 map: peak RSS {mem['peak_rss_mb']:,.0f} MB, "
-          f"setup (generate + LOS + tables) {mem['setup_s']:.2f} s, "
-          f"{mem['agent_steps_per_s']:,.0f} agent-steps/s")
+    print(
+        f"64 envs of a generated 1024x1024 map: peak RSS {mem['peak_rss_mb']:,.0f} MB, "
+        f"setup (generate + LOS + tables) {mem['setup_s']:.2f} s, "
+        f"{mem['agent_steps_per_s']:,.0f} agent-steps/s"
+    )
 
 
 if __name__ == "__main__":

@@ -77,6 +77,21 @@ env:
       max_peb_m: 1000.0
 # The learning agent.
 agent:
+  # "deep": the networks below; "tabular": the paper's tables (agent.tabular; uses agent.dqn.gamma,
+  # agent.pavlovian weight / gamma / cues and agent.exploration).
+  kind: deep
+  # The paper's tabular agent (agent.kind = tabular): tables over each agent's true cell.
+  tabular:
+    # Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55).
+    lr_start: 0.55
+    # Its decay per finished episode (the paper: 0.999).
+    lr_decay: 0.999
+    # Its floor (the paper: 0.08).
+    lr_floor: 0.08
+    # Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning).
+    planning_steps: 4
+    # Refuse maps whose tables would need more memory than this, bytes.
+    max_table_bytes: 1073741824
   # The shared observation encoder and the heads on its latent.
   network:
     # Output channels of the two 3x3 convolutions over the patch (the second has stride 2).

@@ -280,6 +280,12 @@ class BatchedLocalization:
             result["observation"] = acting
         return result
 
+    @property
+    def successor_table(self) -> torch.Tensor:
+        """LongTensor [cells, 5]: the cell each action leads to from each cell, ignoring other
+        agents (a wall or the map edge: the cell itself)."""
+        return self._successor.view(-1, NUM_ACTIONS)
+
     def state(self) -> TensorDict:
         """The envs' true state, TensorDict [E]: ``cell`` [E, A] (flat index y * width + x),
         ``steps`` [E] and ``battery`` [E, A]; what :meth:`simulate` starts from."""

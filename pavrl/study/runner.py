@@ -20,7 +20,7 @@ from pavrl.study.aggregate import aggregate
 from pavrl.study.config import RunSpec, StudySettings, load_study
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, to_dict
-from pavrl.training.trainer import Trainer
+from pavrl.training.trainer import Trainer, make_trainer
 
 #: Config keys that may differ from a run folder's: they do not change results, or (the
 #: budget) a shorter run is continued to the new one.
@@ -74,7 +74,7 @@ def train_run(spec: RunSpec, run_dir: Path) -> float:
     if status == "partial":
         Trainer.resume(run_dir, {"train.episodes": spec.config.train.episodes}).train()
     elif status == "new":
-        Trainer(spec.config, run_dir).train()
+        make_trainer(spec.config, run_dir).train()
     seconds = time.perf_counter() - started
     (run_dir / "wall_clock.json").write_text(json.dumps({"seconds": seconds, "resumed": status == "partial"}))
     return seconds

@@ -222,9 +222,29 @@ class MotivationConfig:
 
 
 @dataclass(frozen=True)
+class TabularConfig:
+    """The paper's tabular agent (agent.kind = tabular): tables over each agent's true cell."""
+
+    #: Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55).
+    lr_start: float = 0.55
+    #: Its decay per finished episode (the paper: 0.999).
+    lr_decay: float = 0.999
+    #: Its floor (the paper: 0.08).
+    lr_floor: float = 0.08
+    #: Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning).
+    planning_steps: int = 4
+    #: Refuse maps whose tables would need more memory than this, bytes.
+    max_table_bytes: int = 2**30
+
+
+@dataclass(frozen=True)
 class AgentConfig:
     """The learning agent."""
 
+    #: "deep": the networks below; "tabular": the paper's tables (agent.tabular; uses
+    #: agent.dqn.gamma, agent.pavlovian weight / gamma / cues and agent.exploration).
+    kind: Literal["deep", "tabular"] = "deep"
+    tabular: TabularConfig = field(default_factory=TabularConfig)
     network: NetworkConfig = field(default_factory=NetworkConfig)
     dqn: DQNConfig = field(default_factory=DQNConfig)
     pavlovian: PavlovianConfig = field(default_factory=PavlovianConfig)
@@ -322,6 +342,11 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.arbitration.lr": (0.0, 1.0),
     "agent.arbitration.kl_weight": (0.0, 1e6),
     "agent.dyna.planning_steps": (1, 1000),
+    "agent.tabular.lr_start": (0.0, 1.0),
+    "agent.tabular.lr_decay": (0.0, 1.0),
+    "agent.tabular.lr_floor": (0.0, 1.0),
+    "agent.tabular.planning_steps": (0, 1000),
+    "agent.tabular.max_table_bytes": (1, 2**50),
     "agent.dyna.depth": (1, 100),
     "agent.dyna.imagined_fraction": (0.0, 0.95),
     "agent.dyna.planning_updates": (0.0, 100.0),
@@ -382,6 +407,13 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "
             "(planning uses the learned model; agent.dyna.model = oracle plans with the exact simulator)"
+        )
+    if config.agent.kind == "tabular" and (
+        config.agent.model.enabled or config.agent.dyna.enabled or config.agent.arbitration.mode != "none"
+    ):
+        raise ConfigError(
+            f"{where}: agent.kind = tabular plans with its own Dyna-Q tables (agent.tabular.planning_steps); "
+            "agent.model, agent.dyna and agent.arbitration are for the deep agent"
         )
     if any(e < 1 for e in config.train.snapshot_episodes):
         raise ConfigError(

@@ -17,6 +17,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap
@@ -35,7 +36,7 @@ class InferenceAgent:
         self, agent: PavlovianAgent, config: Config | None = None, observation_shapes: dict | None = None
     ) -> None:
         self.agent = agent.eval()
-        self.network = agent.network
+        self.network = getattr(agent, "network", None)  # the tabular agent has tables instead
         self.config = config
         self.observation_shapes = observation_shapes
         self.pavlovian_weight = agent.config.pavlovian.weight
@@ -52,7 +53,7 @@ class InferenceAgent:
 
     @property
     def uses_successors(self) -> bool:
-        return bool(self.pavlovian_weight)
+        return bool(self.pavlovian_weight) or getattr(self.agent, "needs_state", False)
 
 
 def load_agent(path: str | Path, device: str | torch.device = "cpu") -> InferenceAgent:
@@ -64,6 +65,11 @@ def load_agent(path: str | Path, device: str | torch.device = "cpu") -> Inferenc
         raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
     shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
     num_agents, _, patch_size, _ = shapes["patch"]
+    if config.agent.kind == "tabular":
+        tables = state["agent"]["tables"]
+        agent = TabularAgent(num_agents, tables["successor"].shape[0], tables["successor"], config.agent)
+        agent.load_training_state(state["agent"])
+        return InferenceAgent(agent.to(device), config, shapes)
     agent = PavlovianAgent(num_agents, patch_size, shapes["vector"][-1], config.agent, for_inference=True)
     try:
         agent.network.load_state_dict(state["agent"]["network"])
@@ -83,6 +89,12 @@ def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) 
         "patch": [engine.num_agents, 4, engine.patch_size, engine.patch_size],
         "vector": [engine.num_agents, engine.num_vector_features],
     }
+    tabular = getattr(agent.agent, "successor", None)
+    if tabular is not None and not torch.equal(tabular.cpu(), engine.successor_table.cpu()):
+        raise CheckpointError(
+            f"{source}: the tabular agent's tables are for another map ({tabular.shape[0]} cells); "
+            f"map '{engine.map.name}' has {engine.map.height * engine.map.width} cells and its own layout"
+        )
     if agent.observation_shapes != want:
         raise CheckpointError(
             f"{source}: the checkpoint's observations {agent.observation_shapes} do not fit map "
@@ -122,7 +134,8 @@ def evaluate_greedy(
     gps_denied = torch.zeros(episodes, device=device)
     trajectories = [engine.positions.cpu().numpy()] if record else None
     while not bool(finished.all()):
-        successors = learner.successors(observation, engine) if weight else None
+        needs_state = weight or getattr(learner, "needs_state", False)  # the tabular agent acts on cells
+        successors = learner.successors(observation, engine) if needs_state else None
         out = engine.step(learner.act(observation, successors, None, pavlovian_weight=weight))["next"]
         live = ~finished
         collisions += out["info", "collision"].sum(-1) * live

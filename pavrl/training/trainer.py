@@ -58,17 +58,33 @@ class Trainer:
             seed=train.seed,
             config=config.env.task,
         )
-        self.agent = PavlovianAgent(
-            self.engine.num_agents, self.engine.patch_size, self.engine.num_vector_features, config.agent
-        ).to(self.device)
         self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
-        self.replay = make_replay(config, self.device)
         dqn, pav = config.agent.dqn, config.agent.pavlovian
-        self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
         self.cues = CueAssociation(
             pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
         )
         self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
+        self._build_learner()
+        self.model_accuracy = 0.0  # running mean over updates
+        self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
+        # Counters.
+        self.episodes = 0
+        self.env_steps = 0
+        self.update_credit = 0.0
+        self.planning_credit = 0.0
+        self.observation: TensorDict | None = None
+        self._episode = self._fresh_accumulators()
+        self._losses = self._fresh_losses()
+
+    def _build_learner(self) -> None:
+        """The deep agent, its replay, n-step window and Dyna planner."""
+        config, train = self.config, self.config.train
+        self.agent = PavlovianAgent(
+            self.engine.num_agents, self.engine.patch_size, self.engine.num_vector_features, config.agent
+        ).to(self.device)
+        self.replay = make_replay(config, self.device)
+        dqn, pav = config.agent.dqn, config.agent.pavlovian
+        self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
         dyna = config.agent.dyna
         self.planner = (
             DynaPlanner(
@@ -84,16 +100,6 @@ class Trainer:
         self.imagined_batch = round(
             train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
         )
-        self.model_accuracy = 0.0  # running mean over updates
-        self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
-        # Counters.
-        self.episodes = 0
-        self.env_steps = 0
-        self.update_credit = 0.0
-        self.planning_credit = 0.0
-        self.observation: TensorDict | None = None
-        self._episode = self._fresh_accumulators()
-        self._losses = self._fresh_losses()
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> Path:
@@ -385,13 +391,13 @@ class Trainer:
             "collector": {
                 "observation": self.observation.to_dict(),
                 "episode": dict(self._episode),
-                "window": self.window.state_dict(),
+                "window": self.window.state_dict() if self.window is not None else None,
                 "losses": dict(self._losses),
             },
         }
         if self.planner is not None:
             payload["planner"] = self.planner.state_dict()
-        if self.config.train.save_buffer:
+        if self.config.train.save_buffer and self.replay is not None:
             payload["replay"] = self.replay.state_dict()
             if self.planner is not None:
                 payload["imagined_replay"] = self.planner.buffer.state_dict()
@@ -410,7 +416,7 @@ class Trainer:
                 node = node.setdefault(part, {})
             node[leaf] = value
         config = config_from_dict(tree, f"{state['path']} (resumed)")
-        trainer = cls(config, run_dir=run_dir)
+        trainer = make_trainer(config, run_dir) if cls is Trainer else cls(config, run_dir=run_dir)
         trainer.agent.load_training_state(state["agent"])
         trainer.cues.load_state_dict(state["cues"])
         counters = state["counters"]
@@ -431,9 +437,19 @@ class Trainer:
             trainer.device
         )
         trainer._episode = {k: v.to(trainer.device) for k, v in collector["episode"].items()}
-        trainer.window.load_state_dict(collector["window"])
+        if trainer.window is not None:
+            trainer.window.load_state_dict(collector["window"])
         trainer._losses = dict(collector["losses"])
         if "replay" in state:
             trainer.replay.load_state_dict(state["replay"])
         save_config(config, run_dir / "config.yaml")
         return trainer
+
+
+def make_trainer(config: Config, run_dir: str | Path | None = None) -> Trainer:
+    """The trainer of ``config.agent.kind``: :class:`Trainer` (deep) or the tabular one."""
+    if config.agent.kind == "tabular":
+        from pavrl.training.tabular_trainer import TabularTrainer
+
+        return TabularTrainer(config, run_dir)
+    return Trainer(config, run_dir)
