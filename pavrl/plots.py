@@ -43,6 +43,15 @@ def _pyplot():
     return plt
 
 
+def _save(fig, path: Path, layout: bool = True) -> Path:
+    """Write a figure as PNG and free it."""
+    if layout:
+        fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    _pyplot().close(fig)
+    return path
+
+
 def _read(path: Path) -> list[dict]:
     with path.open(newline="") as handle:
         return list(csv.DictReader(handle))
@@ -91,11 +100,7 @@ def learning_rate_figure(study_dir: Path, window: int) -> Path:
     ax.set_title("Learning rate: mean over seeds, band = 95% confidence interval of the mean")
     ax.grid(alpha=0.3, which="both")
     ax.legend()
-    fig.tight_layout()
-    path = study_dir / "learning_rate.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, study_dir / "learning_rate.png")
 
 
 def arbitration_figure(study_dir: Path) -> Path | None:
@@ -118,11 +123,7 @@ def arbitration_figure(study_dir: Path) -> Path | None:
     ax.set_title("Arbitration weight over training (band = min..max over seeds)")
     ax.grid(alpha=0.3)
     ax.legend()
-    fig.tight_layout()
-    path = study_dir / "arbitration_weight.png"
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-    return path
+    return _save(fig, study_dir / "arbitration_weight.png")
 
 
 def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
@@ -165,10 +166,7 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
                 ax.set_ylabel("y (m)", fontsize=8)
         fig.colorbar(image, ax=axes, label="Pavlovian value V_P (obstacles blank)")
         fig.suptitle(f"{condition}: Pavlovian state value over the free cells (others at their starts)")
-        path = study_dir / f"pavlovian_values_{condition}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        written.append(path)
+        written.append(_save(fig, study_dir / f"pavlovian_values_{condition}.png", layout=False))
     return written
 
 
@@ -210,11 +208,7 @@ def trajectories_figure(study_dir: Path, settings: dict) -> Path | None:
     for ax in list(axes.flat)[len(panels) :]:
         ax.axis("off")
     fig.suptitle("Final greedy trajectories (squares: starts, star: target)")
-    fig.tight_layout()
-    path = study_dir / "final_trajectories.png"
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return _save(fig, study_dir / "final_trajectories.png")
 
 
 def study_figures(study_dir: str | Path) -> list[Path]:

@@ -8,16 +8,13 @@ networks trained from replay.
 
 from __future__ import annotations
 
-import sys
-import time
 from pathlib import Path
 
 from pavrl.agents.agent import temperature
 from pavrl.agents.nstep import CUE_COLUMNS
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
-from pavrl.training.config import ConfigError, save_config
-from pavrl.training.metrics import MetricsLogger
-from pavrl.training.trainer import Trainer
+from pavrl.training.config import ConfigError
+from pavrl.training.trainer import LoopClock, Trainer
 
 
 class TabularTrainer(Trainer):
@@ -41,21 +38,10 @@ class TabularTrainer(Trainer):
     def train(self) -> Path:
         """Train until ``train.episodes`` episodes have finished; return the run folder."""
         cfg = self.config
-        if self.observation is None:
-            if (self.run_dir / "checkpoints" / "last.pt").exists():
-                raise ConfigError(
-                    f"{self.run_dir} already holds a run; continue it with --resume {self.run_dir} "
-                    "or choose another train.name (nothing was overwritten)"
-                )
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            save_config(cfg, self.run_dir / "config.yaml")
-            self.observation = self.engine.reset()["observation"]
-        logger = MetricsLogger(self.run_dir, resume_rows=self.episodes)
+        logger = self._open_run()
         exploration, tabular = cfg.agent.exploration, cfg.agent.tabular
         width = self.grid_map.width
-        started, last_print, steps_at_start = time.perf_counter(), time.perf_counter(), self.env_steps
-        next_checkpoint = (self.episodes // cfg.train.checkpoint_every + 1) * cfg.train.checkpoint_every
-        snapshots = sorted(e for e in set(cfg.train.snapshot_episodes) if e > self.episodes)
+        clock = LoopClock(self)
         try:
             step_limit = cfg.train.max_env_steps or float("inf")
             while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
@@ -92,29 +78,10 @@ class TabularTrainer(Trainer):
                 for row in self._finished_episodes(nxt, tau):
                     logger.log_episode(row)
                 self.observation = out["observation"]
-                # 6. Checkpoint (and evaluate) every checkpoint_every episodes, and at snapshots.
-                due = [e for e in snapshots if e <= self.episodes]
-                if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes or due:
-                    path = self.save(logger)
-                    for episodes in due:
-                        self.checkpoints.snapshot(path, episodes)
-                        snapshots.remove(episodes)
-                    while next_checkpoint <= self.episodes:
-                        next_checkpoint += cfg.train.checkpoint_every
-                now = time.perf_counter()
-                if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
-                    rate = (self.env_steps - steps_at_start) * cfg.env.num_envs / (now - started)
-                    print(
-                        f"\r[{cfg.train.name}] episode {self.episodes}/{cfg.train.episodes}  "
-                        f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  "
-                        f"{rate:,.0f} env-steps/s",
-                        end="",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-                    last_print = now
+                # 6. Checkpoint (and evaluate) every checkpoint_every episodes and at snapshots;
+                # print progress.
+                clock.tick(logger, tau)
         finally:
             logger.close()
-        if cfg.train.progress_seconds:
-            print(file=sys.stderr)
+            clock.close()
         return self.run_dir

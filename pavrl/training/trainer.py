@@ -105,21 +105,10 @@ class Trainer:
     def train(self) -> Path:
         """Train until ``train.episodes`` episodes have finished; return the run folder."""
         cfg = self.config
-        if self.observation is None:
-            if (self.run_dir / "checkpoints" / "last.pt").exists():
-                raise ConfigError(
-                    f"{self.run_dir} already holds a run; continue it with --resume {self.run_dir} "
-                    "or choose another train.name (nothing was overwritten)"
-                )
-            self.run_dir.mkdir(parents=True, exist_ok=True)
-            save_config(cfg, self.run_dir / "config.yaml")
-            self.observation = self.engine.reset()["observation"]
-        logger = MetricsLogger(self.run_dir, resume_rows=self.episodes)
+        logger = self._open_run()
         exploration = cfg.agent.exploration
         use_bias = cfg.agent.pavlovian.weight > 0
-        started, last_print, steps_at_start = time.perf_counter(), time.perf_counter(), self.env_steps
-        next_checkpoint = (self.episodes // cfg.train.checkpoint_every + 1) * cfg.train.checkpoint_every
-        snapshots = sorted(e for e in set(cfg.train.snapshot_episodes) if e > self.episodes)
+        clock = LoopClock(self)
         try:
             step_limit = cfg.train.max_env_steps or float("inf")
             while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
@@ -195,32 +184,26 @@ class Trainer:
                         while self.planning_credit >= 1.0:
                             self.planning_credit -= 1.0
                             self.agent.planning_update(self.planner.buffer.sample(cfg.train.batch_size))
-                # 7. Checkpoint (and evaluate) every checkpoint_every episodes, and at snapshots.
-                due = [e for e in snapshots if e <= self.episodes]
-                if self.episodes >= next_checkpoint or self.episodes >= cfg.train.episodes or due:
-                    path = self.save(logger)
-                    for episodes in due:
-                        self.checkpoints.snapshot(path, episodes)
-                        snapshots.remove(episodes)
-                    while next_checkpoint <= self.episodes:
-                        next_checkpoint += cfg.train.checkpoint_every
-                now = time.perf_counter()
-                if cfg.train.progress_seconds and now - last_print >= cfg.train.progress_seconds:
-                    rate = (self.env_steps - steps_at_start) * cfg.env.num_envs / (now - started)
-                    print(
-                        f"\r[{cfg.train.name}] episode {self.episodes}/{cfg.train.episodes}  "
-                        f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  "
-                        f"{rate:,.0f} env-steps/s",
-                        end="",
-                        file=sys.stderr,
-                        flush=True,
-                    )
-                    last_print = now
+                # 7. Checkpoint (and evaluate) every checkpoint_every episodes and at snapshots;
+                # print progress.
+                clock.tick(logger, tau)
         finally:
             logger.close()
-        if cfg.train.progress_seconds:
-            print(file=sys.stderr)
+            clock.close()
         return self.run_dir
+
+    def _open_run(self) -> MetricsLogger:
+        """Create the run folder of a fresh run (never over an existing one); open the metrics."""
+        if self.observation is None:
+            if (self.run_dir / "checkpoints" / "last.pt").exists():
+                raise ConfigError(
+                    f"{self.run_dir} already holds a run; continue it with --resume {self.run_dir} "
+                    "or choose another train.name (nothing was overwritten)"
+                )
+            self.run_dir.mkdir(parents=True, exist_ok=True)
+            save_config(self.config, self.run_dir / "config.yaml")
+            self.observation = self.engine.reset()["observation"]
+        return MetricsLogger(self.run_dir, resume_rows=self.episodes)
 
     def _planning(self) -> bool:
         dyna = self.config.agent.dyna
@@ -444,6 +427,47 @@ class Trainer:
             trainer.replay.load_state_dict(state["replay"])
         save_config(config, run_dir / "config.yaml")
         return trainer
+
+
+class LoopClock:
+    """When a training loop checkpoints, keeps snapshots and prints progress."""
+
+    def __init__(self, trainer: Trainer) -> None:
+        self.trainer = trainer
+        train = trainer.config.train
+        self.next_checkpoint = (trainer.episodes // train.checkpoint_every + 1) * train.checkpoint_every
+        self.snapshots = sorted(e for e in set(train.snapshot_episodes) if e > trainer.episodes)
+        self.started = self.last_print = time.perf_counter()
+        self.steps_at_start = trainer.env_steps
+
+    def tick(self, logger: MetricsLogger, tau: float) -> None:
+        """After each batched step: checkpoint (with its greedy evaluation) when due."""
+        trainer, train = self.trainer, self.trainer.config.train
+        due = [e for e in self.snapshots if e <= trainer.episodes]
+        if trainer.episodes >= self.next_checkpoint or trainer.episodes >= train.episodes or due:
+            path = trainer.save(logger)
+            for episodes in due:
+                trainer.checkpoints.snapshot(path, episodes)
+                self.snapshots.remove(episodes)
+            while self.next_checkpoint <= trainer.episodes:
+                self.next_checkpoint += train.checkpoint_every
+        now = time.perf_counter()
+        if train.progress_seconds and now - self.last_print >= train.progress_seconds:
+            rate = (
+                (trainer.env_steps - self.steps_at_start) * trainer.config.env.num_envs / (now - self.started)
+            )
+            print(
+                f"\r[{train.name}] episode {trainer.episodes}/{train.episodes}  "
+                f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  {rate:,.0f} env-steps/s",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.last_print = now
+
+    def close(self) -> None:
+        if self.trainer.config.train.progress_seconds:
+            print(file=sys.stderr)
 
 
 def make_trainer(config: Config, run_dir: str | Path | None = None) -> Trainer:
