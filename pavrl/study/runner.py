@@ -22,9 +22,16 @@ from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, to_dict
 from pavrl.training.trainer import Trainer, make_trainer
 
-#: Config keys that may differ from a run folder's: they do not change results, or (the
-#: budget) a shorter run is continued to the new one.
-_IGNORED_KEYS = ("train.threads", "train.progress_seconds", "train.device", "train.episodes")
+#: Config keys that may differ from a run folder's: they do not change the training (threads,
+#: progress, snapshots: these only add files and greedy evaluations), or (the budget) a
+#: shorter run is continued to the new one.
+_IGNORED_KEYS = (
+    "train.threads",
+    "train.progress_seconds",
+    "train.device",
+    "train.episodes",
+    "train.snapshot_episodes",
+)
 
 
 def _flatten(tree: dict, prefix: str = "") -> dict:
