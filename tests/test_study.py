@@ -209,6 +209,7 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     assert comparison["median_difference"] == -3.0
     markdown = (out / "summary.md").read_text()
     assert "| plain | 3 | 3 | 4 (2, 4, 6)" in markdown and "| biased | 3 | 1 | 6 (-, -, 6)" in markdown
+    assert plain["best_greedy_steps"] == [20.0, 20.0, 20.0] and biased["final_successful_runs"] == 1
 
 
 def test_statistics():

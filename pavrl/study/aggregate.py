@@ -35,6 +35,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "env_steps_to_competence",  # real env steps (one env, one step) at that evaluation
     "final_success_rate",  # last greedy evaluation
     "final_greedy_steps",  # mean greedy episode length at the last evaluation
+    "best_greedy_steps",  # fewest mean greedy steps of a competent evaluation (best.pt; empty: none)
     "episodes_to_competence_no_bias",  # the same judged with w_P = 0 (empty: never, or w_P = 0 already)
     "final_greedy_steps_no_bias",
     "gps_denied_steps_per_episode",  # agent-steps in GPS-denied cells, mean over training episodes
@@ -77,6 +78,10 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "env_steps_to_competence": first_competent("success_rate", "env_steps"),
         "final_success_rate": float(last["success_rate"]),
         "final_greedy_steps": float(last["mean_steps"]),
+        "best_greedy_steps": min(
+            (float(e["mean_steps"]) for e in evaluations if float(e["success_rate"]) >= competent),
+            default=None,
+        ),
         "episodes_to_competence_no_bias": first_competent("success_rate_no_bias") if has_no_bias else None,
         "final_greedy_steps_no_bias": float(last["mean_steps_no_bias"]) if has_no_bias else None,
         "gps_denied_steps_per_episode": statistics.mean(int(r["gps_denied_steps"]) for r in rows),
@@ -156,6 +161,9 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
             "final_greedy_steps_mean": float(finals.mean()),
             "final_greedy_steps_ci95": [low, high],
             "best_final_greedy_steps": float(finals.min()),
+            "final_greedy_steps": finals.tolist(),
+            "final_successful_runs": sum(r["final_success_rate"] >= settings.competent_success for r in runs),
+            "best_greedy_steps": [r["best_greedy_steps"] for r in runs],
             "gps_denied_steps_per_episode": statistics.mean(r["gps_denied_steps_per_episode"] for r in runs),
             "collisions_per_episode": statistics.mean(r["collisions_per_episode"] for r in runs),
             "wall_clock_s_mean": statistics.mean(r["wall_clock_s"] for r in runs),
@@ -225,7 +233,7 @@ def markdown(summary: dict) -> str:
         "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (best) | "
         "GPS-denied agent-steps / episode | "
         "collisions / episode | wall-clock per run (s) |",
-        "|---|---:|---:|---|---:|---|---:|---:|---:|",
+        "|---|---:|---:|---|---:|---|---:|---|---:|---:|---:|",
     ]
     for c in summary["conditions"]:
         per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence"])
@@ -235,7 +243,9 @@ def markdown(summary: dict) -> str:
             f"{_fmt(c['median_episodes_to_competence'])} ({per_seed}) | "
             f"{_fmt(c['median_env_steps_to_competence'])} | "
             f"{c['final_greedy_steps_mean']:.1f} [{_fmt(low, 1)}, {_fmt(high, 1)}] "
-            f"({c['best_final_greedy_steps']:.0f}) | {c['gps_denied_steps_per_episode']:.1f} | "
+            f"({', '.join(_fmt(v) for v in c['final_greedy_steps'])}) | {c['final_successful_runs']} | "
+            f"{', '.join(_fmt(v) for v in c['best_greedy_steps'])} | "
+            f"{c['gps_denied_steps_per_episode']:.1f} | "
             f"{c['collisions_per_episode']:.1f} | {c['wall_clock_s_mean']:.0f} |"
         )
     oracle = summary.get("oracle")
