@@ -200,7 +200,7 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     assert plain["competent_runs"] == 3 and plain["median_episodes_to_competence"] == 4
     assert biased["competent_runs"] == 1 and plain["final_greedy_steps_mean"] == 20.0
     assert plain["wall_clock_s_total"] == pytest.approx(33.0)
-    (comparison,) = summary["comparisons"]
+    comparison, _ = summary["comparisons"]  # episodes, then env steps
     # plain (2, 4, 6) vs biased (censored 7, 7, 6): plain is faster in 8 of 9 pairs, one tie.
     assert comparison["rank_biserial"] == pytest.approx(1 - 2 * 0.5 / 9)
     assert comparison["p_value"] == pytest.approx(

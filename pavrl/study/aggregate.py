@@ -31,6 +31,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "condition",
     "seed",
     "episodes",  # training episodes of the run
+    "env_steps",  # real env steps of the run (one env, one step)
     "episodes_to_competence",  # first greedy evaluation with success >= competent_success (empty: never)
     "env_steps_to_competence",  # real env steps (one env, one step) at that evaluation
     "final_success_rate",  # last greedy evaluation
@@ -74,6 +75,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "condition": spec.condition,
         "seed": spec.seed,
         "episodes": episodes,
+        "env_steps": int(rows[-1]["env_steps"]),
         "episodes_to_competence": first_competent("success_rate"),
         "env_steps_to_competence": first_competent("success_rate", "env_steps"),
         "final_success_rate": float(last["success_rate"]),
@@ -178,13 +180,17 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
             entry["final_arbitration_weight_mean"] = statistics.mean(weights)
         per_condition.append(entry)
     comparisons = []
-    for i, first in enumerate(conditions):
-        for second in conditions[i + 1 :]:
-            a = [r["episodes_to_competence"] for r in records if r["condition"] == first]
-            b = [r["episodes_to_competence"] for r in records if r["condition"] == second]
-            budget = max(r["episodes"] for r in records if r["condition"] in (first, second))
-            result = compare(a, b, budget, settings.bootstrap_resamples)
-            comparisons.append({"first": first, "second": second, **result})
+    for metric, budget_key in (
+        ("episodes_to_competence", "episodes"),
+        ("env_steps_to_competence", "env_steps"),
+    ):
+        for i, first in enumerate(conditions):
+            for second in conditions[i + 1 :]:
+                a = [r[metric] for r in records if r["condition"] == first]
+                b = [r[metric] for r in records if r["condition"] == second]
+                budget = max(r[budget_key] for r in records if r["condition"] in (first, second))
+                result = compare(a, b, budget, settings.bootstrap_resamples)
+                comparisons.append({"metric": metric, "first": first, "second": second, **result})
     return {
         "seeds": list(settings.seeds),
         "competent_success": settings.competent_success,
@@ -230,8 +236,8 @@ def markdown(summary: dict) -> str:
         f"{summary['competent_success']:.0%}.",
         "",
         "| condition | runs | competent | median episodes to competence (per seed) | "
-        "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (best) | "
-        "GPS-denied agent-steps / episode | "
+        "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (per seed) | "
+        "competent at the end | best competent greedy steps (per seed) | GPS-denied agent-steps / episode | "
         "collisions / episode | wall-clock per run (s) |",
         "|---|---:|---:|---|---:|---|---:|---|---:|---:|---:|",
     ]
@@ -269,17 +275,23 @@ def markdown(summary: dict) -> str:
         for c in biased:
             per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence_no_bias"])
             lines.append(f"- {c['condition']}: {c['competent_runs_no_bias']} competent ({per_seed})")
-    if summary["comparisons"]:
+    for metric, label in (
+        ("episodes_to_competence", "Episodes"),
+        ("env_steps_to_competence", "Real env-steps"),
+    ):
+        rows = [c for c in summary["comparisons"] if c["metric"] == metric]
+        if not rows:
+            continue
         lines += [
             "",
-            "Episodes to competence, pairwise (never-competent runs ranked last): two-sided "
+            f"{label} to competence, pairwise (never-competent runs ranked last): two-sided "
             "Mann-Whitney U, rank-biserial effect size r (+1: every run of the first condition "
             "is faster) and the bootstrap 95% interval of the difference of the medians.",
             "",
             "| first | second | U | p | r | median difference [95% CI] |",
             "|---|---|---:|---:|---:|---|",
         ]
-        for c in summary["comparisons"]:
+        for c in rows:
             low, high = c["median_difference_ci95"]
             lines.append(
                 f"| {c['first']} | {c['second']} | {c['u']:.1f} | {c['p_value']:.3f} | "
