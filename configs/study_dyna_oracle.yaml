@@ -7,7 +7,7 @@
 # as the control for those extra updates, model-free DQN with as many updates on real replay.
 study:
   out_dir: results/dyna_oracle
-  seeds: [0, 1, 2, 3, 4]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9]
   episodes: 300
   eval_every: 10
   eval_episodes: 4
