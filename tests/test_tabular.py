@@ -124,3 +124,16 @@ def test_tabular_checkpoint_refuses_another_map(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert '"success_rate"' in result.stdout
+
+
+def test_tabular_value_map_is_the_critic_table(tmp_path):
+    from pavrl.training.evaluate import pavlovian_values
+
+    config = tiny_config(tmp_path, "train.episodes=8", "agent.pavlovian.weight=1.0")
+    trainer = make_trainer(config)
+    trainer.train()
+    grid_map = parse_map(TINY)
+    values = pavlovian_values(load_agent(trainer.run_dir), grid_map, config.env.task)
+    table = trainer.agent.v.view(-1, grid_map.height, grid_map.width)
+    assert torch.equal(torch.from_numpy(values[:, grid_map.free]).float(), table[:, grid_map.free])
+    assert (table[:, grid_map.free] != 0).any(), "the critic learned nothing"

@@ -175,9 +175,14 @@ def write_report(report: dict[str, Any], path: str | Path) -> None:
 def pavlovian_values(agent: Any, grid_map: GridMap, task: LocalizationConfig) -> np.ndarray:
     """The Pavlovian state value V_P [A, H, W] of each agent at each free cell (NaN on
     obstacles), with the other agents at their starts, at the start of an episode."""
-    engine = BatchedLocalization(grid_map, num_envs=1, config=task)
-    network = agent.network
+    learner = agent.agent if isinstance(agent, InferenceAgent) else agent
     free = np.flatnonzero(grid_map.free.ravel())
+    if isinstance(learner, TabularAgent):  # its critic is a table over the agent's own cell
+        values = np.full(tuple(learner.v.shape), np.nan)
+        values[:, free] = learner.v[:, free].cpu().numpy()
+        return values.reshape(-1, grid_map.height, grid_map.width)
+    engine = BatchedLocalization(grid_map, num_envs=1, config=task)
+    network = learner.network
     a = engine.num_agents
     starts = engine.state()["cell"][0]
     values = np.full((a, grid_map.height * grid_map.width), np.nan)

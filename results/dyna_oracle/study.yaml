@@ -6,6 +6,11 @@ study:
   - 2
   - 3
   - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 9
   conditions:
   - name: no_planning
     config: paper_instrumental.yaml
