@@ -90,7 +90,7 @@ def learning_rate_figure(study_dir: Path, window: int) -> Path:
         if curves.shape[0] > 1:
             ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
     oracle = summary.get("oracle")
-    if oracle:
+    if oracle and oracle["steps"] is not None:
         ax.axhline(
             oracle["steps"], color="black", linestyle="--", label=f"oracle bound ({oracle['steps']} steps)"
         )

@@ -82,3 +82,11 @@ def test_paper_map_bound_is_tight_and_below_the_papers_trajectories(paper_map):
     bound = oracle_bound(paper_map)
     assert bound.steps == 22 and bound.tight
     assert bound.steps < 34  # the paper's final trajectories take 34 steps each
+
+
+def test_a_search_too_large_gives_up_with_a_clear_error(paper_map, monkeypatch):
+    from pavrl.envs import oracle
+
+    monkeypatch.setattr(oracle, "MAX_PARTIAL_TEAMS", 100)
+    with pytest.raises(oracle.OracleSearchTooLarge, match="more than 100 partial teams"):
+        oracle.oracle_bound(paper_map)

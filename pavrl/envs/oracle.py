@@ -35,6 +35,13 @@ from pavrl.envs.radio import cell_tables
 
 #: Dominance tests are done in chunks of this many candidates (memory: chunk x n x 3 doubles).
 _CHUNK = 2048
+#: The search gives up (OracleSearchTooLarge) when more partial teams than this survive the
+#: bounds: open maps far bigger than the paper's (issue 6) need a smarter search.
+MAX_PARTIAL_TEAMS = 5_000_000
+
+
+class OracleSearchTooLarge(RuntimeError):
+    """The exact search would need more partial teams than MAX_PARTIAL_TEAMS."""
 
 
 @dataclass(frozen=True)
@@ -139,6 +146,10 @@ def best_configuration(
             part = (total[start : start + step, None, :] + info[None, :, :]).reshape(-1, 3)
             alive = _completion_bound(part, later, largest[k + 1 :]) <= limit
             grown.append(part[alive])
+            if sum(len(g) for g in grown) > MAX_PARTIAL_TEAMS:
+                raise OracleSearchTooLarge(
+                    f"more than {MAX_PARTIAL_TEAMS:,} partial teams of {k + 1} agents survive the bounds"
+                )
             rows = chosen[start : start + step].repeat_interleave(len(cells), dim=0)[alive]
             picked.append(torch.cat([rows, cells.repeat(min(step, total.shape[0] - start))[alive, None]], 1))
         total, chosen = torch.cat(grown), torch.cat(picked)

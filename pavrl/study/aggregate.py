@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from pavrl.envs.maps import map_from_spec
-from pavrl.envs.oracle import oracle_bound, paper_trajectories
+from pavrl.envs.oracle import OracleSearchTooLarge, oracle_bound, paper_trajectories
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
 
@@ -206,7 +206,10 @@ def references(specs: list[RunSpec]) -> dict:
     if len(tasks) != 1:
         return {}
     ((map_spec, task),) = tasks
-    bound = oracle_bound(map_from_spec(map_spec), task)
+    try:
+        bound = oracle_bound(map_from_spec(map_spec), task)
+    except OracleSearchTooLarge as error:
+        return {"oracle": {"map": map_spec, "steps": None, "note": f"not computed: {error}"}}
     found = {
         "oracle": {
             "map": map_spec,
