@@ -31,3 +31,20 @@ def test_invalid_values_are_rejected():
         LocalizationConfig(patch_size=4)
     with pytest.raises(ValueError, match="peb_threshold_m"):
         LocalizationConfig(peb_threshold_m=0)
+
+
+def test_every_shipped_config_loads():
+    """Every training config and study file in configs/ is valid (study files resolve every run)."""
+    from pathlib import Path
+
+    from pavrl.study.config import is_study_file, load_study
+    from pavrl.training.config import load_config
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    paths = sorted(root.glob("*.yaml"))
+    assert len(paths) >= 10
+    for path in paths:
+        if is_study_file(path):
+            assert load_study(path)[1], path
+        else:
+            load_config(path)
