@@ -23,6 +23,7 @@ SMOKE = str(Path("configs/smoke.yaml").resolve())
 
 
 def write_study(tmp_path: Path, **settings) -> Path:
+    tmp_path.mkdir(parents=True, exist_ok=True)
     study = {
         "out_dir": str(tmp_path / "study"),
         "seeds": [0, 1],
@@ -244,3 +245,19 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
     _, v = agent.network(observation["patch"], observation["vector"])
     for k, (x, y) in enumerate(paper_map.starts):
         assert values[k, y, x] == pytest.approx(float(v[0, k]), abs=1e-6)
+
+
+def test_local_processes_give_the_serial_results(tmp_path):
+    """launcher: processes trains the runs in worker processes with the same results."""
+    outcomes = {}
+    for launcher in ("serial", "processes"):
+        path = write_study(tmp_path / launcher, launcher=launcher, workers=2, seeds=[0], episodes=4)
+        settings, specs = load_study(path)
+        run_specs(settings, specs, figures=False, log=lambda _: None)
+        outcomes[launcher] = {
+            spec.name: (Path(settings.out_dir) / "runs" / spec.name / "metrics.csv").read_text().splitlines()
+            for spec in specs
+        }
+    assert outcomes["serial"].keys() == outcomes["processes"].keys()
+    for name, rows in outcomes["serial"].items():
+        assert outcomes["processes"][name] == rows, name

@@ -22,7 +22,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import yaml
 
@@ -62,6 +62,11 @@ class StudySettings:
     competent_success: float = 0.9
     #: Torch intra-op threads of each run (0: torch's default).
     threads: int = 1
+    #: Where runs train: "serial" (this process, one after another) or "processes" (local
+    #: worker processes side by side; results are the same).
+    launcher: Literal["serial", "processes"] = "serial"
+    #: Worker processes with launcher = processes.
+    workers: int = 2
     #: Episodes of the moving mean in the learning-rate figure.
     smoothing_window: int = 10
     #: Bootstrap resamples of the confidence intervals in the summary.
@@ -117,7 +122,13 @@ def load_study(path: str | Path) -> tuple[StudySettings, list[RunSpec]]:
         raise ConfigError(f"{path}: study.seeds is empty")
     if len(set(settings.seeds)) != len(settings.seeds):
         raise ConfigError(f"{path}: study.seeds repeats a seed: {list(settings.seeds)}")
-    for key, low in (("eval_every", 1), ("eval_episodes", 1), ("smoothing_window", 1), ("threads", 0)):
+    for key, low in (
+        ("eval_every", 1),
+        ("eval_episodes", 1),
+        ("smoothing_window", 1),
+        ("threads", 0),
+        ("workers", 1),
+    ):
         if getattr(settings, key) < low:
             raise ConfigError(f"{path}: study.{key} = {getattr(settings, key)} must be >= {low}")
     if settings.episodes is not None and settings.episodes < 1:

@@ -18,6 +18,7 @@ import yaml
 
 from pavrl.study.aggregate import aggregate
 from pavrl.study.config import RunSpec, StudySettings, load_study
+from pavrl.study.executors import make_executor
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, to_dict
 from pavrl.training.trainer import Trainer, make_trainer
@@ -87,6 +88,12 @@ def train_run(spec: RunSpec, run_dir: Path) -> float:
     return seconds
 
 
+def _train_job(job: tuple[int, RunSpec, Path]) -> float:
+    """One executor job: train one run (module level, so worker processes can import it)."""
+    _, spec, run_dir = job
+    return train_run(spec, run_dir)
+
+
 def run_study(path: str | Path, figures: bool = True, log=print) -> dict:
     """Run (or resume) the study file at ``path``; return its summary."""
     settings, specs = load_study(path)
@@ -101,12 +108,14 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
         _check_same_config(spec, run_dirs[spec.name])
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.yaml").write_text(yaml.safe_dump({"study": to_dict(settings)}, sort_keys=False))
+    jobs = []
     for k, spec in enumerate(specs):
-        run_dir = run_dirs[spec.name]
-        if run_status(spec, run_dir) == "done":
+        if run_status(spec, run_dirs[spec.name]) == "done":
             log(f"[{k + 1}/{len(specs)}] {spec.name}: finished before, skipped")
-            continue
-        seconds = train_run(spec, run_dir)
+        else:
+            jobs.append((k, spec, run_dirs[spec.name]))
+    executor = make_executor(settings.launcher, settings.workers)
+    for (k, spec, _), seconds in executor.run(_train_job, jobs):
         log(f"[{k + 1}/{len(specs)}] {spec.name}: {seconds:.0f} s")
     summary = aggregate(settings, specs, run_dirs)
     if figures:
