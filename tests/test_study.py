@@ -247,17 +247,30 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
         assert values[k, y, x] == pytest.approx(float(v[0, k]), abs=1e-6)
 
 
-def test_local_processes_give_the_serial_results(tmp_path):
-    """launcher: processes trains the runs in worker processes with the same results."""
+@pytest.fixture(scope="session")
+def local_ray():
+    """A local Ray started once per test session (the test is skipped without Ray)."""
+    ray = pytest.importorskip("ray")
+    if not ray.is_initialized():
+        ray.init(num_cpus=2, include_dashboard=False)
+    yield ray
+    ray.shutdown()
+
+
+@pytest.mark.parametrize("launcher", ["processes", "ray"])
+def test_other_launchers_give_the_serial_results(tmp_path, launcher, request):
+    """launcher: processes (local workers) and ray (Ray tasks) give the serial results."""
+    if launcher == "ray":
+        request.getfixturevalue("local_ray")
     outcomes = {}
-    for launcher in ("serial", "processes"):
-        path = write_study(tmp_path / launcher, launcher=launcher, workers=2, seeds=[0], episodes=4)
+    for name in ("serial", launcher):
+        path = write_study(tmp_path / name, launcher=name, workers=2, seeds=[0], episodes=4)
         settings, specs = load_study(path)
         run_specs(settings, specs, figures=False, log=lambda _: None)
-        outcomes[launcher] = {
+        outcomes[name] = {
             spec.name: (Path(settings.out_dir) / "runs" / spec.name / "metrics.csv").read_text().splitlines()
             for spec in specs
         }
-    assert outcomes["serial"].keys() == outcomes["processes"].keys()
+    assert outcomes["serial"].keys() == outcomes[launcher].keys()
     for name, rows in outcomes["serial"].items():
-        assert outcomes["processes"][name] == rows, name
+        assert outcomes[launcher][name] == rows, name

@@ -62,11 +62,16 @@ class StudySettings:
     competent_success: float = 0.9
     #: Torch intra-op threads of each run (0: torch's default).
     threads: int = 1
-    #: Where runs train: "serial" (this process, one after another) or "processes" (local
-    #: worker processes side by side; results are the same).
-    launcher: Literal["serial", "processes"] = "serial"
-    #: Worker processes with launcher = processes.
+    #: Where runs train: "serial" (this process, one after another), "processes" (local
+    #: worker processes side by side) or "ray" (Ray tasks; pip install 'pavrl[ray]'). The
+    #: results are the same.
+    launcher: Literal["serial", "processes", "ray"] = "serial"
+    #: Worker processes (processes), or CPUs of the local Ray started when ray_address is empty.
     workers: int = 2
+    #: Address of an existing Ray cluster ("" starts a local Ray; "auto" finds a running one).
+    ray_address: str = ""
+    #: Retries of a Ray task whose worker was lost (each run resumes from its checkpoint).
+    ray_retries: int = 2
     #: Episodes of the moving mean in the learning-rate figure.
     smoothing_window: int = 10
     #: Bootstrap resamples of the confidence intervals in the summary.

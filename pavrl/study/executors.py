@@ -1,7 +1,9 @@
-"""Where a study's runs are trained: in this process one after another, or in local worker
-processes side by side. Each job trains one run into its own folder, so a lost worker costs
-that run only and a rerun of the study skips what finished; runs are deterministic, so the
-results do not depend on the executor (tested)."""
+"""Where a study's runs are trained: in this process one after another, in local worker
+processes side by side, or as Ray tasks (a local Ray, or a cluster at ``ray_address``).
+
+Each job trains one run into its own folder, so a lost worker costs that run only and a
+rerun of the study skips what finished; runs are deterministic, so the results do not
+depend on the executor (tested)."""
 
 from __future__ import annotations
 
@@ -35,8 +37,38 @@ class ProcessExecutor:
                 yield futures[future], future.result()
 
 
-def make_executor(launcher: str, workers: int) -> SerialExecutor | ProcessExecutor:
+class RayExecutor:
+    """Jobs as Ray tasks with retries: a lost worker reruns its job elsewhere (Ray is an
+    optional extra: ``pip install 'pavrl[ray]'``)."""
+
+    def __init__(self, address: str, workers: int, retries: int) -> None:
+        self.address, self.workers, self.retries = address, workers, retries
+
+    def run(self, fn: Callable[[Any], Any], jobs: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
+        """Yield (job, fn(job)) as tasks finish."""
+        try:
+            import ray
+        except ImportError:
+            raise RuntimeError("study.launcher = ray needs Ray: pip install 'pavrl[ray]'") from None
+        if not ray.is_initialized():
+            if self.address:
+                ray.init(address=self.address)
+            else:
+                ray.init(num_cpus=self.workers, include_dashboard=False)
+        task = ray.remote(num_cpus=1, max_retries=self.retries)(fn)
+        refs = {task.remote(job): job for job in jobs}
+        pending = list(refs)
+        while pending:
+            done, pending = ray.wait(pending, num_returns=1)
+            yield refs[done[0]], ray.get(done[0])
+
+
+def make_executor(
+    launcher: str, workers: int, ray_address: str = "", retries: int = 2
+) -> SerialExecutor | ProcessExecutor | RayExecutor:
     """The executor of ``study.launcher``."""
     if launcher == "processes":
         return ProcessExecutor(workers)
+    if launcher == "ray":
+        return RayExecutor(ray_address, workers, retries)
     return SerialExecutor()

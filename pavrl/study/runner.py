@@ -114,7 +114,7 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
             log(f"[{k + 1}/{len(specs)}] {spec.name}: finished before, skipped")
         else:
             jobs.append((k, spec, run_dirs[spec.name]))
-    executor = make_executor(settings.launcher, settings.workers)
+    executor = make_executor(settings.launcher, settings.workers, settings.ray_address, settings.ray_retries)
     for (k, spec, _), seconds in executor.run(_train_job, jobs):
         log(f"[{k + 1}/{len(specs)}] {spec.name}: {seconds:.0f} s")
     summary = aggregate(settings, specs, run_dirs)
