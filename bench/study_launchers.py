@@ -1,12 +1,13 @@
 """Wall-clock of a small study trained serially against local worker processes.
 
 Usage: python bench/study_launchers.py [--runs 4] [--episodes 40] [--workers 2]
+                                      [--launchers serial processes ray]
 
 Trains the same study (paper_instrumental on the paper map, ``--runs`` seeds, 1 torch
-thread per run) twice into temporary folders, with study.launcher serial and processes,
-and prints both wall-clocks and their ratio (the target for 2 workers on this 2-core
-machine: at most 0.6x the serial time). The process launcher's results equal the serial
-ones (tests/test_study.py), so only time differs.
+thread per run) once per launcher into temporary folders and prints each wall-clock and
+its ratio to the serial one (the target for 2 workers on this 2-core machine: at most 0.6x
+the serial time). Ray is started locally with ``--workers`` CPUs before its timing starts.
+The launchers' results are equal (tests/test_study.py), so only time differs.
 """
 
 from __future__ import annotations
@@ -51,14 +52,20 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=4)
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--launchers", nargs="+", default=["serial", "processes"])
     args = parser.parse_args()
+    if "ray" in args.launchers:
+        import ray
+
+        ray.init(num_cpus=args.workers, include_dashboard=False)
     with tempfile.TemporaryDirectory() as folder:
-        serial = timed("serial", Path(folder), args)
-        processes = timed("processes", Path(folder), args)
-    print(
-        f"{args.runs} runs x {args.episodes} episodes: serial {serial:.1f} s, "
-        f"{args.workers} worker processes {processes:.1f} s ({processes / serial:.2f}x the serial time)"
-    )
+        launchers = dict.fromkeys(["serial", *args.launchers])
+        seconds = {launcher: timed(launcher, Path(folder), args) for launcher in launchers}
+    for launcher, value in seconds.items():
+        print(
+            f"{args.runs} runs x {args.episodes} episodes, {launcher}: {value:.1f} s "
+            f"({value / seconds['serial']:.2f}x the serial time)"
+        )
 
 
 if __name__ == "__main__":
