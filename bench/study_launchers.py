@@ -66,6 +66,18 @@ def main() -> None:
             f"{args.runs} runs x {args.episodes} episodes, {launcher}: {value:.1f} s "
             f"({value / seconds['serial']:.2f}x the serial time)"
         )
+    if "ray" in args.launchers:
+        # Scheduling overhead: the round trip of an empty task, against a run's mean time.
+        noop = ray.remote(num_cpus=1)(lambda: None)
+        ray.get([noop.remote() for _ in range(10)])  # warm the workers
+        started = time.perf_counter()
+        ray.get([noop.remote() for _ in range(200)])
+        per_task = (time.perf_counter() - started) / 200
+        run_time = seconds["serial"] / args.runs
+        print(
+            f"Ray scheduling overhead: {per_task * 1e3:.2f} ms per task, "
+            f"{100 * per_task / run_time:.4f}% of a run's {run_time:.1f} s"
+        )
 
 
 if __name__ == "__main__":
