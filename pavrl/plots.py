@@ -23,7 +23,6 @@ Every figure is titled and labelled with its units, so it reads without the code
 from __future__ import annotations
 
 import argparse
-import csv
 import json
 import sys
 from pathlib import Path
@@ -31,6 +30,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from pavrl.study.aggregate import per_condition, read_csv
 from pavrl.study.stats import mean_confidence_interval
 
 
@@ -52,25 +52,6 @@ def _save(fig, path: Path, layout: bool = True) -> Path:
     return path
 
 
-def _read(path: Path) -> list[dict]:
-    with path.open(newline="") as handle:
-        return list(csv.DictReader(handle))
-
-
-def _per_condition(rows: list[dict], key: str) -> dict[str, np.ndarray]:
-    """Merged metrics rows -> per condition [seeds, episodes] of column ``key``."""
-    runs: dict[str, dict[str, list[float]]] = {}
-    for row in rows:
-        runs.setdefault(row["condition"], {}).setdefault(row["seed"], []).append(
-            float(row[key]) if row.get(key) else np.nan
-        )
-    out = {}
-    for condition, seeds in runs.items():
-        length = min(len(v) for v in seeds.values())
-        out[condition] = np.array([v[:length] for v in seeds.values()])
-    return out
-
-
 def _smooth(curves: np.ndarray, window: int) -> np.ndarray:
     window = max(1, min(window, curves.shape[1]))
     kernel = np.ones(window) / window
@@ -79,7 +60,7 @@ def _smooth(curves: np.ndarray, window: int) -> np.ndarray:
 
 def learning_rate_figure(study_dir: Path, window: int) -> Path:
     plt = _pyplot()
-    metrics = _per_condition(_read(study_dir / "metrics.csv"), "episode_steps")
+    metrics = per_condition(read_csv(study_dir / "metrics.csv"), "episode_steps")
     summary = json.loads((study_dir / "summary.json").read_text())
     fig, ax = plt.subplots(figsize=(9, 5))
     for condition, curves in metrics.items():
@@ -106,7 +87,7 @@ def learning_rate_figure(study_dir: Path, window: int) -> Path:
 def arbitration_figure(study_dir: Path) -> Path | None:
     weights = {
         c: w
-        for c, w in _per_condition(_read(study_dir / "metrics.csv"), "arbitration_weight").items()
+        for c, w in per_condition(read_csv(study_dir / "metrics.csv"), "arbitration_weight").items()
         if not np.isnan(w).all()
     }
     if not weights:

@@ -155,6 +155,8 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--config", "configs/smoke.yaml", "agent.dqn.lrr=1"], "did you mean 'lr'"),
         (["--config", "configs/smoke.yaml", "env.map=atlantis"], "map file not found"),
         (["--config", "configs/smoke.yaml", "agent.dqn.gamma=-1"], "outside the allowed range"),
+        (["--config", "configs/smoke.yaml", "agent.dyna.planning_updates=2"], "needs agent.dyna.enabled"),
+        (["--config", "configs/smoke.yaml", "agent.kind=tabular", "agent.model.enabled=true"], "deep agent"),
         (["--config", "configs/nope.yaml"], "config file not found"),
         (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
         (["--resume", "runs/does_not_exist"], "run folder not found"),

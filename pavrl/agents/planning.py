@@ -235,10 +235,8 @@ class DynaPlanner:
         """One imagined step through a randomly drawn ensemble member: reward [N, A], next
         observation [N], team termination [N] and which transitions to keep [N]."""
         outcome = imagine(agent, observation, action)
-        member = torch.randint(
-            0, outcome["patch"].shape[0], (1,), generator=generator, device=generator.device
-        )
-        member = member.item()
+        members = outcome["patch"].shape[0]
+        member = int(torch.randint(0, members, (1,), generator=generator, device=generator.device))
         # The team terminates when the agents' predicted termination says so on average.
         terminated = outcome["done"][member].mean(dim=-1) > 0.5
         keep = outcome["disagreement"] <= self.max_disagreement

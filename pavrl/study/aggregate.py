@@ -93,16 +93,18 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     }
 
 
-def condition_curves(specs: list[RunSpec], run_dirs: dict[str, Path], key: str) -> dict[str, np.ndarray]:
-    """Per condition, an array [seeds, episodes] of metrics.csv column ``key`` (empty: NaN)."""
-    curves: dict[str, list[list[float]]] = {}
-    for spec in specs:
-        rows = read_csv(run_dirs[spec.name] / "metrics.csv")[: spec.config.train.episodes]
-        curves.setdefault(spec.condition, []).append([float(r[key]) if r[key] else np.nan for r in rows])
+def per_condition(rows: list[dict], key: str) -> dict[str, np.ndarray]:
+    """Merged metrics rows (with condition and seed columns) -> per condition an array
+    [seeds, episodes] of column ``key`` (empty cells: NaN; runs cut to the shortest)."""
+    runs: dict[str, dict[str, list[float]]] = {}
+    for row in rows:
+        runs.setdefault(row["condition"], {}).setdefault(str(row["seed"]), []).append(
+            float(row[key]) if row.get(key) else np.nan
+        )
     out = {}
-    for condition, runs in curves.items():
-        length = min(len(r) for r in runs)
-        out[condition] = np.array([r[:length] for r in runs], dtype=float)
+    for condition, seeds in runs.items():
+        length = min(len(v) for v in seeds.values())
+        out[condition] = np.array([v[:length] for v in seeds.values()], dtype=float)
     return out
 
 
@@ -119,7 +121,7 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
         _write_csv(out / name, rows, list(rows[0].keys()))
 
     curve_rows = []
-    for condition, curves in condition_curves(specs, run_dirs, "episode_steps").items():
+    for condition, curves in per_condition(merged_metrics, "episode_steps").items():
         mean, low, high = mean_confidence_interval(curves)
         for episode in range(curves.shape[1]):
             curve_rows.append(

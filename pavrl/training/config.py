@@ -403,6 +403,11 @@ def validate(config: Config, where: str) -> Config:
             "agent.model.enabled = true (Q_MB looks ahead through the learned model)"
         )
     dyna = config.agent.dyna
+    if dyna.planning_updates > 0 and not dyna.enabled:
+        raise ConfigError(
+            f"{where}: agent.dyna.planning_updates = {dyna.planning_updates} needs agent.dyna.enabled = true "
+            "(the backups train on imagined transitions)"
+        )
     if dyna.enabled and dyna.model == "learned" and not config.agent.model.enabled:
         raise ConfigError(
             f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "

@@ -32,5 +32,9 @@ study:
   eval_episodes: 4
   competent_success: 0.9
   threads: 1
+  launcher: serial
+  workers: 2
+  ray_address: ''
+  ray_retries: 2
   smoothing_window: 10
   bootstrap_resamples: 2000
