@@ -251,13 +251,38 @@ def test_cue_outcomes_are_discounted_returns_cut_at_episode_end():
     gate = torch.tensor([[[1.0, 0.0, 0.0]]])
     learner.observe(gate, torch.tensor([[1.0]]), torch.tensor([False]))
     learner.observe(no, torch.tensor([[2.0]]), torch.tensor([False]))
-    assert float(learner.weights[0]) == 0.0  # the outcome is not complete yet
+    assert float(learner.weights[0, 0]) == 0.0  # the outcome is not complete yet
     learner.observe(no, torch.tensor([[4.0]]), torch.tensor([False]))
-    assert float(learner.weights[0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
+    assert float(learner.weights[0, 0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
     fresh = CueAssociation(config, num_envs=1, num_agents=1, gamma=0.5, device=torch.device("cpu"))
     fresh.observe(gate, torch.tensor([[1.0]]), torch.tensor([False]))
     fresh.observe(no, torch.tensor([[2.0]]), torch.tensor([True]))  # cut by the episode's end
-    assert float(fresh.weights[0]) == pytest.approx(2.0)
+    assert float(fresh.weights[0, 0]) == pytest.approx(2.0)
+
+
+def test_cue_learner_of_several_runs_equals_one_learner_per_run():
+    config = CueConfig(mode="learned", horizon=2, learning_rate=0.1, baseline_rate=0.1)
+    cpu = torch.device("cpu")
+    together = CueAssociation(config, num_envs=6, num_agents=2, gamma=0.9, device=cpu, num_runs=3)
+    alone = [CueAssociation(config, num_envs=2, num_agents=2, gamma=0.9, device=cpu) for _ in range(3)]
+    generator = torch.Generator().manual_seed(0)
+    for step in range(40):
+        cues = (torch.rand(6, 2, 3, generator=generator) < 0.3).float()
+        reward = torch.randn(6, 2, generator=generator)
+        done = torch.rand(6, generator=generator) < 0.2
+        if step == 20:  # run 1 leaves its cue phase; run 2 starts afresh
+            together.freeze(torch.tensor([False, True, False]))
+            alone[1].freeze()
+            together.restart(torch.tensor([False, False, True]))
+            alone[2] = CueAssociation(config, num_envs=2, num_agents=2, gamma=0.9, device=cpu)
+            alone[2].slot = together.slot
+        together.observe(cues, reward, done)
+        for run, learner in enumerate(alone):
+            rows = slice(2 * run, 2 * run + 2)
+            learner.observe(cues[rows], reward[rows], done[rows])
+    expected = torch.stack([learner.values() for learner in alone])
+    assert torch.allclose(together.values(), expected, atol=1e-6)
+    assert expected.abs().sum() > 0
 
 
 def test_fixed_cue_values_are_the_papers():

@@ -23,32 +23,61 @@ NUM_CUES = 3
 
 
 class CueAssociation:
-    """Batched Rescorla-Wagner cue learner over E envs x A agents, with an H-step window."""
+    """Batched Rescorla-Wagner cue learner over E envs x A agents, with an H-step window.
+
+    With ``num_runs`` = R, the envs are R independent runs of E / R envs each (run-major, as
+    in lockstep training): every run has its own association, baseline and freeze flag.
+    """
 
     def __init__(
-        self, config: CueConfig, num_envs: int, num_agents: int, gamma: float, device: torch.device
+        self,
+        config: CueConfig,
+        num_envs: int,
+        num_agents: int,
+        gamma: float,
+        device: torch.device,
+        num_runs: int | None = None,
     ) -> None:
         self.config = config
         self.gamma = gamma
+        self.num_runs = num_runs
+        runs = num_runs or 1
+        if num_envs % runs:
+            raise ValueError(f"num_envs ({num_envs}) must be a multiple of num_runs ({runs})")
         h = config.horizon
-        self.weights = torch.zeros(NUM_CUES, device=device)
-        self.baseline = torch.zeros((), device=device)
+        self.weights = torch.zeros(runs, NUM_CUES, device=device)
+        self.baseline = torch.zeros(runs, device=device)
         self.exposure = torch.zeros(h, num_envs, num_agents, NUM_CUES, device=device)
         self.outcome = torch.zeros(h, num_envs, num_agents, device=device)
         self.count = torch.zeros(h, num_envs, dtype=torch.long, device=device)  # rewards summed
         self.open = torch.zeros(h, num_envs, dtype=torch.bool, device=device)
         self.slot = 0
-        self.frozen = config.mode == "fixed"
+        self.frozen = torch.full((runs,), config.mode == "fixed", device=device)
 
     def values(self) -> torch.Tensor:
-        """Cue values v [3] used for the Pavlovian reward."""
+        """Cue values v [3] ([R, 3] with ``num_runs``) used for the Pavlovian reward."""
         if self.config.mode == "fixed":
-            return torch.tensor(self.config.fixed_values, device=self.weights.device)
-        return (self.config.scale * self.weights).clamp(-self.config.max_abs, self.config.max_abs)
+            values = torch.tensor(self.config.fixed_values, device=self.weights.device)
+            values = values.expand_as(self.weights)
+        else:
+            values = (self.config.scale * self.weights).clamp(-self.config.max_abs, self.config.max_abs)
+        return values if self.num_runs else values[0]
+
+    def freeze(self, runs: torch.Tensor | None = None) -> None:
+        """Stop learning, in every run or in the runs of bool mask ``runs`` [R]."""
+        self.frozen |= True if runs is None else runs
+
+    def restart(self, runs: torch.Tensor) -> None:
+        """Forget everything of the runs in bool mask ``runs`` [R] (a new run in a lockstep slot)."""
+        self.weights[runs] = 0.0
+        self.baseline[runs] = 0.0
+        self.frozen[runs] = self.config.mode == "fixed"
+        envs = runs.repeat_interleave(self.open.shape[1] // runs.numel())
+        self.open[:, envs] = False
 
     def observe(self, cues: torch.Tensor, reward: torch.Tensor, done: torch.Tensor) -> None:
         """One batched step: ``cues`` [E, A, 3] of the arrival, its ``reward`` [E, A], ``done`` [E]."""
-        if self.frozen:
+        if bool(self.frozen.all()):
             return
         h = self.config.horizon
         # Open exposures collect this reward, discounted by how many they already hold.
@@ -72,15 +101,22 @@ class CueAssociation:
     def _learn(self, closing: torch.Tensor) -> None:
         if not bool(closing.any()):
             return
-        mask = closing[..., None].expand_as(self.outcome)  # [H, E, A]
-        outcome = self.outcome[mask]
-        exposure = self.exposure[mask]  # [N, 3]
-        advantage = outcome - self.baseline
-        error = advantage - exposure @ self.weights
-        counts = exposure.sum(dim=0)
-        step = (exposure * error[:, None]).sum(dim=0) / counts.clamp(min=1.0)
-        self.weights += self.config.learning_rate * step
-        self.baseline += self.config.baseline_rate * (outcome.mean() - self.baseline)
+        runs = self.weights.shape[0]
+        h, num_envs, num_agents = self.outcome.shape
+        # Per run: exposures [H, E/R, A] of that run's envs; closing ones weigh 1, others 0.
+        mask = closing[..., None].expand(h, num_envs, num_agents).reshape(h, runs, -1).float()
+        outcome = self.outcome.reshape(h, runs, -1)
+        exposure = self.exposure.reshape(h, runs, -1, NUM_CUES)
+        advantage = outcome - self.baseline[:, None]
+        error = (advantage - (exposure * self.weights[:, None, :]).sum(-1)) * mask
+        counts = (exposure * mask[..., None]).sum(dim=(0, 2))  # [R, 3]
+        step = (exposure * error[..., None]).sum(dim=(0, 2)) / counts.clamp(min=1.0)
+        learning = (~self.frozen).float()
+        self.weights += (self.config.learning_rate * learning)[:, None] * step
+        closed = mask.sum(dim=(0, 2))
+        mean_outcome = (outcome * mask).sum(dim=(0, 2)) / closed.clamp(min=1.0)
+        moves = learning * (closed > 0).float()
+        self.baseline += self.config.baseline_rate * moves * (mean_outcome - self.baseline)
 
     def state_dict(self) -> dict:
         return {
@@ -95,7 +131,6 @@ class CueAssociation:
         }
 
     def load_state_dict(self, state: dict) -> None:
-        for key in ("weights", "baseline", "exposure", "outcome", "count", "open"):
-            getattr(self, key).copy_(state[key])
+        for key in ("weights", "baseline", "exposure", "outcome", "count", "open", "frozen"):
+            getattr(self, key).copy_(torch.as_tensor(state[key]).view_as(getattr(self, key)))
         self.slot = int(state["slot"])
-        self.frozen = bool(state["frozen"])

@@ -31,6 +31,7 @@ from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
 from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map
 from pavrl.envs.radio import cell_tables, peb_from_information
+from pavrl.streams import CounterStreams
 
 #: Names of the entries of the observation vector, in order.
 VECTOR_FEATURES: tuple[str, ...] = (
@@ -89,6 +90,9 @@ class BatchedLocalization:
         seed: seed of the engine's random stream (GPS-denied position noise).
         config: task options; defaults to :class:`LocalizationConfig` ().
         auto_reset: reset finished envs inside :meth:`step` (see the module docstring).
+        noise_streams: optional :class:`pavrl.streams.CounterStreams` with one stream per env;
+            the position noise is then drawn per env from it instead of from ``seed``'s one
+            stream, so an env's noise does not depend on the other envs (lockstep training).
 
     A step costs a fixed number of batched tensor ops (about a hundred), whatever the
     number of envs and the map size: every per-cell quantity is read from a precomputed
@@ -103,6 +107,7 @@ class BatchedLocalization:
         seed: int | None = 0,
         config: LocalizationConfig | None = None,
         auto_reset: bool = True,
+        noise_streams: CounterStreams | None = None,
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
@@ -118,6 +123,12 @@ class BatchedLocalization:
         self._build_static_tables()
         self.generator = torch.Generator(device=self.device)
         self.seed(seed)
+        if noise_streams is not None and noise_streams.keys.shape != (self.num_envs,):
+            raise ValueError(
+                f"noise_streams must hold one stream per env ({self.num_envs}), "
+                f"got {tuple(noise_streams.keys.shape)}"
+            )
+        self.noise_streams = noise_streams
         shape = (self.num_envs, self.num_agents)
         self.cell = torch.zeros(shape, dtype=torch.long, device=self.device)
         self.steps = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
@@ -233,6 +244,14 @@ class BatchedLocalization:
             batch_size=[self.num_envs],
             device=self.device,
         )
+
+    def reset_rows(self, rows: torch.Tensor) -> TensorDict:
+        """Put envs ``rows`` (LongTensor of indices) back at the map's starts; return their
+        first observations [len(rows)]. Other envs are untouched and draw no noise."""
+        mask = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
+        mask[rows] = True
+        self._reset_state(mask)
+        return self._first_observation(rows.to(self.device))[0]
 
     def step(self, actions: torch.Tensor) -> TensorDict:
         """Move every agent of every env by ``actions`` (LongTensor [E, A], values 0..4).
@@ -398,6 +417,7 @@ class BatchedLocalization:
             "contribution": self._contribution,
             "battery": self.battery,
             "generator": self.generator.get_state(),
+            **({"noise_streams": self.noise_streams.state_dict()} if self.noise_streams else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
@@ -407,6 +427,8 @@ class BatchedLocalization:
         self._contribution = state["contribution"].to(self.device)
         self.battery = state["battery"].to(self.device)
         self.generator.set_state(state["generator"])
+        if self.noise_streams is not None:
+            self.noise_streams.load_state_dict(state["noise_streams"])
 
     # ------------------------------------------------------------------ state
     @staticmethod
@@ -437,6 +459,7 @@ class BatchedLocalization:
             peb,
             self.steps[rows],
             battery=self.battery[rows],
+            rows=rows,
         )
         return observation, peb
 
@@ -551,7 +574,10 @@ class BatchedLocalization:
         noise: bool = True,
         battery: torch.Tensor | None = None,
         generator: torch.Generator | None = None,
+        rows: torch.Tensor | None = None,
     ) -> TensorDict:
+        """Observations of N envs; ``rows``: which of the engine's envs they are (all if None),
+        for per-env noise streams."""
         num_envs, num_agents = cell.shape
         p = self.patch_size
         flat = cell.reshape(-1)
@@ -575,9 +601,12 @@ class BatchedLocalization:
 
         position = features[..., _X : _Y + 1]
         if noise:
-            draw = torch.randn(
-                num_envs, num_agents, 2, generator=generator or self.generator, device=self.device
-            )
+            if generator is None and self.noise_streams is not None:
+                draw = self.noise_streams.normal((num_agents, 2), rows)
+            else:
+                draw = torch.randn(
+                    num_envs, num_agents, 2, generator=generator or self.generator, device=self.device
+                )
             position = position + draw * features[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)

@@ -72,7 +72,7 @@ class TabularTrainer(Trainer):
                 if self.episodes < self.cue_learning_episodes:
                     self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
                 else:
-                    self.cues.frozen = True
+                    self.cues.freeze()
                 # 5. Bookkeeping of finished episodes.
                 self._accumulate(nxt)
                 for row in self._finished_episodes(nxt, tau):

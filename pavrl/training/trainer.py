@@ -23,10 +23,10 @@ from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
-from pavrl.training.checkpoint import CheckpointManager, load_checkpoint
+from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict, save_config, to_dict
 from pavrl.training.evaluate import evaluate_greedy
-from pavrl.training.metrics import MetricsLogger
+from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
 
 
 def make_replay(config: Config, device: torch.device) -> ReplayBuffer:
@@ -154,7 +154,7 @@ class Trainer:
                     cues = nxt["observation", "vector"][..., CUE_COLUMNS]
                     self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
                 else:
-                    self.cues.frozen = True
+                    self.cues.freeze()
                 # 5. Bookkeeping of finished episodes (with the model's SPE on this real step).
                 self._accumulate(nxt)
                 if self.agent.model is not None:
@@ -254,24 +254,10 @@ class Trainer:
         return {"instrumental": 0.0, "pavlovian": 0.0, "model": 0.0, "model_accuracy": 0.0, "count": 0}
 
     def _fresh_accumulators(self) -> dict[str, torch.Tensor]:
-        e = self.config.env.num_envs
-        zeros = lambda: torch.zeros(e, device=self.device)  # noqa: E731
-        return {
-            "spe": zeros(),
-            "instrumental": zeros(),
-            "cue": zeros(),
-            "collisions": zeros(),
-            "gps_denied_steps": zeros(),
-            "nlos_steps": zeros(),
-        }
+        return episode_accumulators(self.config.env.num_envs, self.device)
 
     def _accumulate(self, nxt: TensorDict) -> None:
-        acc = self._episode
-        acc["instrumental"] += nxt["reward", "instrumental"].sum(-1)
-        acc["cue"] += nxt["reward", "cue"].sum(-1)
-        acc["collisions"] += nxt["info", "collision"].sum(-1)
-        acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
-        acc["nlos_steps"] += (~nxt["info", "los"]).sum(-1)
+        accumulate(self._episode, nxt)
 
     def _finished_episodes(self, nxt: TensorDict, tau: float) -> list[dict]:
         done = nxt["done"]
@@ -284,29 +270,21 @@ class Trainer:
         count = max(1, self._losses["count"])
         for e in done.nonzero().squeeze(-1).tolist():
             self.episodes += 1
-            success = bool(nxt["terminated"][e])
-            steps = int(nxt["info", "steps"][e])
             acc = {k: float(v[e]) for k, v in self._episode.items()}
-            rows.append(
+            row = episode_row(
+                self.episodes,
+                self.env_steps * self.config.env.num_envs,
+                nxt,
+                e,
+                acc,
+                tau,
+                cue_values,
+                self._losses["instrumental"] / count if updated else "",
+                self._losses["pavlovian"] / count if updated else "",
+            )
+            steps = row["episode_steps"]
+            row.update(
                 {
-                    "episode": self.episodes,
-                    "env_steps": self.env_steps * self.config.env.num_envs,
-                    "steps_to_mission": steps if success else "",
-                    "success": int(success),
-                    "episode_steps": steps,
-                    "team_return": acc["instrumental"] + acc["cue"],
-                    "instrumental_return": acc["instrumental"],
-                    "cue_return": acc["cue"],
-                    "final_peb_m": float(nxt["info", "peb"][e]),
-                    "collisions": int(acc["collisions"]),
-                    "gps_denied_steps": int(acc["gps_denied_steps"]),
-                    "nlos_steps": int(acc["nlos_steps"]),
-                    "temperature": tau,
-                    "loss_instrumental": self._losses["instrumental"] / count if updated else "",
-                    "loss_pavlovian": self._losses["pavlovian"] / count if updated else "",
-                    "cue_value_gate": cue_values[0],
-                    "cue_value_gps_denied": cue_values[1],
-                    "cue_value_nlos": cue_values[2],
                     "spe": acc["spe"] / steps if has_model else "",
                     "loss_model": self._losses["model"] / count if has_model and updated else "",
                     "model_accuracy": self._losses["model_accuracy"] / count
@@ -316,44 +294,18 @@ class Trainer:
                     **self._arbitration_columns(),
                 }
             )
+            rows.append(row)
             for v in self._episode.values():
                 v[e] = 0.0
         self._losses = self._fresh_losses()
         return rows
 
     # ------------------------------------------------------------------ checkpoints
-    def _evaluate(self, pavlovian_weight: float | None = None) -> dict:
-        """Greedy episodes on the training map (``pavlovian_weight``: override w_P)."""
-        train = self.config.train
-        return evaluate_greedy(
-            self.agent,
-            self.grid_map,
-            self.config.env.task,
-            train.eval_episodes,
-            seed=train.seed + 2,
-            device=self.device,
-            pavlovian_weight=pavlovian_weight,
-        )
-
     def save(self, logger: MetricsLogger | None = None) -> Path:
         """Checkpoint the whole run, after a greedy evaluation that scores it (logged to evaluations.csv)."""
-        score = None
-        if self.config.train.eval_episodes:
-            report = self._evaluate()
-            score = report["success_rate"] - 1e-3 * report["mean_steps"]
-            if self.config.agent.pavlovian.weight > 0:
-                # Also without the Pavlovian bias: what the instrumental values alone achieve.
-                plain = self._evaluate(pavlovian_weight=0.0)
-                report["success_rate_no_bias"] = plain["success_rate"]
-                report["mean_steps_no_bias"] = plain["mean_steps"]
-            if logger is not None:
-                logger.log_evaluation(
-                    {
-                        "episode": self.episodes,
-                        "env_steps": self.env_steps * self.config.env.num_envs,
-                        **report,
-                    }
-                )
+        score = checkpoint_evaluation(
+            self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
+        )
         payload = {
             "config": to_dict(self.config),
             "observation_shapes": {
@@ -391,6 +343,12 @@ class Trainer:
         """Continue the run in ``run_dir`` from its last checkpoint (``overrides``: e.g. a longer budget)."""
         run_dir = Path(run_dir)
         state = load_checkpoint(run_dir)
+        if "lockstep" in state:
+            raise CheckpointError(
+                f"{state['path']}: this run was trained in lockstep (shard {state['lockstep']['shard']}); "
+                "its checkpoints hold the networks for evaluation, not the optimizer: continue it by "
+                "rerunning its study, which resumes the shard"
+            )
         tree = state["config"]
         for dotted, value in (overrides or {}).items():
             node = tree
@@ -429,11 +387,105 @@ class Trainer:
         return trainer
 
 
+def episode_accumulators(num_envs: int, device: torch.device) -> dict[str, torch.Tensor]:
+    """Per-env sums over the running episode, zeroed at each episode's end."""
+    names = ("spe", "instrumental", "cue", "collisions", "gps_denied_steps", "nlos_steps")
+    return {name: torch.zeros(num_envs, device=device) for name in names}
+
+
+def accumulate(acc: dict[str, torch.Tensor], nxt: TensorDict) -> None:
+    """Add one batched step's rewards and events to the episode sums."""
+    acc["instrumental"] += nxt["reward", "instrumental"].sum(-1)
+    acc["cue"] += nxt["reward", "cue"].sum(-1)
+    acc["collisions"] += nxt["info", "collision"].sum(-1)
+    acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
+    acc["nlos_steps"] += (~nxt["info", "los"]).sum(-1)
+
+
+def episode_row(
+    episode: int,
+    env_steps: int,
+    nxt: TensorDict,
+    env: int,
+    acc: dict[str, float],
+    tau: float,
+    cue_values: list[float],
+    loss_instrumental: float | str,
+    loss_pavlovian: float | str,
+) -> dict:
+    """The metrics.csv row of the episode that env ``env`` of step outcome ``nxt`` just ended
+    (model and arbitration columns empty; the caller fills those it has)."""
+    success = bool(nxt["terminated"][env])
+    steps = int(nxt["info", "steps"][env])
+    row = dict.fromkeys(EPISODE_COLUMNS, "")
+    row.update(
+        {
+            "episode": episode,
+            "env_steps": env_steps,
+            "steps_to_mission": steps if success else "",
+            "success": int(success),
+            "episode_steps": steps,
+            "team_return": acc["instrumental"] + acc["cue"],
+            "instrumental_return": acc["instrumental"],
+            "cue_return": acc["cue"],
+            "final_peb_m": float(nxt["info", "peb"][env]),
+            "collisions": int(acc["collisions"]),
+            "gps_denied_steps": int(acc["gps_denied_steps"]),
+            "nlos_steps": int(acc["nlos_steps"]),
+            "temperature": tau,
+            "loss_instrumental": loss_instrumental,
+            "loss_pavlovian": loss_pavlovian,
+            "cue_value_gate": cue_values[0],
+            "cue_value_gps_denied": cue_values[1],
+            "cue_value_nlos": cue_values[2],
+        }
+    )
+    return row
+
+
+def checkpoint_evaluation(
+    agent: PavlovianAgent,
+    config: Config,
+    grid_map,
+    episodes: int,
+    env_steps: int,
+    device: torch.device,
+    logger: MetricsLogger | None,
+) -> float | None:
+    """The greedy evaluation before a checkpoint (logged to evaluations.csv); its score
+    (success rate, ties broken by fewer steps) or None without evaluation episodes."""
+    train = config.train
+    if not train.eval_episodes:
+        return None
+
+    def evaluate(pavlovian_weight: float | None = None) -> dict:
+        return evaluate_greedy(
+            agent,
+            grid_map,
+            config.env.task,
+            train.eval_episodes,
+            seed=train.seed + 2,
+            device=device,
+            pavlovian_weight=pavlovian_weight,
+        )
+
+    report = evaluate()
+    if config.agent.pavlovian.weight > 0:
+        # Also without the Pavlovian bias: what the instrumental values alone achieve.
+        plain = evaluate(pavlovian_weight=0.0)
+        report["success_rate_no_bias"] = plain["success_rate"]
+        report["mean_steps_no_bias"] = plain["mean_steps"]
+    if logger is not None:
+        logger.log_evaluation({"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report})
+    return report["success_rate"] - 1e-3 * report["mean_steps"]
+
+
 class LoopClock:
     """When a training loop checkpoints, keeps snapshots and prints progress."""
 
-    def __init__(self, trainer: Trainer) -> None:
+    def __init__(self, trainer: Trainer, progress: bool = True) -> None:
         self.trainer = trainer
+        self.progress = progress
         train = trainer.config.train
         self.next_checkpoint = (trainer.episodes // train.checkpoint_every + 1) * train.checkpoint_every
         self.snapshots = sorted(e for e in set(train.snapshot_episodes) if e > trainer.episodes)
@@ -452,7 +504,7 @@ class LoopClock:
             while self.next_checkpoint <= trainer.episodes:
                 self.next_checkpoint += train.checkpoint_every
         now = time.perf_counter()
-        if train.progress_seconds and now - self.last_print >= train.progress_seconds:
+        if self.progress and train.progress_seconds and now - self.last_print >= train.progress_seconds:
             rate = (
                 (trainer.env_steps - self.steps_at_start) * trainer.config.env.num_envs / (now - self.started)
             )
@@ -466,7 +518,7 @@ class LoopClock:
             self.last_print = now
 
     def close(self) -> None:
-        if self.trainer.config.train.progress_seconds:
+        if self.progress and self.trainer.config.train.progress_seconds:
             print(file=sys.stderr)
 
 

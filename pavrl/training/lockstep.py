@@ -1,0 +1,506 @@
+"""Lockstep training: K runs (seeds, and conditions that differ in w_P) in one process.
+
+Every run of a shard lives in a slot. All slots step together: one engine holds the K x E
+envs, the K networks are one stacked TensorDict evaluated with ``vmap``
+(:class:`pavrl.agents.stacked.StackedAgents`), and replay, cue learning, updates and
+target updates are batched over the run axis. What keeps the runs independent:
+
+* every random draw (position noise per env, action sampling and replay indices per run)
+  comes from counter-based streams keyed by the run's seed (:mod:`pavrl.streams`), so a
+  run draws the same numbers alone and in any slot of any shard;
+* each run has its own replay ring, cue association, Adam moments and step counts,
+  gradient-norm clip, target network, temperature schedule and update schedule;
+* a slot whose run has finished its budget is refilled with the next run of the shard,
+  which starts fresh there (its envs reset, its window and buffer empty).
+
+A run trained here writes the usual run folder (config.yaml, metrics.csv,
+evaluations.csv, checkpoints/ with greedy evaluations, best.pt, last.pt and snapshots), so
+``--evaluate``, :func:`load_agent`, the study aggregation and the plots read it as any
+other. Its checkpoints hold the networks, not the optimizer: the shard's own checkpoint
+(``<shard_dir>/shard.pt``) is what resumes it.
+
+Lockstep covers the deep agent without a transition model: no Dyna, no arbitration, no
+motivation, uniform replay (:func:`lockstep_unsupported` says why a config is refused).
+Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
+from pavrl.agents.cues import CueAssociation
+from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
+from pavrl.agents.stacked import StackedAgents
+from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.maps import map_from_spec
+from pavrl.streams import CounterStreams, sample_categorical, stream_key
+from pavrl.training.checkpoint import CheckpointManager
+from pavrl.training.config import Config, ConfigError, save_config, to_dict
+from pavrl.training.metrics import MetricsLogger
+from pavrl.training.trainer import (
+    LoopClock,
+    accumulate,
+    checkpoint_evaluation,
+    episode_accumulators,
+    episode_row,
+)
+
+#: Options that may differ between the runs of one shard.
+PER_RUN_KEYS = (
+    "train.name",
+    "train.runs_dir",
+    "train.seed",
+    "train.episodes",
+    "train.max_env_steps",
+    "train.snapshot_episodes",
+    "train.progress_seconds",
+    "agent.pavlovian.weight",
+)
+
+# Stream purposes (the second part of every stream key).
+_ACTIONS, _REPLAY, _NOISE = 1, 2, 3
+
+
+def lockstep_unsupported(config: Config) -> str | None:
+    """Why ``config`` cannot train in lockstep, or None when it can."""
+    agent, train = config.agent, config.train
+    reasons = [
+        (agent.kind != "deep", f"agent.kind is {agent.kind!r} (lockstep trains the deep agent)"),
+        (agent.model.enabled, "agent.model.enabled (the transition model is not batched over runs)"),
+        (agent.dyna.enabled, "agent.dyna.enabled"),
+        (agent.arbitration.mode != "none", f"agent.arbitration.mode is {agent.arbitration.mode!r}"),
+        (agent.motivation.enabled, "agent.motivation.enabled"),
+        (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
+        (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
+    ]
+    found = [why for bad, why in reasons if bad]
+    return "; ".join(found) if found else None
+
+
+def _flatten(tree: dict, prefix: str = "") -> dict:
+    flat = {}
+    for key, value in tree.items():
+        if isinstance(value, dict):
+            flat.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            flat[f"{prefix}{key}"] = value
+    return flat
+
+
+def lockstep_signature(config: Config) -> tuple:
+    """What runs of one shard must share: every option but :data:`PER_RUN_KEYS`."""
+    flat = _flatten(to_dict(config))
+    return tuple(sorted((k, repr(v)) for k, v in flat.items() if k not in PER_RUN_KEYS))
+
+
+@dataclass
+class LockstepRun:
+    """One run of a shard: its config and its run folder."""
+
+    config: Config
+    run_dir: Path
+
+
+class RunReplay:
+    """One uniform replay ring per run: TensorDict [K, capacity], each run's own length.
+
+    torchrl's samplers draw from torch's one global stream over the whole storage; here
+    run k samples only its own transitions, with indices from its own stream.
+    """
+
+    def __init__(self, runs: int, capacity: int, device: torch.device) -> None:
+        self.capacity = capacity
+        self.device = device
+        self.storage: TensorDict | None = None
+        self.length = torch.zeros(runs, dtype=torch.long, device=device)
+        self.cursor = torch.zeros(runs, dtype=torch.long, device=device)
+
+    def extend(self, transitions: TensorDict, valid: torch.Tensor) -> None:
+        """Write ``transitions`` [K, E] of the runs in bool mask ``valid`` [K]."""
+        runs, num_envs = transitions.batch_size
+        if self.storage is None:
+            first = torch.zeros_like(transitions[:, :1])
+            self.storage = first.expand(runs, self.capacity).clone()
+        rows = valid.nonzero().squeeze(-1)
+        if rows.numel():
+            offsets = torch.arange(num_envs, device=self.device)
+            positions = (self.cursor[rows, None] + offsets) % self.capacity  # [R, E]
+            self.storage[rows[:, None], positions] = transitions[rows]
+        step = valid.long() * num_envs
+        self.cursor = (self.cursor + step) % self.capacity
+        self.length = (self.length + step).clamp(max=self.capacity)
+
+    def sample(self, uniform: torch.Tensor) -> TensorDict:
+        """Batches [K, B] at indices floor(uniform [K, B] * length) of each run's ring."""
+        index = (uniform * self.length[:, None]).long().clamp_(max=self.capacity - 1)
+        runs = torch.arange(index.shape[0], device=self.device)[:, None]
+        return self.storage[runs, index]
+
+    def clear(self, slot: int) -> None:
+        self.length[slot] = 0
+        self.cursor[slot] = 0
+
+    def state_dict(self) -> dict:
+        return {
+            "storage": None if self.storage is None else self.storage.to_dict(),
+            "length": self.length,
+            "cursor": self.cursor,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["storage"] is not None:
+            storage = state["storage"]
+            self.storage = TensorDict(storage, batch_size=self.length.shape + (self.capacity,))
+        self.length.copy_(state["length"])
+        self.cursor.copy_(state["cursor"])
+
+
+class _SlotRun:
+    """What LoopClock and the checkpoint code need of one run in a slot."""
+
+    def __init__(self, shard: LockstepTrainer, slot: int, run: LockstepRun) -> None:
+        self.shard, self.slot, self.run = shard, slot, run
+        self.config = run.config
+        self.run_dir = run.run_dir
+        self.started = time.perf_counter()
+        self.checkpoints = CheckpointManager(run.run_dir / "checkpoints", run.config.train.keep_checkpoints)
+        self.cue_learning_episodes = math.ceil(
+            run.config.agent.pavlovian.cues.learning_fraction * run.config.train.episodes
+        )
+        # The run's own copy of the networks, for greedy evaluation and checkpoints.
+        self.agent = shard.fresh_agent(run.config)
+        self.logger: MetricsLogger | None = None
+        self.clock: LoopClock | None = None
+
+    @property
+    def episodes(self) -> int:
+        """Finished episodes of this run."""
+        return int(self.shard.episodes[self.slot])
+
+    @property
+    def env_steps(self) -> int:
+        """Batched env steps of this run."""
+        return int(self.shard.slot_steps[self.slot])
+
+    @property
+    def finished(self) -> bool:
+        train = self.config.train
+        return self.episodes >= train.episodes or (
+            train.max_env_steps > 0 and self.env_steps >= train.max_env_steps
+        )
+
+    def save(self, logger: MetricsLogger | None = None) -> Path:
+        shard = self.shard
+        shard.stacked.export(self.slot, self.agent)
+        score = checkpoint_evaluation(
+            self.agent, self.config, shard.grid_map, self.episodes, self.env_steps, shard.device, logger
+        )
+        payload = {
+            "config": to_dict(self.config),
+            "observation_shapes": shard.observation_shapes,
+            "agent": {
+                "network": self.agent.network.state_dict(),
+                "target_network": self.agent.target_network.state_dict(),
+                "updates": int(shard.stacked.updates[self.slot]),
+            },
+            "cues": {"values": shard.cues.values()[self.slot].clone()},
+            "counters": {"episodes": self.episodes, "env_steps": self.env_steps},
+            "lockstep": {"shard": str(shard.shard_dir), "slot": self.slot},
+        }
+        return self.checkpoints.save(payload, self.episodes, score)
+
+
+class LockstepTrainer:
+    """Train ``runs`` in ``slots`` lockstep slots (default: all at once) into their folders.
+
+    Args:
+        runs: the shard's runs, in the order they enter slots.
+        slots: K, runs trained at once (at most len(runs)).
+        shard_dir: folder of the shard's own checkpoint and log.
+        on_finish: called with (run, wall-clock seconds) as each run finishes.
+        checkpoint_seconds: write the shard checkpoint at least this often (and whenever a
+            run finishes).
+    """
+
+    def __init__(
+        self,
+        runs: list[LockstepRun],
+        slots: int | None = None,
+        shard_dir: str | Path | None = None,
+        on_finish=None,
+        checkpoint_seconds: float = 300.0,
+    ) -> None:
+        if not runs:
+            raise ConfigError("a lockstep shard needs at least one run")
+        base = runs[0].config
+        for run in runs:
+            why = lockstep_unsupported(run.config)
+            if why:
+                raise ConfigError(f"{run.run_dir}: cannot train in lockstep: {why}")
+            if lockstep_signature(run.config) != lockstep_signature(base):
+                differ = sorted(set(lockstep_signature(run.config)) ^ set(lockstep_signature(base)))
+                key = differ[0][0]
+                raise ConfigError(
+                    f"{run.run_dir}: runs of one lockstep shard must share every option but "
+                    f"{', '.join(PER_RUN_KEYS)}; {key} differs from {runs[0].run_dir}'s"
+                )
+        self.runs = runs
+        self.config = base
+        self.num_slots = min(slots or len(runs), len(runs))
+        self.shard_dir = Path(shard_dir) if shard_dir else runs[0].run_dir.parent / "shard"
+        self.on_finish = on_finish
+        self.checkpoint_seconds = checkpoint_seconds
+        if base.train.threads:
+            torch.set_num_threads(base.train.threads)
+        self.device = torch.device(base.train.device)
+        k, e = self.num_slots, base.env.num_envs
+        self.envs_per_run = e
+        self.grid_map = map_from_spec(base.env.map)
+        self.noise = CounterStreams(torch.zeros(k * e, dtype=torch.long, device=self.device))
+        self.engine = BatchedLocalization(
+            self.grid_map, num_envs=k * e, device=self.device, config=base.env.task, noise_streams=self.noise
+        )
+        self.observation_shapes = {
+            "patch": [self.engine.num_agents, 4, self.engine.patch_size, self.engine.patch_size],
+            "vector": [self.engine.num_agents, self.engine.num_vector_features],
+        }
+        self.action_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
+        self.replay_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
+        dqn, pav = base.agent.dqn, base.agent.pavlovian
+        self.cues = CueAssociation(
+            pav.cues, k * e, self.engine.num_agents, dqn.gamma, self.device, num_runs=k
+        )
+        self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
+        self.replay = RunReplay(k, base.train.buffer_size, self.device)
+        # The template carries the architecture and the update rule; slots get their runs'
+        # own initial networks when the runs start.
+        self.template = self.fresh_agent(base)
+        self.stacked = StackedAgents(self.template, [self.template] * k)
+        self.slots: list[_SlotRun | None] = [None] * k
+        self.next_run = 0
+        zeros = lambda dtype=torch.float32: torch.zeros(k, dtype=dtype, device=self.device)  # noqa: E731
+        self.pavlovian_weight = zeros()
+        self.slot_steps = zeros(torch.long)
+        self.episodes = zeros(torch.long)
+        self.cue_learning_episodes = zeros(torch.long)
+        self.update_credit = zeros(torch.float64)
+        self.live = zeros(torch.bool)
+        self.loss_sums = {"instrumental": zeros(), "pavlovian": zeros(), "count": zeros()}
+        self._episode = episode_accumulators(k * e, self.device)
+        self.observation: TensorDict | None = None
+
+    def fresh_agent(self, config: Config) -> PavlovianAgent:
+        """A run's initial networks (seeded by its train.seed), without optimizer."""
+        torch.manual_seed(config.train.seed)
+        engine = self.engine
+        return PavlovianAgent(
+            engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent, for_inference=True
+        ).to(self.device)
+
+    # ------------------------------------------------------------------ slots
+    def _env_rows(self, slot: int) -> torch.Tensor:
+        e = self.envs_per_run
+        return torch.arange(slot * e, (slot + 1) * e, device=self.device)
+
+    def _assign(self, slot: int) -> None:
+        """Start the next run of the shard in ``slot`` (or leave it idle when none is left)."""
+        if self.next_run >= len(self.runs):
+            self.slots[slot] = None
+            self.live[slot] = False
+            return
+        run = self.runs[self.next_run]
+        self.next_run += 1
+        _check_fresh(run)
+        state = _SlotRun(self, slot, run)
+        self.stacked.assign(slot, state.agent)
+        seed = run.config.train.seed
+        self.action_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _ACTIONS)]))
+        self.replay_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _REPLAY)]))
+        rows = self._env_rows(slot)
+        self.noise.assign(rows, torch.tensor([stream_key(seed, _NOISE, e) for e in range(len(rows))]))
+        mask = torch.zeros(self.num_slots, dtype=torch.bool, device=self.device)
+        mask[slot] = True
+        self.cues.restart(mask)
+        self.replay.clear(slot)
+        self.pavlovian_weight[slot] = run.config.agent.pavlovian.weight
+        self.slot_steps[slot] = 0
+        self.episodes[slot] = 0
+        self.cue_learning_episodes[slot] = state.cue_learning_episodes
+        self.update_credit[slot] = 0.0
+        self.live[slot] = True
+        for value in self.loss_sums.values():
+            value[slot] = 0.0
+        for value in self._episode.values():
+            value[rows] = 0.0
+        run.run_dir.mkdir(parents=True, exist_ok=True)
+        save_config(run.config, run.run_dir / "config.yaml")
+        state.logger = MetricsLogger(run.run_dir)
+        state.clock = LoopClock(state, progress=False)
+        self.slots[slot] = state
+        if self.observation is not None:
+            self.observation[rows] = self.engine.reset_rows(rows)
+
+    def _finish(self, slot: int) -> None:
+        state = self.slots[slot]
+        state.logger.close()
+        if self.on_finish is not None:
+            self.on_finish(state.run, time.perf_counter() - state.started)
+        self._assign(slot)
+
+    # ------------------------------------------------------------------ the loop
+    def train(self) -> list[Path]:
+        """Train every run of the shard; return their run folders."""
+        cfg = self.config
+        k, e = self.num_slots, self.envs_per_run
+        exploration = cfg.agent.exploration
+        n_step = cfg.agent.dqn.n_step
+        step_limits = any(run.config.train.max_env_steps for run in self.runs)
+        for slot in range(k):
+            self._assign(slot)
+        self.observation = self.engine.reset()["observation"]
+        started = last_print = time.perf_counter()
+        steps_done = 0
+        while bool(self.live.any()):
+            # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
+            tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
+            use_bias = bool((self.pavlovian_weight > 0).any())
+            observation = self.observation.reshape(k, e)
+            successors = None
+            if use_bias:
+                successors = self.engine.successor_observations()
+                successors = successors.reshape(k, e, *successors.batch_size[1:])
+            q, successor_values = self.stacked.action_values(observation, successors)
+            preference = q
+            if successor_values is not None:
+                weight = self.pavlovian_weight.view(k, 1, 1, 1)
+                preference = q + weight * pavlovian_bias(successor_values)
+            probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
+            uniform = self.action_streams.uniform((e, self.engine.num_agents))
+            actions = sample_categorical(probs, uniform).view(k * e, -1)
+            # 2. Step every env of every run.
+            out = self.engine.step(actions)
+            nxt = out["next"]
+            self.slot_steps += 1
+            steps_done += 1
+            # 3. Store n-step transitions of the runs whose window holds only their own steps.
+            transitions = self.window.push(
+                self.observation,
+                actions,
+                nxt["reward", "instrumental"],
+                nxt["observation"],
+                nxt["terminated"],
+                nxt["done"],
+            )
+            if transitions is not None:
+                self.replay.extend(transitions.reshape(k, e), self.live & (self.slot_steps >= n_step))
+            # 4. Cue association, in each run's cue phase.
+            self.cues.freeze(~(self.live & (self.episodes < self.cue_learning_episodes)))
+            cues = nxt["observation", "vector"][..., CUE_COLUMNS]
+            self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
+            # 5. Episode bookkeeping, per run.
+            accumulate(self._episode, nxt)
+            ended = self._log_finished_episodes(nxt, tau)
+            self.observation = out["observation"]
+            # 6. Gradient updates of the runs due one.
+            eligible = (
+                self.live
+                & (self.slot_steps >= cfg.train.learning_starts)
+                & (self.replay.length >= cfg.train.batch_size)
+            )
+            self.update_credit += eligible.double() * cfg.train.updates_per_step
+            while True:
+                active = self.update_credit >= 1.0
+                if not bool(active.any()):
+                    break
+                self.update_credit -= active.double()
+                self._update(active)
+            # 7. Checkpoints and evaluations per run; finished runs hand their slot on.
+            if step_limits:
+                ended |= {s for s, state in enumerate(self.slots) if state is not None}
+            for slot in sorted(ended):
+                state = self.slots[slot]
+                state.clock.tick(state.logger, float(tau[slot]))
+                if state.finished:
+                    self._finish(slot)
+            now = time.perf_counter()
+            progress = cfg.train.progress_seconds
+            if progress and now - last_print >= progress:
+                done = sum(1 for r in self.runs if (r.run_dir / "wall_clock.json").exists())
+                rate = steps_done * k * e / (now - started)
+                print(
+                    f"\r[lockstep {k} slots] runs started {self.next_run}/{len(self.runs)}  "
+                    f"live {int(self.live.sum())}  {rate:,.0f} env-steps/s  finished {done}",
+                    end="",
+                    file=sys.stderr,
+                    flush=True,
+                )
+                last_print = now
+        if cfg.train.progress_seconds:
+            print(file=sys.stderr)
+        return [run.run_dir for run in self.runs]
+
+    def _update(self, active: torch.Tensor) -> None:
+        # Only the updating runs draw: a run's stream advances with its own updates alone.
+        due = active.nonzero().squeeze(-1)
+        uniform = torch.zeros(
+            self.num_slots, self.config.train.batch_size, dtype=torch.float64, device=self.device
+        )
+        uniform[due] = self.replay_streams.uniform((self.config.train.batch_size,), due)
+        batch = self.replay.sample(uniform)
+        losses = self.stacked.update(batch, self.cues.values(), active)
+        on = active.float()
+        self.loss_sums["instrumental"] += losses["instrumental"] * on
+        self.loss_sums["pavlovian"] += losses["pavlovian"] * on
+        self.loss_sums["count"] += on
+
+    def _log_finished_episodes(self, nxt: TensorDict, tau: torch.Tensor) -> set[int]:
+        """Write the metrics rows of the episodes that just ended; return their slots."""
+        done = nxt["done"]
+        if not bool(done.any()):
+            return set()
+        e = self.envs_per_run
+        cue_values = self.cues.values().tolist()
+        sums = {key: value.tolist() for key, value in self.loss_sums.items()}
+        ended_slots = set()
+        for env in done.nonzero().squeeze(-1).tolist():
+            slot = env // e
+            state = self.slots[slot]
+            if state is None:
+                continue
+            self.episodes[slot] += 1
+            count = sums["count"][slot]
+            acc = {key: float(value[env]) for key, value in self._episode.items()}
+            row = episode_row(
+                state.episodes,
+                state.env_steps * e,
+                nxt,
+                env,
+                acc,
+                float(tau[slot]),
+                cue_values[slot],
+                sums["instrumental"][slot] / count if count else "",
+                sums["pavlovian"][slot] / count if count else "",
+            )
+            state.logger.log_episode(row)
+            ended_slots.add(slot)
+        for value in self._episode.values():
+            value[done] = 0.0
+        for slot in ended_slots:
+            for value in self.loss_sums.values():
+                value[slot] = 0.0
+        return ended_slots
+
+
+def _check_fresh(run: LockstepRun) -> None:
+    if (run.run_dir / "checkpoints" / "last.pt").exists():
+        raise ConfigError(
+            f"{run.run_dir} already holds a run (nothing was overwritten); choose another folder"
+        )

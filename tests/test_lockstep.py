@@ -1,0 +1,92 @@
+"""Lockstep training: K runs in one process give each run the result it gets alone."""
+
+import csv
+import math
+
+import pytest
+import torch
+
+from pavrl.training.checkpoint import CheckpointError
+from pavrl.training.config import ConfigError, load_config
+from pavrl.training.evaluate import load_agent
+from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_unsupported
+from pavrl.training.trainer import Trainer
+
+SETTINGS = [
+    "train.episodes=8",
+    "train.learning_starts=30",
+    "train.checkpoint_every=4",
+    "env.task.max_steps=60",
+    "agent.exploration.decay=0.9",
+]
+
+
+def run(tmp_path, seed, weight, tag, extra=()):
+    config = load_config(
+        "configs/smoke.yaml",
+        [*SETTINGS, f"train.seed={seed}", f"agent.pavlovian.weight={weight}", *extra],
+    )
+    return LockstepRun(config, tmp_path / tag / f"seed{seed}_w{weight}")
+
+
+def rows(run_dir):
+    with (run_dir / "metrics.csv").open() as handle:
+        return list(csv.DictReader(handle))
+
+
+def assert_same_curve(alone, together):
+    a, b = rows(alone), rows(together)
+    assert len(a) == len(b) > 0
+    for ra, rb in zip(a, b, strict=True):
+        for key, value in ra.items():
+            if value in ("", None) or rb[key] in ("", None):
+                assert value == rb[key], key
+            else:
+                # Batched kernels round differently in the last bits; decisions are discrete.
+                assert math.isclose(float(value), float(rb[key]), rel_tol=1e-4, abs_tol=1e-5), (
+                    key,
+                    value,
+                    rb[key],
+                )
+
+
+def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path):
+    torch.set_num_threads(1)
+    watched = [(3, 0.5), (16, 0.0)]  # seed 16 enters a slot that seed 0 leaves (a refill)
+    for seed, weight in watched:
+        LockstepTrainer([run(tmp_path, seed, weight, "alone")]).train()
+    shard = [run(tmp_path, seed, 0.5 if seed % 2 else 0.0, "shard") for seed in range(17)]
+    shard[0] = run(tmp_path, 0, 0.0, "shard", ["train.episodes=4"])  # finishes first
+    LockstepTrainer(shard, slots=16).train()
+    for seed, weight in watched:
+        name = f"seed{seed}_w{weight}"
+        assert_same_curve(tmp_path / "alone" / name, tmp_path / "shard" / name)
+        for file in ("best.pt", "last.pt"):
+            a = load_agent(tmp_path / "alone" / name / "checkpoints" / file).network.state_dict()
+            b = load_agent(tmp_path / "shard" / name / "checkpoints" / file).network.state_dict()
+            for key in a:
+                torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=1e-5)
+    # The runs really differ from each other (seeds and w_P reach the results).
+    assert rows(tmp_path / "shard" / "seed3_w0.5") != rows(tmp_path / "shard" / "seed5_w0.5")
+
+
+def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
+    dyna = load_config("configs/paper_dyna.yaml")
+    assert "agent.model.enabled" in lockstep_unsupported(dyna)
+    with pytest.raises(ConfigError, match="cannot train in lockstep"):
+        LockstepTrainer([LockstepRun(dyna, tmp_path / "a")])
+    a = run(tmp_path, 0, 0.0, "x")
+    b = run(tmp_path, 1, 0.0, "x", ["train.batch_size=8"])
+    with pytest.raises(ConfigError, match="train.batch_size differs"):
+        LockstepTrainer([a, b])
+
+
+def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shard(tmp_path):
+    only = run(tmp_path, 0, 0.5, "one")
+    LockstepTrainer([only]).train()
+    folder = only.run_dir
+    assert len(rows(folder)) >= 8
+    assert (folder / "evaluations.csv").exists() and (folder / "config.yaml").exists()
+    load_agent(folder)  # inference without training machinery
+    with pytest.raises(CheckpointError, match="lockstep"):
+        Trainer.resume(folder)
