@@ -90,3 +90,37 @@ def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shar
     load_agent(folder)  # inference without training machinery
     with pytest.raises(CheckpointError, match="lockstep"):
         Trainer.resume(folder)
+
+
+def test_a_killed_shard_resumes_exactly(tmp_path):
+    torch.set_num_threads(1)
+    extra = ["train.save_buffer=true"]
+
+    def shard(tag):
+        return [
+            run(tmp_path, seed, 0.5, tag, extra + [f"train.episodes={4 + 4 * seed}"]) for seed in range(3)
+        ]
+
+    LockstepTrainer(shard("whole"), slots=2).train()
+    killed = LockstepTrainer(
+        shard("killed"), slots=2, shard_dir=tmp_path / "killed" / "shard", checkpoint_seconds=0
+    )
+    step = killed.engine.step
+    calls = {"n": 0}
+
+    def dying_step(actions):
+        calls["n"] += 1
+        if calls["n"] == 150:  # after run 0 finished and run 2 took its slot
+            raise KeyboardInterrupt
+        return step(actions)
+
+    killed.engine.step = dying_step
+    with pytest.raises(KeyboardInterrupt):
+        killed.train()
+    assert (tmp_path / "killed" / "seed0_w0.5" / "wall_clock.json").exists()
+    assert not (tmp_path / "killed" / "seed2_w0.5" / "wall_clock.json").exists()
+    LockstepTrainer.resume(shard("killed"), tmp_path / "killed" / "shard").train()
+    for seed in range(3):
+        name = f"seed{seed}_w0.5"
+        assert rows(tmp_path / "whole" / name) == rows(tmp_path / "killed" / name)
+        assert (tmp_path / "killed" / name / "wall_clock.json").exists()

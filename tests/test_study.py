@@ -17,6 +17,7 @@ from pavrl.study.config import load_study
 from pavrl.study.runner import run_specs, run_status
 from pavrl.study.stats import compare, mean_confidence_interval
 from pavrl.training.config import ConfigError
+from pavrl.training.lockstep import LockstepTrainer
 from pavrl.training.trainer import Trainer
 
 SMOKE = str(Path("configs/smoke.yaml").resolve())
@@ -98,7 +99,7 @@ def test_train_cli_runs_a_study_file(tmp_path):
 
 
 def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
-    settings, specs = load_study(write_study(tmp_path))
+    settings, specs = load_study(write_study(tmp_path, lockstep=False))
     real_train_run = runner_module.train_run
     calls = []
 
@@ -274,3 +275,60 @@ def test_other_launchers_give_the_serial_results(tmp_path, launcher, request):
     assert outcomes["serial"].keys() == outcomes[launcher].keys()
     for name, rows in outcomes["serial"].items():
         assert outcomes[launcher][name] == rows, name
+
+
+def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(tmp_path, monkeypatch):
+    conditions = [
+        {
+            "name": "plain",
+            "config": SMOKE,
+            "overrides": ["agent.pavlovian.weight=0.0", "train.save_buffer=true"],
+        },
+        {"name": "biased", "config": SMOKE, "overrides": ["train.save_buffer=true"]},
+        {
+            "name": "dyna",
+            "config": SMOKE,
+            "overrides": ["agent.model.enabled=true", "agent.dyna.enabled=true"],
+        },
+    ]
+    whole_settings, whole_specs = load_study(
+        write_study(tmp_path / "whole", lockstep_slots=2, workers=1, seeds=[0, 1], conditions=conditions)
+    )
+    run_specs(whole_settings, whole_specs, figures=False, log=lambda _: None)
+    settings, specs = load_study(
+        write_study(tmp_path / "killed", lockstep_slots=2, workers=1, seeds=[0, 1], conditions=conditions)
+    )
+    jobs = runner_module.plan_jobs(
+        settings, specs, {s.name: Path(settings.out_dir) / "runs" / s.name for s in specs}
+    )
+    # The four deep runs without a model share one shard; the Dyna runs train alone.
+    assert sorted(len(job.specs) for job in jobs) == [1, 1, 4]
+    real_save = LockstepTrainer.save_shard
+    saves = []
+
+    def killed_after_a_run_finished(self):
+        path = real_save(self)
+        saves.append(path)
+        if len(saves) == 2:  # after the checkpoint that knows the first run finished
+            raise KeyboardInterrupt
+        return path
+
+    monkeypatch.setattr(LockstepTrainer, "save_shard", killed_after_a_run_finished)
+    with pytest.raises(KeyboardInterrupt):
+        run_specs(settings, specs, figures=False, log=lambda _: None)
+    monkeypatch.setattr(LockstepTrainer, "save_shard", real_save)
+    out = Path(settings.out_dir)
+    in_shard = [s for s in specs if s.condition != "dyna"]
+    assert not any((out / "runs" / s.name / "wall_clock.json").exists() for s in in_shard)
+    assert (out / "runs" / in_shard[0].name / "checkpoints" / "last.pt").exists()
+    log = []
+    run_specs(settings, specs, figures=False, log=log.append)
+    assert all(run_status(s, out / "runs" / s.name) == "done" for s in specs)
+    for spec in specs:
+        with (out / "runs" / spec.name / "metrics.csv").open() as a:
+            with (Path(whole_settings.out_dir) / "runs" / spec.name / "metrics.csv").open() as b:
+                assert list(csv.DictReader(a)) == list(csv.DictReader(b)), spec.name
+    # A third pass finds everything finished.
+    log = []
+    run_specs(settings, specs, figures=False, log=log.append)
+    assert sum("skipped" in line for line in log) == len(specs)

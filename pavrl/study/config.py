@@ -72,6 +72,16 @@ class StudySettings:
     ray_address: str = ""
     #: Retries of a Ray task whose worker was lost (each run resumes from its checkpoint).
     ray_retries: int = 2
+    #: Train the runs that lockstep supports (the deep agent without a transition model;
+    #: pavrl.training.lockstep) several at once in one process: a run's result is the same
+    #: as alone, at a fraction of the overhead. False: every run is a job of its own.
+    lockstep: bool = True
+    #: Runs trained at once in one lockstep shard (K, its slots).
+    lockstep_slots: int = 16
+    #: Runs per lockstep shard (one launcher job each; a finished run frees its slot for the
+    #: next). 0: the compatible runs split evenly into ``workers`` shards, whatever the
+    #: launcher, so that every launcher trains the same shards (and gets the same results).
+    shard_runs: int = 0
     #: Episodes of the moving mean in the learning-rate figure.
     smoothing_window: int = 10
     #: Bootstrap resamples of the confidence intervals in the summary.
@@ -133,6 +143,8 @@ def load_study(path: str | Path) -> tuple[StudySettings, list[RunSpec]]:
         ("smoothing_window", 1),
         ("threads", 0),
         ("workers", 1),
+        ("lockstep_slots", 1),
+        ("shard_runs", 0),
     ):
         if getattr(settings, key) < low:
             raise ConfigError(f"{path}: study.{key} = {getattr(settings, key)} must be >= {low}")

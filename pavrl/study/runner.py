@@ -6,12 +6,19 @@ once it has finished. A killed study resumes where it stopped: finished runs are
 a run with a checkpoint but no ``wall_clock.json`` continues from its last checkpoint, and
 the rest start fresh. A run folder made with a different config than the study now asks
 for is an error (nothing is overwritten).
+
+The runs that lockstep supports (``study.lockstep``, the default) train K at a time in
+lockstep shards (:mod:`pavrl.training.lockstep`), each shard one launcher job with its
+folder ``<out_dir>/shards/<name>/`` (the runs it holds and its checkpoint): a lost worker
+costs one shard, which resumes from its checkpoint; a finished shard is skipped.
 """
 
 from __future__ import annotations
 
 import json
+import math
 import time
+from dataclasses import dataclass
 from pathlib import Path
 
 import yaml
@@ -21,6 +28,7 @@ from pavrl.study.config import RunSpec, StudySettings, load_study
 from pavrl.study.executors import make_executor
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, to_dict
+from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signature, lockstep_unsupported
 from pavrl.training.trainer import Trainer, make_trainer
 
 #: Config keys that may differ from a run folder's: they do not change the training (threads,
@@ -88,10 +96,110 @@ def train_run(spec: RunSpec, run_dir: Path) -> float:
     return seconds
 
 
-def _train_job(job: tuple[int, RunSpec, Path]) -> float:
-    """One executor job: train one run (module level, so worker processes can import it)."""
-    _, spec, run_dir = job
-    return train_run(spec, run_dir)
+def train_shard(runs: list[LockstepRun], shard_dir: Path) -> float:
+    """Train (or continue, from its checkpoint) one lockstep shard; return its wall-clock seconds."""
+    started = time.perf_counter()
+    settings = json.loads((shard_dir / "shard.json").read_text())
+    if (shard_dir / "shard.pt").exists():
+        trainer = LockstepTrainer.resume(runs, shard_dir)
+    else:
+        trainer = LockstepTrainer(runs, slots=settings["slots"], shard_dir=shard_dir)
+    trainer.train()
+    return time.perf_counter() - started
+
+
+@dataclass
+class StudyJob:
+    """One launcher job: a single run (``shard_dir`` None) or a lockstep shard of runs."""
+
+    indices: list[int]
+    specs: list[RunSpec]
+    run_dirs: list[Path]
+    shard_dir: Path | None = None
+
+    @property
+    def label(self) -> str:
+        if self.shard_dir is None:
+            return self.specs[0].name
+        return f"shard {self.shard_dir.name} ({len(self.specs)} runs: {self.specs[0].name} ..)"
+
+
+def _train_job(job: StudyJob) -> float:
+    """One executor job (module level, so worker processes can import it)."""
+    if job.shard_dir is None:
+        return train_run(job.specs[0], job.run_dirs[0])
+    runs = [LockstepRun(spec.config, run_dir) for spec, run_dir in zip(job.specs, job.run_dirs, strict=True)]
+    return train_shard(runs, job.shard_dir)
+
+
+def _trained_in_lockstep(run_dir: Path) -> bool:
+    try:
+        return "lockstep" in load_checkpoint(run_dir)
+    except CheckpointError:
+        return False
+
+
+def plan_jobs(
+    settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str, Path], log=print
+) -> list[StudyJob]:
+    """The launcher's jobs: lockstep shards of the compatible runs, single runs for the rest.
+
+    Shards are cut from the whole grid in its order (finished runs included), so a rerun
+    finds the same shards: a finished shard is skipped, a killed one resumes from its
+    checkpoint. A run partly trained alone (an earlier study without lockstep) continues
+    alone."""
+    out = Path(settings.out_dir)
+    singles: list[int] = []
+    groups: dict[tuple, list[int]] = {}
+    for k, spec in enumerate(specs):
+        run_dir = run_dirs[spec.name]
+        status = run_status(spec, run_dir)
+        alone_before = status == "partial" and not _trained_in_lockstep(run_dir)
+        if settings.lockstep and lockstep_unsupported(spec.config) is None and not alone_before:
+            groups.setdefault(lockstep_signature(spec.config), []).append(k)
+        elif status == "done":
+            log(f"[{k + 1}/{len(specs)}] {spec.name}: finished before, skipped")
+        else:
+            singles.append(k)
+    jobs = [StudyJob([k], [specs[k]], [run_dirs[specs[k].name]]) for k in singles]
+    for group, members in enumerate(groups.values()):
+        size = settings.shard_runs or math.ceil(len(members) / settings.workers)
+        for start in range(0, len(members), size):
+            chunk = members[start : start + size]
+            shard_dir = out / "shards" / f"group{group}_{start // size:03d}"
+            todo = [k for k in chunk if run_status(specs[k], run_dirs[specs[k].name]) != "done"]
+            for k in chunk:
+                if k not in todo:
+                    log(f"[{k + 1}/{len(specs)}] {specs[k].name}: finished before, skipped")
+            if (shard_dir / "shard.json").exists():  # the shard started before: the same runs
+                saved = json.loads((shard_dir / "shard.json").read_text())
+                names = [specs[k].name for k in chunk]
+                if not set(saved["runs"]) <= set(names):
+                    raise ConfigError(
+                        f"{shard_dir} was started for runs {saved['runs']}, not a part of {names}; "
+                        "the study's grid changed: move the folder away (nothing was overwritten)"
+                    )
+                todo = [k for k in chunk if specs[k].name in saved["runs"]]
+                if all(run_status(specs[k], run_dirs[specs[k].name]) == "done" for k in todo):
+                    continue
+            elif todo:
+                for k in todo:
+                    if run_status(specs[k], run_dirs[specs[k].name]) == "partial":
+                        raise ConfigError(
+                            f"{run_dirs[specs[k].name]} was trained in lockstep, but its shard's "
+                            f"checkpoint ({shard_dir}) is gone: move the run folder away to retrain it"
+                        )
+                shard_dir.mkdir(parents=True, exist_ok=True)
+                slots = min(settings.lockstep_slots, len(todo))
+                names = [specs[k].name for k in todo]
+                (shard_dir / "shard.json").write_text(json.dumps({"runs": names, "slots": slots}, indent=1))
+            if todo:
+                jobs.append(
+                    StudyJob(
+                        todo, [specs[k] for k in todo], [run_dirs[specs[k].name] for k in todo], shard_dir
+                    )
+                )
+    return jobs
 
 
 def run_study(path: str | Path, figures: bool = True, log=print) -> dict:
@@ -108,15 +216,10 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
         _check_same_config(spec, run_dirs[spec.name])
     out.mkdir(parents=True, exist_ok=True)
     (out / "study.yaml").write_text(yaml.safe_dump({"study": to_dict(settings)}, sort_keys=False))
-    jobs = []
-    for k, spec in enumerate(specs):
-        if run_status(spec, run_dirs[spec.name]) == "done":
-            log(f"[{k + 1}/{len(specs)}] {spec.name}: finished before, skipped")
-        else:
-            jobs.append((k, spec, run_dirs[spec.name]))
+    jobs = plan_jobs(settings, specs, run_dirs, log)
     executor = make_executor(settings.launcher, settings.workers, settings.ray_address, settings.ray_retries)
-    for (k, spec, _), seconds in executor.run(_train_job, jobs):
-        log(f"[{k + 1}/{len(specs)}] {spec.name}: {seconds:.0f} s")
+    for job, seconds in executor.run(_train_job, jobs):
+        log(f"[{job.indices[0] + 1}/{len(specs)}] {job.label}: {seconds:.0f} s")
     summary = aggregate(settings, specs, run_dirs)
     if figures:
         from pavrl.plots import study_figures

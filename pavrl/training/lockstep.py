@@ -26,6 +26,7 @@ Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
 
 from __future__ import annotations
 
+import json
 import math
 import sys
 import time
@@ -42,7 +43,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
-from pavrl.training.checkpoint import CheckpointManager
+from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
 from pavrl.training.config import Config, ConfigError, save_config, to_dict
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.trainer import (
@@ -296,6 +297,9 @@ class LockstepTrainer:
         self.loss_sums = {"instrumental": zeros(), "pavlovian": zeros(), "count": zeros()}
         self._episode = episode_accumulators(k * e, self.device)
         self.observation: TensorDict | None = None
+        # Wall-clock of each run: before this session (resumed) and in total once finished.
+        self.resumed_seconds = [0.0] * len(runs)
+        self.finished_seconds: list[float | None] = [None] * len(runs)
 
     def fresh_agent(self, config: Config) -> PavlovianAgent:
         """A run's initial networks (seeded by its train.seed), without optimizer."""
@@ -348,12 +352,126 @@ class LockstepTrainer:
         if self.observation is not None:
             self.observation[rows] = self.engine.reset_rows(rows)
 
-    def _finish(self, slot: int) -> None:
+    def _finish(self, slot: int) -> int:
+        """Close the run in ``slot`` and start the next one there; return the run's index."""
         state = self.slots[slot]
         state.logger.close()
-        if self.on_finish is not None:
-            self.on_finish(state.run, time.perf_counter() - state.started)
+        index = self.runs.index(state.run)
+        self.finished_seconds[index] = self.resumed_seconds[index] + time.perf_counter() - state.started
         self._assign(slot)
+        return index
+
+    def _mark_finished(self, indices: list[int]) -> None:
+        """``wall_clock.json`` (what a study reads as "done") of finished runs, once the shard's
+        checkpoint knows them finished."""
+        for index in indices:
+            run = self.runs[index]
+            seconds = self.finished_seconds[index]
+            (run.run_dir / "wall_clock.json").write_text(
+                json.dumps(
+                    {"seconds": seconds, "lockstep_slots": self.num_slots, "shard": str(self.shard_dir)}
+                )
+            )
+            if self.on_finish is not None:
+                self.on_finish(run, seconds)
+
+    # ------------------------------------------------------------------ the shard's checkpoint
+    def save_shard(self) -> Path:
+        """Write everything the shard needs to continue exactly (the replay when
+        train.save_buffer) to ``<shard_dir>/shard.pt``."""
+        slot_runs = [self.runs.index(s.run) if s is not None else -1 for s in self.slots]
+        now = time.perf_counter()
+        payload = {
+            "config": to_dict(self.config),
+            "observation_shapes": self.observation_shapes,
+            "agent": self.stacked.state_dict(),
+            "shard": {
+                "runs": [str(run.run_dir) for run in self.runs],
+                "slot_runs": slot_runs,
+                "next_run": self.next_run,
+                "finished_seconds": [-1.0 if s is None else s for s in self.finished_seconds],
+                "elapsed_seconds": [
+                    -1.0 if s is None else self.resumed_seconds[self.runs.index(s.run)] + now - s.started
+                    for s in self.slots
+                ],
+                "best_scores": [
+                    -math.inf if s is None or s.checkpoints.best_score is None else s.checkpoints.best_score
+                    for s in self.slots
+                ],
+            },
+            "slots": {
+                "pavlovian_weight": self.pavlovian_weight,
+                "slot_steps": self.slot_steps,
+                "episodes": self.episodes,
+                "cue_learning_episodes": self.cue_learning_episodes,
+                "update_credit": self.update_credit,
+                "live": self.live,
+                "loss_sums": dict(self.loss_sums),
+                "episode": dict(self._episode),
+            },
+            "cues": self.cues.state_dict(),
+            "engine": self.engine.state_dict(),
+            "streams": {
+                "actions": self.action_streams.state_dict(),
+                "replay": self.replay_streams.state_dict(),
+            },
+            "collector": {"observation": self.observation.to_dict(), "window": self.window.state_dict()},
+        }
+        if self.config.train.save_buffer:
+            payload["replay"] = self.replay.state_dict()
+        return save_checkpoint(payload, self.shard_dir / "shard.pt")
+
+    @classmethod
+    def resume(cls, runs: list[LockstepRun], shard_dir: str | Path, **kwargs) -> LockstepTrainer:
+        """The shard of ``runs`` continued from ``<shard_dir>/shard.pt`` (the same runs, in
+        the same order, as when it started)."""
+        shard_dir = Path(shard_dir)
+        state = load_checkpoint(shard_dir / "shard.pt")
+        saved = state["shard"]
+        if saved["runs"] != [str(run.run_dir) for run in runs]:
+            wanted = [str(run.run_dir) for run in runs]
+            raise CheckpointError(
+                f"{shard_dir}: the shard was started with runs {saved['runs']}, not {wanted}"
+            )
+        trainer = cls(runs, slots=len(saved["slot_runs"]), shard_dir=shard_dir, **kwargs)
+        trainer.stacked.load_state_dict(state["agent"])
+        for key, value in state["slots"].items():
+            target = getattr(trainer, key if key not in ("episode",) else "_episode")
+            if isinstance(target, dict):
+                for name, tensor in value.items():
+                    target[name].copy_(tensor)
+            else:
+                target.copy_(value)
+        trainer.cues.load_state_dict(state["cues"])
+        trainer.engine.load_state_dict(state["engine"])
+        trainer.action_streams.load_state_dict(state["streams"]["actions"])
+        trainer.replay_streams.load_state_dict(state["streams"]["replay"])
+        observation = state["collector"]["observation"]
+        trainer.observation = TensorDict(observation, batch_size=[trainer.engine.num_envs]).to(trainer.device)
+        trainer.window.load_state_dict(state["collector"]["window"])
+        if "replay" in state:
+            trainer.replay.load_state_dict(state["replay"])
+        trainer.next_run = int(saved["next_run"])
+        trainer.finished_seconds = [None if s < 0 else s for s in saved["finished_seconds"]]
+        # Runs the checkpoint knows finished but the kill left unmarked.
+        trainer._mark_finished(
+            [
+                i
+                for i, s in enumerate(trainer.finished_seconds)
+                if s is not None and not (runs[i].run_dir / "wall_clock.json").exists()
+            ]
+        )
+        for slot, index in enumerate(saved["slot_runs"]):
+            if index < 0:
+                continue
+            trainer.resumed_seconds[index] = saved["elapsed_seconds"][slot]
+            run_state = _SlotRun(trainer, slot, runs[index])
+            best = saved["best_scores"][slot]
+            run_state.checkpoints.best_score = None if best == -math.inf else best
+            run_state.logger = MetricsLogger(run_state.run_dir, resume_rows=run_state.episodes)
+            run_state.clock = LoopClock(run_state, progress=False)
+            trainer.slots[slot] = run_state
+        return trainer
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> list[Path]:
@@ -363,10 +481,12 @@ class LockstepTrainer:
         exploration = cfg.agent.exploration
         n_step = cfg.agent.dqn.n_step
         step_limits = any(run.config.train.max_env_steps for run in self.runs)
-        for slot in range(k):
-            self._assign(slot)
-        self.observation = self.engine.reset()["observation"]
-        started = last_print = time.perf_counter()
+        if self.observation is None:  # a fresh shard (a resumed one has its slots filled)
+            for slot in range(k):
+                self._assign(slot)
+            self.observation = self.engine.reset()["observation"]
+            self.save_shard()  # from now on a killed shard resumes
+        started = last_print = last_save = time.perf_counter()
         steps_done = 0
         while bool(self.live.any()):
             # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
@@ -425,12 +545,19 @@ class LockstepTrainer:
             # 7. Checkpoints and evaluations per run; finished runs hand their slot on.
             if step_limits:
                 ended |= {s for s, state in enumerate(self.slots) if state is not None}
+            finished = []
             for slot in sorted(ended):
                 state = self.slots[slot]
                 state.clock.tick(state.logger, float(tau[slot]))
                 if state.finished:
-                    self._finish(slot)
+                    finished.append(self._finish(slot))
+            # 8. The shard's own checkpoint: whenever a run finished (before the run is marked
+            # finished, so that a kill in between never loses it), and every so often.
             now = time.perf_counter()
+            if finished or now - last_save >= self.checkpoint_seconds:
+                self.save_shard()
+                last_save = now
+            self._mark_finished(finished)
             progress = cfg.train.progress_seconds
             if progress and now - last_print >= progress:
                 done = sum(1 for r in self.runs if (r.run_dir / "wall_clock.json").exists())

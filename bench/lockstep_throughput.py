@@ -1,0 +1,100 @@
+"""Many runs in one process: run-steps/s of K runs in lockstep against the same runs one at a time.
+
+Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--baseline-runs 3]
+
+Every run is the paper's condition (ii) (configs/paper_pavlovian.yaml: paper map, 16 envs x
+4 agents, w_P = 0.5 with the successor evaluation, learned cue values), with a smaller
+replay (train.buffer_size, default 2000 team transitions, so that 240 runs' buffers fit in
+memory) and no greedy evaluations; each run trains for ``--steps`` batched env steps
+(updates from step 100 on, 0.5 per step). A run-step is one batched env step of one run
+(16 env steps), with its share of acting, stepping, replay, cue learning and updates.
+
+The baseline is the same runs, one at a time: the ordinary trainer (``Trainer``, the code
+behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-runs`` seeds
+(their rate does not depend on how many). Both are measured in the same invocation.
+"""
+
+from __future__ import annotations
+
+import argparse
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+import torch
+
+from pavrl.training.config import load_config
+from pavrl.training.lockstep import LockstepRun, LockstepTrainer
+from pavrl.training.trainer import Trainer
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def config(seed: int, folder: Path, steps: int, buffer: int):
+    return load_config(
+        ROOT / "configs" / "paper_pavlovian.yaml",
+        [
+            f"train.seed={seed}",
+            f"train.name=seed{seed}",
+            f"train.runs_dir={folder}",
+            "train.progress_seconds=0",
+            "train.eval_episodes=0",
+            "train.episodes=1000000",
+            "train.checkpoint_every=1000000",
+            "train.learning_starts=100",
+            f"train.buffer_size={buffer}",
+            f"train.max_env_steps={steps}",
+        ],
+    )
+
+
+def one_at_a_time(runs: int, steps: int, buffer: int, lockstep: bool) -> float:
+    """Run-steps/s of ``runs`` runs trained one after the other."""
+    with tempfile.TemporaryDirectory() as folder:
+        start = time.perf_counter()
+        for seed in range(runs):
+            cfg = config(seed, Path(folder), steps, buffer)
+            if lockstep:
+                LockstepTrainer([LockstepRun(cfg, Path(folder) / f"seed{seed}")]).train()
+            else:
+                Trainer(cfg).train()
+        return runs * steps / (time.perf_counter() - start)
+
+
+def in_lockstep(slots: int, steps: int, buffer: int) -> float:
+    with tempfile.TemporaryDirectory() as folder:
+        root = Path(folder)
+        runs = [LockstepRun(config(s, root, steps, buffer), root / f"seed{s}") for s in range(slots)]
+        start = time.perf_counter()
+        LockstepTrainer(runs, slots=slots).train()
+        return slots * steps / (time.perf_counter() - start)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--slots", type=int, nargs="+", default=[16, 64, 240])
+    parser.add_argument("--steps", type=int, default=600, help="batched env steps per run")
+    parser.add_argument("--baseline-runs", type=int, default=3)
+    parser.add_argument("--buffer", type=int, default=2000, help="replay capacity per run")
+    parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    args = parser.parse_args()
+    if args.threads:
+        torch.set_num_threads(args.threads)
+    threads = torch.get_num_threads()
+    print(f"torch threads {threads}, {args.steps} batched steps per run, buffer {args.buffer}")
+    plain = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=False)
+    single = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=True)
+    print(f"one at a time, Trainer:            {plain:8.1f} run-steps/s")
+    print(f"one at a time, lockstep 1 slot:    {single:8.1f} run-steps/s ({single / plain:.2f}x)")
+    for slots in args.slots:
+        rate = in_lockstep(slots, args.steps, args.buffer)
+        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+        print(
+            f"lockstep K = {slots:4d}:                {rate:8.1f} run-steps/s "
+            f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
+        )
+
+
+if __name__ == "__main__":
+    main()
