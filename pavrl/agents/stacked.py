@@ -17,6 +17,7 @@ from tensordict import TensorDict
 from torch.func import vmap
 
 from pavrl.agents.agent import PavlovianAgent
+from pavrl.models.run_conv import use_per_run_convolutions
 
 
 def stack_networks(modules: list[torch.nn.Module]) -> TensorDict:
@@ -108,8 +109,13 @@ class StackedAgents:
     is per run (:attr:`pavlovian_weight`).
     """
 
-    def __init__(self, template: PavlovianAgent, agents: list[PavlovianAgent]) -> None:
+    def __init__(
+        self, template: PavlovianAgent, agents: list[PavlovianAgent], chunk_size: int | None = None
+    ) -> None:
+        # The template computes the convolutions one run at a time (see run_conv).
         self.template = template
+        use_per_run_convolutions(template)
+        self.chunk_size = chunk_size
         config = template.config
         self.params = stack_networks([a.network for a in agents])
         self.params.apply_(lambda p: p.requires_grad_())
@@ -165,8 +171,10 @@ class StackedAgents:
         for observations [K, E] and successor observations [K, E, 5, A]."""
         params = self.params.detach()
         if successors is None:
-            return vmap(self._q_values)(params, observation["patch"], observation["vector"]), None
-        return vmap(self._act_values)(
+            return vmap(self._q_values, chunk_size=self.chunk_size)(
+                params, observation["patch"], observation["vector"]
+            ), None
+        return vmap(self._act_values, chunk_size=self.chunk_size)(
             params, observation["patch"], observation["vector"], successors["patch"], successors["vector"]
         )
 
@@ -182,7 +190,9 @@ class StackedAgents:
     ) -> dict[str, torch.Tensor]:
         """One gradient step of the runs in bool mask ``active`` [K] on their batches [K, B]
         (cue values [K, 3]), then their target-network updates. Returns per-run losses [K]."""
-        instrumental, pavlovian = vmap(self._losses)(self.params, self.target, batch, cue_values)
+        instrumental, pavlovian = vmap(self._losses, chunk_size=self.chunk_size)(
+            self.params, self.target, batch, cue_values
+        )
         total = instrumental + pavlovian
         bad = active & ~torch.isfinite(total)
         if bool(bad.any()):

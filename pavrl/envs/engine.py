@@ -84,7 +84,9 @@ class BatchedLocalization:
     """``num_envs`` copies of the UAV localization task, stepped together.
 
     Args:
-        grid_map: a GridMap, or a map name or path for :func:`load_map`.
+        grid_map: a GridMap, or a map name or path for :func:`load_map`; or a list of them
+            (all of one size and agent count): then every env draws one of the maps at each
+            reset, so that each episode may be on another map (training on a distribution).
         num_envs: number of envs stepped at once.
         device: torch device of every tensor (``"cpu"``, ``"cuda"``, ...).
         seed: seed of the engine's random stream (GPS-denied position noise).
@@ -101,7 +103,7 @@ class BatchedLocalization:
 
     def __init__(
         self,
-        grid_map: GridMap | str,
+        grid_map: GridMap | str | list[GridMap | str],
         num_envs: int = 1,
         device: str | torch.device = "cpu",
         seed: int | None = 0,
@@ -111,7 +113,22 @@ class BatchedLocalization:
     ) -> None:
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
-        self.map = grid_map if isinstance(grid_map, GridMap) else load_map(grid_map)
+        sources = list(grid_map) if isinstance(grid_map, (list, tuple)) else [grid_map]
+        if not sources:
+            raise ValueError("grid_map: the list of maps is empty")
+        self.maps = [m if isinstance(m, GridMap) else load_map(m) for m in sources]
+        self.map = self.maps[0]
+        for other in self.maps[1:]:
+            if (other.width, other.height, other.num_agents) != (
+                self.map.width,
+                self.map.height,
+                self.map.num_agents,
+            ):
+                raise ValueError(
+                    f"maps of one engine must share size and agent count: {self.map.name} is "
+                    f"{self.map.width}x{self.map.height} with {self.map.num_agents} agents, {other.name} is "
+                    f"{other.width}x{other.height} with {other.num_agents}"
+                )
         self.config = config or LocalizationConfig()
         self.device = torch.device(device)
         self.num_envs = int(num_envs)
@@ -135,69 +152,88 @@ class BatchedLocalization:
         self._features = torch.zeros(*shape, 9, device=self.device)
         self._contribution = torch.zeros(shape, device=self.device)
         self.battery = torch.ones(shape, device=self.device)  # level, 1 full .. 0 empty
+        self.env_map = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         # State only: drawing no noise here makes (seed, reset) reproduce what
         # constructing with that seed and resetting gives.
         self._reset_state(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
 
     # ------------------------------------------------------------------ static tables
     def _build_static_tables(self) -> None:
+        # With several maps, a cell index is global: map * cells_per_map + y * width + x, and
+        # every per-cell table is the maps' tables one after another.
         m, cfg, dev = self.map, self.config, self.device
         num_cells = m.height * m.width
-        tables = cell_tables(m, cfg.radio)
+        self.cells_per_map = num_cells
         ys, xs = np.mgrid[0 : m.height, 0 : m.width]
-        features = np.stack(
-            [
-                tables.snr_db / cfg.snr_norm_db,
-                m.los,
-                ~m.gps_denied,
-                m.gates,
-                m.gps_denied,
-                tables.snr_db,
-                np.sqrt(tables.position_var_m2),
-                xs,
-                ys,
-            ],
-            axis=-1,
-        ).reshape(num_cells, 9)
-        self._cell_features = torch.from_numpy(features).float().to(dev)
+        features, fisher, successor, blocked = [], [], [], []
+        for index, each in enumerate(self.maps):
+            tables = cell_tables(each, cfg.radio)
+            features.append(
+                np.stack(
+                    [
+                        tables.snr_db / cfg.snr_norm_db,
+                        each.los,
+                        ~each.gps_denied,
+                        each.gates,
+                        each.gps_denied,
+                        tables.snr_db,
+                        np.sqrt(tables.position_var_m2),
+                        xs,
+                        ys,
+                    ],
+                    axis=-1,
+                ).reshape(num_cells, 9)
+            )
+            fisher.append(tables.fisher.reshape(-1, 3))
+            # Successor of every (cell, action), the cell itself where the move is blocked by
+            # an obstacle or the map edge; and whether it was blocked.
+            moves = np.empty((num_cells, NUM_ACTIONS), dtype=np.int64)
+            stuck = np.zeros((num_cells, NUM_ACTIONS), dtype=bool)
+            for a, (dx, dy) in enumerate(ACTION_DELTAS):
+                nx, ny = xs + dx, ys + dy
+                ok = (nx >= 0) & (nx < m.width) & (ny >= 0) & (ny < m.height)
+                ok &= ~each.obstacles[ny.clip(0, m.height - 1), nx.clip(0, m.width - 1)]
+                moves[:, a] = np.where(ok, ny * m.width + nx, ys * m.width + xs).ravel()
+                stuck[:, a] = ~ok.ravel()
+            successor.append(moves + index * num_cells)
+            blocked.append(stuck)
+        self._cell_features = torch.from_numpy(np.concatenate(features)).float().to(dev)
         # Components first, (J_xx, J_xy, J_yy) x cells, so sums over agents are contiguous.
-        self._fisher = torch.from_numpy(tables.fisher.reshape(-1, 3).T.copy()).to(dev)
-        # Successor of every (cell, action), the cell itself where the move is blocked by
-        # an obstacle or the map edge; and whether it was blocked.
-        successor = np.empty((num_cells, NUM_ACTIONS), dtype=np.int64)
-        blocked = np.zeros((num_cells, NUM_ACTIONS), dtype=bool)
-        for a, (dx, dy) in enumerate(ACTION_DELTAS):
-            nx, ny = xs + dx, ys + dy
-            ok = (nx >= 0) & (nx < m.width) & (ny >= 0) & (ny < m.height)
-            ok &= ~m.obstacles[ny.clip(0, m.height - 1), nx.clip(0, m.width - 1)]
-            successor[:, a] = np.where(ok, ny * m.width + nx, ys * m.width + xs).ravel()
-            blocked[:, a] = ~ok.ravel()
-        self._successor = torch.from_numpy(successor.ravel()).to(dev)
-        self._blocked = torch.from_numpy(blocked.ravel()).to(dev)
+        self._fisher = torch.from_numpy(np.concatenate(fisher).T.copy()).to(dev)
+        self._successor = torch.from_numpy(np.concatenate(successor).ravel()).to(dev)
+        self._blocked = torch.from_numpy(np.concatenate(blocked).ravel()).to(dev)
         # Patch source: the static channels (obstacle, GPS-denied, gate) and an all-zero
         # channel for the agents, each padded by the patch radius (off-map reads as
-        # obstacle) and stored top row first. A strided view then holds every possible
-        # patch, indexed by its top-left cell.
+        # obstacle) and stored top row first, the maps one below the other. A strided view
+        # then holds every possible patch, indexed by its top-left cell.
         r, p = self.patch_size // 2, self.patch_size
         hp, wp = m.height + 2 * r, m.width + 2 * r
-        source = torch.zeros(4, hp, wp, dtype=torch.uint8)
+        rows = hp * len(self.maps)
+        source = torch.zeros(4, rows, wp, dtype=torch.uint8)
         source[0] = 1
-        for channel, layer in enumerate((m.obstacles, m.gps_denied, m.gates)):
-            source[channel, r : r + m.height, r : r + m.width] = torch.from_numpy(layer[::-1].copy())
+        for index, each in enumerate(self.maps):
+            top = index * hp + r
+            for channel, layer in enumerate((each.obstacles, each.gps_denied, each.gates)):
+                source[channel, top : top + m.height, r : r + m.width] = torch.from_numpy(layer[::-1].copy())
         self._patch_view = source.to(dev).as_strided(
-            (hp * wp - (p - 1) * (wp + 1), 4, p, p), (1, hp * wp, wp, 1)
+            (rows * wp - (p - 1) * (wp + 1), 4, p, p), (1, rows * wp, wp, 1)
         )
-        cells = torch.arange(num_cells)
-        self._patch_top_left = ((m.height - 1 - cells // m.width) * wp + cells % m.width).to(dev)
+        cells = torch.arange(num_cells * len(self.maps))
+        local = cells % num_cells
+        block = cells // num_cells
+        self._patch_top_left = ((block * hp + m.height - 1 - local // m.width) * wp + local % m.width).to(dev)
         # Where it fits, copy every cell's patch into one contiguous table: gathering
         # contiguous rows is ~10x faster than gathering from the strided view.
-        table_bytes = num_cells * 4 * p * p
+        table_bytes = cells.numel() * 4 * p * p
         self._patch_table = (
             self._patch_view[self._patch_top_left].contiguous()
             if table_bytes <= PATCH_TABLE_MAX_BYTES
             else None
         )
-        self._start_cells = torch.tensor([y * m.width + x for x, y in m.starts], device=dev)
+        self._start_cells = torch.tensor(
+            [[i * num_cells + y * m.width + x for x, y in each.starts] for i, each in enumerate(self.maps)],
+            device=dev,
+        )  # [maps, A]
         self._cue_values = torch.tensor(
             [cfg.gate_cue_value, cfg.gps_denied_cue_value, cfg.nlos_cue_value], device=dev
         )
@@ -358,7 +394,8 @@ class BatchedLocalization:
     @property
     def positions(self) -> torch.Tensor:
         """True (x, y) of every agent, LongTensor [E, A, 2]."""
-        return torch.stack([self.cell % self.map.width, self.cell // self.map.width], dim=-1)
+        local = self.cell % self.cells_per_map
+        return torch.stack([local % self.map.width, local // self.map.width], dim=-1)
 
     def successor_observations(self) -> TensorDict:
         """What each agent would observe after each of its actions, the others staying.
@@ -416,6 +453,7 @@ class BatchedLocalization:
             "features": self._features,
             "contribution": self._contribution,
             "battery": self.battery,
+            "env_map": self.env_map,
             "generator": self.generator.get_state(),
             **({"noise_streams": self.noise_streams.state_dict()} if self.noise_streams else {}),
         }
@@ -426,6 +464,7 @@ class BatchedLocalization:
         self._features = state["features"].to(self.device)
         self._contribution = state["contribution"].to(self.device)
         self.battery = state["battery"].to(self.device)
+        self.env_map = state.get("env_map", torch.zeros_like(self.env_map)).to(self.device)
         self.generator.set_state(state["generator"])
         if self.noise_streams is not None:
             self.noise_streams.load_state_dict(state["noise_streams"])
@@ -437,8 +476,18 @@ class BatchedLocalization:
         return torch.index_select(table, 0, cell.reshape(-1)).view(*cell.shape, table.shape[-1])
 
     def _reset_state(self, env_mask: torch.Tensor) -> None:
+        if len(self.maps) > 1:
+            # Each env that restarts draws its next map (from its own stream where it has one).
+            rows = env_mask.nonzero().squeeze(-1)
+            if self.noise_streams is not None:
+                draw = (self.noise_streams.uniform((1,), rows)[:, 0] * len(self.maps)).long()
+            else:
+                draw = torch.randint(
+                    len(self.maps), (rows.numel(),), generator=self.generator, device=self.device
+                )
+            self.env_map = self.env_map.index_put((rows,), draw)
         self.battery = torch.where(env_mask[:, None], torch.ones_like(self.battery), self.battery)
-        self.cell = torch.where(env_mask[:, None], self._start_cells, self.cell)
+        self.cell = torch.where(env_mask[:, None], self._start_cells[self.env_map], self.cell)
         self.steps = torch.where(env_mask, torch.zeros_like(self.steps), self.steps)
         self._features = self._gather_rows(self._cell_features, self.cell)
         contribution = self._peb_and_contribution(self.cell)[1]

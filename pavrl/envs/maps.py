@@ -148,6 +148,27 @@ def map_from_spec(spec: str | os.PathLike) -> GridMap:
     return load_map(text)
 
 
+def expand_map_specs(specs: tuple[str, ...] | list[str]) -> list[str]:
+    """Map specs with seed ranges written out: ``"generated:WxH:A-B"`` is the generated maps
+    of seeds A..B (inclusive); any other spec stays as it is."""
+    expanded = []
+    for spec in specs:
+        text = str(spec)
+        parts = text.split(":")
+        if text.startswith("generated:") and len(parts) == 3 and "-" in parts[2]:
+            first, _, last = parts[2].partition("-")
+            try:
+                low, high = int(first), int(last)
+            except ValueError:
+                raise ValueError(f"map {text!r}: expected 'generated:WxH:FIRST-LAST'") from None
+            if high < low:
+                raise ValueError(f"map {text!r}: the seed range {low}-{high} is empty")
+            expanded.extend(f"generated:{parts[1]}:{seed}" for seed in range(low, high + 1))
+        else:
+            expanded.append(text)
+    return expanded
+
+
 def parse_map(text: str, source: str = "<string>", name: str = "custom") -> GridMap:
     """Parse the plain-text map format (see the module docstring) into a GridMap.
 

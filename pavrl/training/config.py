@@ -17,6 +17,7 @@ import yaml
 
 from pavrl.config import build_dataclass
 from pavrl.envs.config import LocalizationConfig
+from pavrl.envs.maps import expand_map_specs
 
 
 class ConfigError(ValueError):
@@ -29,6 +30,12 @@ class EnvConfig:
 
     #: Map name (configs/maps/NAME.txt), map file path, or "generated:WxH:SEED".
     map: str = "paper"
+    #: Train on a distribution of maps instead of env.map: map specs, where
+    #: "generated:WxH:FIRST-LAST" stands for the generated maps of seeds FIRST..LAST. Every
+    #: env draws one of them at each reset (a new map every episode); all must share one
+    #: size. env.map stays the map of the greedy evaluations (keep it out of this list to
+    #: measure generalization). Empty: train on env.map.
+    train_maps: tuple[str, ...] = ()
     #: Envs stepped together by the batched engine.
     num_envs: int = 16
     #: Options of the task (rewards, episode length, radio model...).
@@ -420,6 +427,16 @@ def validate(config: Config, where: str) -> Config:
             f"{where}: agent.kind = tabular plans with its own Dyna-Q tables (agent.tabular.planning_steps); "
             "agent.model, agent.dyna and agent.arbitration are for the deep agent"
         )
+    if config.env.train_maps:
+        try:
+            specs = expand_map_specs(config.env.train_maps)
+        except ValueError as error:
+            raise ConfigError(f"{where}: env.train_maps: {error}") from None
+        if config.agent.kind == "tabular":
+            raise ConfigError(
+                f"{where}: env.train_maps ({len(specs)} maps) needs the deep agent: the tabular agent's "
+                "tables are over one map's cells"
+            )
     if any(e < 1 for e in config.train.snapshot_episodes):
         raise ConfigError(
             f"{where}: train.snapshot_episodes = {list(config.train.snapshot_episodes)} must be >= 1"

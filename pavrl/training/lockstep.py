@@ -52,6 +52,7 @@ from pavrl.training.trainer import (
     checkpoint_evaluation,
     episode_accumulators,
     episode_row,
+    training_maps,
 )
 
 #: Options that may differ between the runs of one shard.
@@ -267,7 +268,11 @@ class LockstepTrainer:
         self.grid_map = map_from_spec(base.env.map)
         self.noise = CounterStreams(torch.zeros(k * e, dtype=torch.long, device=self.device))
         self.engine = BatchedLocalization(
-            self.grid_map, num_envs=k * e, device=self.device, config=base.env.task, noise_streams=self.noise
+            training_maps(base, self.grid_map),
+            num_envs=k * e,
+            device=self.device,
+            config=base.env.task,
+            noise_streams=self.noise,
         )
         self.observation_shapes = {
             "patch": [self.engine.num_agents, 4, self.engine.patch_size, self.engine.patch_size],

@@ -22,11 +22,18 @@ from pavrl.agents.cues import CueAssociation
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
-from pavrl.envs.maps import map_from_spec
+from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict, save_config, to_dict
 from pavrl.training.evaluate import evaluate_greedy
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
+
+
+def training_maps(config: Config, evaluation_map: GridMap) -> GridMap | list[GridMap]:
+    """The maps the training envs play: env.train_maps (one drawn per episode), else env.map."""
+    if not config.env.train_maps:
+        return evaluation_map
+    return [map_from_spec(spec) for spec in expand_map_specs(config.env.train_maps)]
 
 
 def make_replay(config: Config, device: torch.device) -> ReplayBuffer:
@@ -52,7 +59,7 @@ class Trainer:
         torch.manual_seed(train.seed)
         self.grid_map = map_from_spec(config.env.map)
         self.engine = BatchedLocalization(
-            self.grid_map,
+            training_maps(config, self.grid_map),
             num_envs=config.env.num_envs,
             device=self.device,
             seed=train.seed,
