@@ -324,3 +324,41 @@ def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery):
     assert many.batch_size == torch.Size([18])
     assert torch.equal(many["reward", "instrumental"][:1], one["reward", "instrumental"])
     assert torch.equal(many["observation", "patch"][:1], one["observation", "patch"])
+
+
+@pytest.mark.parametrize("patch_table", [True, False])
+def test_an_engine_of_several_maps_plays_each_as_its_own_engine(monkeypatch, patch_table):
+    from tensordict import TensorDict
+
+    from pavrl.envs.maps import expand_map_specs, map_from_spec
+
+    if not patch_table:  # the strided-view path of maps too big for a patch table
+        monkeypatch.setattr(engine_module, "PATCH_TABLE_MAX_BYTES", 0)
+    specs = expand_map_specs(["generated:20x16:0-2"])
+    assert specs == [f"generated:20x16:{seed}" for seed in range(3)]
+    maps = [map_from_spec(spec) for spec in specs]
+    together = BatchedLocalization(maps, num_envs=12, seed=0)
+    together.reset()
+    assert set(together.env_map.tolist()) == {0, 1, 2}
+    alone = [BatchedLocalization(m, num_envs=1, seed=0) for m in maps]
+    generator = torch.Generator().manual_seed(1)
+    for _ in range(30):  # every env's noise-free view and move equal its map's own engine's
+        actions = torch.randint(0, 5, (12, 4), generator=generator)
+        for e in range(12):
+            engine = alone[int(together.env_map[e])]
+            local = together.cell[e] % together.cells_per_map
+            assert together.positions[e].tolist() == [[int(c) % 20, int(c) // 20] for c in local]
+            mine = together.state()[e : e + 1]
+            theirs = TensorDict(
+                {"cell": local[None], "steps": mine["steps"], "battery": mine["battery"]}, batch_size=[1]
+            )
+            seen, expected = together.observe(mine), engine.observe(theirs)
+            assert torch.equal(seen["patch"], expected["patch"])
+            assert torch.allclose(seen["vector"], expected["vector"])
+            moved = together.simulate(mine, actions[e : e + 1])
+            reference = engine.simulate(theirs, actions[e : e + 1])
+            assert torch.equal(moved["state", "cell"] % together.cells_per_map, reference["state", "cell"])
+            assert torch.allclose(moved["reward", "instrumental"], reference["reward", "instrumental"])
+        together.step(actions)
+    with pytest.raises(ValueError, match="share size"):
+        BatchedLocalization([maps[0], map_from_spec("generated:24x16:0")])

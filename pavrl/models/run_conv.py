@@ -52,16 +52,15 @@ class PerRunConv2d(torch.autograd.Function):
 
     @staticmethod
     def vmap(info, in_dims, x, weight, bias, stride, padding):
-        def pick(tensor, dim, k):
-            return tensor if tensor is None or dim is None else tensor.select(dim, k)
+        def runs(tensor, dim):
+            # unbind, not select: its backward stacks the K gradients once, where K selects
+            # would each write a full-size zero gradient (O(K^2) memory traffic).
+            if tensor is None or dim is None:
+                return [tensor] * info.batch_size
+            return tensor.unbind(dim)
 
-        x_dim, w_dim, b_dim = in_dims[:3]
-        outputs = [
-            PerRunConv2d.apply(
-                pick(x, x_dim, k), pick(weight, w_dim, k), pick(bias, b_dim, k), stride, padding
-            )
-            for k in range(info.batch_size)
-        ]
+        slices = zip(*(runs(t, d) for t, d in zip((x, weight, bias), in_dims[:3], strict=True)), strict=True)
+        outputs = [PerRunConv2d.apply(x_k, w_k, b_k, stride, padding) for x_k, w_k, b_k in slices]
         return torch.stack(outputs), 0
 
 

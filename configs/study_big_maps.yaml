@@ -1,0 +1,24 @@
+# Deep against tabular on big generated maps, the same budget (300 episodes, episodes of at
+# most 16 x the side), one seed each (the CPU budget of one session):
+#   python train.py --config configs/study_big_maps.yaml
+# The deep agent: configs/big_128.yaml / big_256.yaml (instrumental Dueling Double DQN,
+# observations and networks independent of the map size). The tabular agent: the paper's
+# (configs/paper_tabular.yaml) on the same maps; at 1024 x 1024 its tables no longer fit
+# agent.tabular.max_table_bytes and the run is refused before any compute.
+study:
+  out_dir: results/big_maps
+  seeds: [0]
+  episodes: 300
+  eval_every: 25
+  eval_episodes: 4
+  conditions:
+    - name: deep_128
+      config: big_128.yaml
+    - name: tabular_128
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048]
+    - name: deep_256
+      config: big_256.yaml
+    - name: tabular_256
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:256x256:0, env.task.max_steps=4096]
