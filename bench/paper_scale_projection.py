@@ -67,9 +67,8 @@ def main() -> None:
     print(f"total: {total / 3600:.1f} CPU-hours of this machine's 1-thread runs")
     for workers in args.workers:
         wall = max(total / workers, longest)
-        print(
-            f"  on {workers:4d} workers: >= {wall / 3600:7.2f} h ({math.ceil(4 * args.seeds / workers)} jobs each)"
-        )
+        jobs = math.ceil(4 * args.seeds / workers)
+        print(f"  on {workers:4d} workers: >= {wall / 3600:7.2f} h ({jobs} runs each)")
 
 
 if __name__ == "__main__":

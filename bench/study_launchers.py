@@ -4,10 +4,12 @@ Usage: python bench/study_launchers.py [--runs 4] [--episodes 40] [--workers 2]
                                       [--launchers serial processes ray]
 
 Trains the same study (paper_instrumental on the paper map, ``--runs`` seeds, 1 torch
-thread per run) once per launcher into temporary folders and prints each wall-clock and
+thread per job) once per launcher into temporary folders and prints each wall-clock and
 its ratio to the serial one (the target for 2 workers on this 2-core machine: at most 0.6x
 the serial time). Ray is started locally with ``--workers`` CPUs before its timing starts.
-The launchers' results are equal (tests/test_study.py), so only time differs.
+With ``--lockstep`` (the study default) the runs form ``--workers`` lockstep shards, one
+job each; ``--no-lockstep`` makes every run a job. The launchers' results are equal
+(tests/test_study.py), so only time differs.
 """
 
 from __future__ import annotations
@@ -35,6 +37,7 @@ def timed(launcher: str, folder: Path, args: argparse.Namespace) -> float:
         "threads": 1,
         "launcher": launcher,
         "workers": args.workers,
+        "lockstep": args.lockstep,
         "conditions": [{"name": "instrumental", "config": str(ROOT / "configs" / "paper_instrumental.yaml")}],
     }
     path = folder / f"{launcher}.yaml"
@@ -53,6 +56,12 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=40)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--launchers", nargs="+", default=["serial", "processes"])
+    parser.add_argument(
+        "--lockstep",
+        action=argparse.BooleanOptionalAction,
+        default=True,
+        help="study.lockstep: the runs as --workers lockstep shards (default), or one job per run",
+    )
     args = parser.parse_args()
     if "ray" in args.launchers:
         import ray

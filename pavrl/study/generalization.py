@@ -133,7 +133,7 @@ def main(argv: list[str] | None = None) -> int:
         for run in args.runs:
             if not (run / "checkpoints" / args.checkpoint).is_file():
                 raise CheckpointError(f"{run}: no checkpoints/{args.checkpoint}")
-    except (ValueError, CheckpointError) as error:
+    except (OSError, ValueError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     started = time.perf_counter()

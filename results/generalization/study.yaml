@@ -1,0 +1,28 @@
+study:
+  out_dir: results/generalization
+  seeds:
+  - 0
+  - 1
+  - 2
+  conditions:
+  - name: pavlovian
+    config: generalize_24.yaml
+    overrides: []
+  - name: instrumental
+    config: generalize_24.yaml
+    overrides:
+    - agent.pavlovian.weight=0.0
+  episodes: null
+  eval_every: 50
+  eval_episodes: 4
+  competent_success: 0.9
+  threads: 1
+  launcher: serial
+  workers: 1
+  ray_address: ''
+  ray_retries: 2
+  lockstep: true
+  lockstep_slots: 16
+  shard_runs: 0
+  smoothing_window: 10
+  bootstrap_resamples: 2000
