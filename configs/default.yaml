@@ -5,6 +5,11 @@
 env:
   # Map name (configs/maps/NAME.txt), map file path, or "generated:WxH:SEED".
   map: paper
+  # Train on a distribution of maps instead of env.map: map specs, where "generated:WxH:FIRST-LAST"
+  # stands for the generated maps of seeds FIRST..LAST. Every env draws one of them at each reset (a
+  # new map every episode); all must share one size. env.map stays the map of the greedy evaluations
+  # (keep it out of this list to measure generalization). Empty: train on env.map.
+  train_maps: []
   # Envs stepped together by the batched engine.
   num_envs: 16
   # Options of the task (rewards, episode length, radio model...).

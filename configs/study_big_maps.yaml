@@ -1,5 +1,5 @@
-# Deep against tabular on big generated maps, the same budget (300 episodes, episodes of at
-# most 16 x the side), one seed each (the CPU budget of one session):
+# Deep against tabular on a big generated map (128 x 128), the same budget (300 episodes,
+# episodes of at most 16 x the side), one seed each (the CPU budget of one session):
 #   python train.py --config configs/study_big_maps.yaml
 # The deep agent: configs/big_128.yaml / big_256.yaml (instrumental Dueling Double DQN,
 # observations and networks independent of the map size). The tabular agent: the paper's
@@ -17,8 +17,5 @@ study:
     - name: tabular_128
       config: paper_tabular.yaml
       overrides: [env.map=generated:128x128:0, env.task.max_steps=2048]
-    - name: deep_256
-      config: big_256.yaml
-    - name: tabular_256
-      config: paper_tabular.yaml
-      overrides: [env.map=generated:256x256:0, env.task.max_steps=4096]
+# The 256 x 256 pair (the same, with big_256.yaml and max_steps 4096) costs about an hour
+# of this machine per run at this budget: not run yet.

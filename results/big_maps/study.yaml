@@ -11,14 +11,6 @@ study:
     overrides:
     - env.map=generated:128x128:0
     - env.task.max_steps=2048
-  - name: deep_256
-    config: big_256.yaml
-    overrides: []
-  - name: tabular_256
-    config: paper_tabular.yaml
-    overrides:
-    - env.map=generated:256x256:0
-    - env.task.max_steps=4096
   episodes: 300
   eval_every: 25
   eval_episodes: 4

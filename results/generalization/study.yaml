@@ -5,15 +5,11 @@ study:
   - 1
   - 2
   conditions:
-  - name: pavlovian
-    config: generalize_24.yaml
-    overrides: []
   - name: instrumental
-    config: generalize_24.yaml
-    overrides:
-    - agent.pavlovian.weight=0.0
+    config: generalize_16.yaml
+    overrides: []
   episodes: null
-  eval_every: 50
+  eval_every: 25
   eval_episodes: 4
   competent_success: 0.9
   threads: 1
