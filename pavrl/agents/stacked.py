@@ -151,31 +151,29 @@ class StackedAgents:
             TensorDict.from_module(agent.target_network).data.copy_(self.target[slot])
 
     # ------------------------------------------------------------------ acting
-    def _act_values(self, params, patch, vector, successor_patch, successor_vector):
-        network = self.template.network
-        with params.to_module(network):
-            q, _ = network(patch, vector)
-            values = network.pavlovian_value(network.encoder(successor_patch, successor_vector))
-        return q, values
-
     def _q_values(self, params, patch, vector):
         network = self.template.network
         with params.to_module(network):
             return network(patch, vector)[0]
 
+    def _pavlovian_values(self, params, patch, vector):
+        network = self.template.network
+        with params.to_module(network):
+            return network.pavlovian_value(network.encoder(patch, vector))
+
     @torch.no_grad()
-    def action_values(
-        self, observation: TensorDict, successors: TensorDict | None
-    ) -> tuple[torch.Tensor, torch.Tensor | None]:
-        """Q [K, E, A, 5] and V_P of the successors [K, E, 5, A] (None without successors),
-        for observations [K, E] and successor observations [K, E, 5, A]."""
-        params = self.params.detach()
-        if successors is None:
-            return vmap(self._q_values, chunk_size=self.chunk_size)(
-                params, observation["patch"], observation["vector"]
-            ), None
-        return vmap(self._act_values, chunk_size=self.chunk_size)(
-            params, observation["patch"], observation["vector"], successors["patch"], successors["vector"]
+    def q_values(self, observation: TensorDict) -> torch.Tensor:
+        """Q [K, E, A, 5] of observations [K, E]."""
+        return vmap(self._q_values, chunk_size=self.chunk_size)(
+            self.params.detach(), observation["patch"], observation["vector"]
+        )
+
+    @torch.no_grad()
+    def pavlovian_values(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
+        """V_P [R, ...] of observations [R, ...] under the networks of ``runs`` (indices [R])."""
+        params = self.params.detach()[runs]
+        return vmap(self._pavlovian_values, chunk_size=self.chunk_size)(
+            params, observation["patch"], observation["vector"]
         )
 
     # ------------------------------------------------------------------ learning

@@ -496,17 +496,17 @@ class LockstepTrainer:
         while bool(self.live.any()):
             # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
             tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
-            use_bias = bool((self.pavlovian_weight > 0).any())
             observation = self.observation.reshape(k, e)
-            successors = None
-            if use_bias:
+            preference = self.stacked.q_values(observation)
+            # V_P at the 5 x A successors of every env (most of acting's cost), only for the
+            # runs whose w_P is not 0.
+            biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
+            if biased.numel():
                 successors = self.engine.successor_observations()
-                successors = successors.reshape(k, e, *successors.batch_size[1:])
-            q, successor_values = self.stacked.action_values(observation, successors)
-            preference = q
-            if successor_values is not None:
-                weight = self.pavlovian_weight.view(k, 1, 1, 1)
-                preference = q + weight * pavlovian_bias(successor_values)
+                successors = successors.reshape(k, e, *successors.batch_size[1:])[biased]
+                values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
+                weight = self.pavlovian_weight[biased].view(-1, 1, 1, 1)
+                preference = preference.index_add(0, biased, weight * pavlovian_bias(values))
             probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
             uniform = self.action_streams.uniform((e, self.engine.num_agents))
             actions = sample_categorical(probs, uniform).view(k * e, -1)
