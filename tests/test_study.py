@@ -332,3 +332,12 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
     log = []
     run_specs(settings, specs, figures=False, log=log.append)
     assert sum("skipped" in line for line in log) == len(specs)
+    # A finished lockstep run cannot be extended: said before any compute.
+    longer = [
+        dataclasses.replace(
+            s, config=dataclasses.replace(s.config, train=dataclasses.replace(s.config.train, episodes=8))
+        )
+        for s in specs
+    ]
+    with pytest.raises(ConfigError, match="cannot be extended"):
+        run_specs(settings, longer, figures=False, log=lambda _: None)

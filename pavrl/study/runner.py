@@ -180,6 +180,15 @@ def plan_jobs(
                         "the study's grid changed: move the folder away (nothing was overwritten)"
                     )
                 todo = [k for k in chunk if specs[k].name in saved["runs"]]
+                for k in todo:
+                    run_dir = run_dirs[specs[k].name]
+                    if (run_dir / "wall_clock.json").exists() and run_status(specs[k], run_dir) != "done":
+                        raise ConfigError(
+                            f"{run_dir} finished its budget in lockstep shard {shard_dir.name}, and a "
+                            f"lockstep run cannot be extended to train.episodes = "
+                            f"{specs[k].config.train.episodes} (its optimizer and replay were not kept): "
+                            "keep the budget, or move the run and shard folders away to retrain"
+                        )
                 if all(run_status(specs[k], run_dirs[specs[k].name]) == "done" for k in todo):
                     continue
             elif todo:
