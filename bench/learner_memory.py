@@ -32,14 +32,7 @@ def transition_bytes(config) -> int:
     observation = engine.reset()["observation"]
     actions = engine.positions.new_zeros(1, engine.num_agents)
     nxt = engine.step(actions)["next"]
-    transitions = window.push(
-        observation,
-        actions,
-        nxt["reward", "instrumental"],
-        nxt["observation"],
-        nxt["terminated"],
-        nxt["done"],
-    )
+    transitions = window.push_outcome(observation, actions, nxt)
     return int(sum(t.numel() * t.element_size() for t in transitions.values(True, True)))
 
 
@@ -55,10 +48,11 @@ def main() -> None:
     parameters = sum(p.numel() * p.element_size() for p in agent.parameters()) + sum(
         b.numel() * b.element_size() for b in agent.buffers()
     )
-    replay = transition_bytes(config) * config.train.buffer_size
+    transition = transition_bytes(config)
+    replay = transition * config.train.buffer_size
     print(
         f"deep: networks {parameters / 2**20:.2f} MiB (online + target), replay "
-        f"{config.train.buffer_size} x {transition_bytes(config)} B = {replay / 2**20:.1f} MiB, any map size"
+        f"{config.train.buffer_size} x {transition} B = {replay / 2**20:.1f} MiB, any map size"
     )
     for side in args.sides:
         size = table_bytes(4, side * side)

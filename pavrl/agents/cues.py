@@ -15,11 +15,18 @@ values are v_c = clip(scale * w_c, -max_abs, max_abs).
 
 from __future__ import annotations
 
+import math
+
 import torch
 
 from pavrl.training.config import CueConfig
 
 NUM_CUES = 3
+
+
+def cue_phase_episodes(config: CueConfig, episodes: int) -> int:
+    """Episodes of the cue phase (cue values learned, then frozen) of a ``episodes`` budget."""
+    return math.ceil(config.learning_fraction * episodes)
 
 
 class CueAssociation:

@@ -50,6 +50,20 @@ class NStepWindow:
         else:
             self._window = TensorDict(window, batch_size=window["action"].shape[:2])
 
+    def push_outcome(
+        self, observation: TensorDict, action: torch.Tensor, nxt: TensorDict, state: TensorDict | None = None
+    ) -> TensorDict | None:
+        """:meth:`push` of one engine step: ``nxt`` is the step's ``"next"`` TensorDict."""
+        return self.push(
+            observation,
+            action,
+            nxt["reward", "instrumental"],
+            nxt["observation"],
+            nxt["terminated"],
+            nxt["done"],
+            state=state,
+        )
+
     def push(
         self,
         observation: TensorDict,

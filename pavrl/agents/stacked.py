@@ -109,13 +109,10 @@ class StackedAgents:
     is per run (:attr:`pavlovian_weight`).
     """
 
-    def __init__(
-        self, template: PavlovianAgent, agents: list[PavlovianAgent], chunk_size: int | None = None
-    ) -> None:
+    def __init__(self, template: PavlovianAgent, agents: list[PavlovianAgent]) -> None:
         # The template computes the convolutions one run at a time (see run_conv).
         self.template = template
         use_per_run_convolutions(template)
-        self.chunk_size = chunk_size
         config = template.config
         self.params = stack_networks([a.network for a in agents])
         self.params.apply_(lambda p: p.requires_grad_())
@@ -164,17 +161,13 @@ class StackedAgents:
     @torch.no_grad()
     def q_values(self, observation: TensorDict) -> torch.Tensor:
         """Q [K, E, A, 5] of observations [K, E]."""
-        return vmap(self._q_values, chunk_size=self.chunk_size)(
-            self.params.detach(), observation["patch"], observation["vector"]
-        )
+        return vmap(self._q_values)(self.params.detach(), observation["patch"], observation["vector"])
 
     @torch.no_grad()
     def pavlovian_values(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
         """V_P [R, ...] of observations [R, ...] under the networks of ``runs`` (indices [R])."""
         params = self.params.detach()[runs]
-        return vmap(self._pavlovian_values, chunk_size=self.chunk_size)(
-            params, observation["patch"], observation["vector"]
-        )
+        return vmap(self._pavlovian_values)(params, observation["patch"], observation["vector"])
 
     # ------------------------------------------------------------------ learning
     def _losses(self, params, target, batch, cue_values):
@@ -188,9 +181,7 @@ class StackedAgents:
     ) -> dict[str, torch.Tensor]:
         """One gradient step of the runs in bool mask ``active`` [K] on their batches [K, B]
         (cue values [K, 3]), then their target-network updates. Returns per-run losses [K]."""
-        instrumental, pavlovian = vmap(self._losses, chunk_size=self.chunk_size)(
-            self.params, self.target, batch, cue_values
-        )
+        instrumental, pavlovian = vmap(self._losses)(self.params, self.target, batch, cue_values)
         total = instrumental + pavlovian
         bad = active & ~torch.isfinite(total)
         if bool(bad.any()):

@@ -27,7 +27,7 @@ from pavrl.study.aggregate import aggregate
 from pavrl.study.config import RunSpec, StudySettings, load_study
 from pavrl.study.executors import make_executor
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
-from pavrl.training.config import ConfigError, config_from_dict, to_dict
+from pavrl.training.config import ConfigError, config_from_dict, flat_options, to_dict
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signature, lockstep_unsupported
 from pavrl.training.trainer import Trainer, make_trainer
 
@@ -43,24 +43,14 @@ _IGNORED_KEYS = (
 )
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
 def _check_same_config(spec: RunSpec, run_dir: Path) -> None:
     """Refuse a run folder whose saved config differs from the study's (besides _IGNORED_KEYS)."""
     saved_path = run_dir / "config.yaml"
     if not saved_path.exists():
         return
     # Through the config classes, so keys added since then read as their defaults.
-    saved = _flatten(to_dict(config_from_dict(yaml.safe_load(saved_path.read_text()), str(saved_path))))
-    wanted = _flatten(to_dict(spec.config))
+    saved = flat_options(config_from_dict(yaml.safe_load(saved_path.read_text()), str(saved_path)))
+    wanted = flat_options(spec.config)
     differ = sorted(
         k for k in set(saved) | set(wanted) if k not in _IGNORED_KEYS and saved.get(k) != wanted.get(k)
     )

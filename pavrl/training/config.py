@@ -514,6 +514,21 @@ def to_dict(config: Any) -> Any:
     return config
 
 
+def flat_options(config: Any) -> dict[str, Any]:
+    """Every option of a config dataclass as {"dotted.key": plain value}."""
+    flat: dict[str, Any] = {}
+
+    def walk(tree: dict, prefix: str) -> None:
+        for key, value in tree.items():
+            if isinstance(value, dict):
+                walk(value, f"{prefix}{key}.")
+            else:
+                flat[f"{prefix}{key}"] = value
+
+    walk(to_dict(config), "")
+    return flat
+
+
 def save_config(config: Config, path: str | Path) -> None:
     """Write the resolved config as YAML."""
     Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))

@@ -37,14 +37,14 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
-from pavrl.agents.cues import CueAssociation
+from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
-from pavrl.training.config import Config, ConfigError, save_config, to_dict
+from pavrl.training.config import Config, ConfigError, flat_options, save_config, to_dict
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.trainer import (
     LoopClock,
@@ -87,19 +87,9 @@ def lockstep_unsupported(config: Config) -> str | None:
     return "; ".join(found) if found else None
 
 
-def _flatten(tree: dict, prefix: str = "") -> dict:
-    flat = {}
-    for key, value in tree.items():
-        if isinstance(value, dict):
-            flat.update(_flatten(value, f"{prefix}{key}."))
-        else:
-            flat[f"{prefix}{key}"] = value
-    return flat
-
-
 def lockstep_signature(config: Config) -> tuple:
     """What runs of one shard must share: every option but :data:`PER_RUN_KEYS`."""
-    flat = _flatten(to_dict(config))
+    flat = flat_options(config)
     return tuple(sorted((k, repr(v)) for k, v in flat.items() if k not in PER_RUN_KEYS))
 
 
@@ -174,8 +164,8 @@ class _SlotRun:
         self.run_dir = run.run_dir
         self.started = time.perf_counter()
         self.checkpoints = CheckpointManager(run.run_dir / "checkpoints", run.config.train.keep_checkpoints)
-        self.cue_learning_episodes = math.ceil(
-            run.config.agent.pavlovian.cues.learning_fraction * run.config.train.episodes
+        self.cue_learning_episodes = cue_phase_episodes(
+            run.config.agent.pavlovian.cues, run.config.train.episodes
         )
         # The run's own copy of the networks, for greedy evaluation and checkpoints.
         self.agent = shard.fresh_agent(run.config)
@@ -227,7 +217,6 @@ class LockstepTrainer:
         runs: the shard's runs, in the order they enter slots.
         slots: K, runs trained at once (at most len(runs)).
         shard_dir: folder of the shard's own checkpoint and log.
-        on_finish: called with (run, wall-clock seconds) as each run finishes.
         checkpoint_seconds: write the shard checkpoint at least this often (and whenever a
             run finishes).
     """
@@ -237,7 +226,6 @@ class LockstepTrainer:
         runs: list[LockstepRun],
         slots: int | None = None,
         shard_dir: str | Path | None = None,
-        on_finish=None,
         checkpoint_seconds: float = 300.0,
     ) -> None:
         if not runs:
@@ -258,7 +246,6 @@ class LockstepTrainer:
         self.config = base
         self.num_slots = min(slots or len(runs), len(runs))
         self.shard_dir = Path(shard_dir) if shard_dir else runs[0].run_dir.parent / "shard"
-        self.on_finish = on_finish
         self.checkpoint_seconds = checkpoint_seconds
         if base.train.threads:
             torch.set_num_threads(base.train.threads)
@@ -377,8 +364,6 @@ class LockstepTrainer:
                     {"seconds": seconds, "lockstep_slots": self.num_slots, "shard": str(self.shard_dir)}
                 )
             )
-            if self.on_finish is not None:
-                self.on_finish(run, seconds)
 
     # ------------------------------------------------------------------ the shard's checkpoint
     def save_shard(self) -> Path:
@@ -516,14 +501,7 @@ class LockstepTrainer:
             self.slot_steps += 1
             steps_done += 1
             # 3. Store n-step transitions of the runs whose window holds only their own steps.
-            transitions = self.window.push(
-                self.observation,
-                actions,
-                nxt["reward", "instrumental"],
-                nxt["observation"],
-                nxt["terminated"],
-                nxt["done"],
-            )
+            transitions = self.window.push_outcome(self.observation, actions, nxt)
             if transitions is not None:
                 self.replay.extend(transitions.reshape(k, e), self.live & (self.slot_steps >= n_step))
             # 4. Cue association, in each run's cue phase.
@@ -565,7 +543,7 @@ class LockstepTrainer:
             self._mark_finished(finished)
             progress = cfg.train.progress_seconds
             if progress and now - last_print >= progress:
-                done = sum(1 for r in self.runs if (r.run_dir / "wall_clock.json").exists())
+                done = sum(s is not None for s in self.finished_seconds)
                 rate = steps_done * k * e / (now - started)
                 print(
                     f"\r[lockstep {k} slots] runs started {self.next_run}/{len(self.runs)}  "

@@ -8,7 +8,6 @@ streams are all restored (the replay buffer too when it was saved).
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -18,7 +17,7 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
 
 from pavrl.agents.agent import PavlovianAgent, temperature
-from pavrl.agents.cues import CueAssociation
+from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
@@ -70,7 +69,7 @@ class Trainer:
         self.cues = CueAssociation(
             pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
         )
-        self.cue_learning_episodes = math.ceil(pav.cues.learning_fraction * train.episodes)
+        self.cue_learning_episodes = cue_phase_episodes(pav.cues, train.episodes)
         self._build_learner()
         self.model_accuracy = 0.0  # running mean over updates
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
@@ -134,15 +133,7 @@ class Trainer:
                 nxt = out["next"]
                 self.env_steps += 1
                 # 3. Store n-step transitions.
-                transitions = self.window.push(
-                    self.observation,
-                    actions,
-                    nxt["reward", "instrumental"],
-                    nxt["observation"],
-                    nxt["terminated"],
-                    nxt["done"],
-                    state=acting_state,
-                )
+                transitions = self.window.push_outcome(self.observation, actions, nxt, state=acting_state)
                 if transitions is not None:
                     self.replay.extend(transitions)
                 # 3b. Dyna: K imagined transitions per real one, into their own buffer.
