@@ -17,7 +17,8 @@ from tensordict import TensorDict
 from torch.func import vmap
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.models.run_conv import use_per_run_convolutions
+from pavrl.models.networks import ObservationEncoder
+from pavrl.models.per_run import use_per_run_forward
 
 
 def stack_networks(modules: list[torch.nn.Module]) -> TensorDict:
@@ -110,9 +111,9 @@ class StackedAgents:
     """
 
     def __init__(self, template: PavlovianAgent, agents: list[PavlovianAgent]) -> None:
-        # The template computes the convolutions one run at a time (see run_conv).
+        # The template evaluates its encoders one run at a time (see models/per_run.py).
         self.template = template
-        use_per_run_convolutions(template)
+        use_per_run_forward(template, ObservationEncoder)
         config = template.config
         self.params = stack_networks([a.network for a in agents])
         self.params.apply_(lambda p: p.requires_grad_())

@@ -1,0 +1,78 @@
+"""K agents' networks stacked on a run axis compute what each agent computes alone."""
+
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.stacked import StackedAgents
+from pavrl.models.networks import ObservationEncoder
+from pavrl.models.per_run import use_per_run_forward
+from pavrl.training.config import AgentConfig, NetworkConfig
+from tests.test_agent import A, F, P, batch_of, observations
+
+RUNS = 3
+
+
+def agents(config: AgentConfig):
+    out = []
+    for seed in range(RUNS + 1):  # the first is the template, whose weights are never used
+        torch.manual_seed(seed)
+        out.append(PavlovianAgent(A, P, F, config))
+    return out[0], out[1:]
+
+
+def test_stacked_acting_equals_each_agent_alone():
+    template, alone = agents(AgentConfig())
+    stacked = StackedAgents(template, alone)
+    obs = torch.stack([observations(5, seed=k) for k in range(RUNS)])  # [K, 5]
+    q = stacked.q_values(obs)
+    for k, agent in enumerate(alone):
+        expected, _ = agent.network(obs[k]["patch"], obs[k]["vector"])
+        torch.testing.assert_close(q[k], expected, rtol=1e-5, atol=1e-6)
+    runs = torch.tensor([2, 0])
+    values = stacked.pavlovian_values(obs[runs], runs)
+    for row, k in enumerate(runs.tolist()):
+        _, expected = alone[k].network(obs[k]["patch"], obs[k]["vector"])
+        torch.testing.assert_close(values[row], expected, rtol=1e-5, atol=1e-6)
+
+
+def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs():
+    template, alone = agents(AgentConfig(network=NetworkConfig(hidden=32, latent=16)))
+    stacked = StackedAgents(template, alone)
+    cue_values = torch.tensor([[5.0, -5.0, -2.0], [1.0, 0.0, -1.0], [2.0, -3.0, 0.5]])
+    schedule = [torch.tensor([True, False, True]), torch.tensor([True, True, True])]
+    for step, active in enumerate(schedule):
+        batches = [batch_of(9, seed=10 * step + k) for k in range(RUNS)]
+        losses = stacked.update(torch.stack(batches), cue_values, active)
+        for k, agent in enumerate(alone):
+            if bool(active[k]):
+                own = agent.update(batches[k], cue_values[k])
+                torch.testing.assert_close(
+                    losses["instrumental"][k], own["instrumental"].detach(), rtol=1e-5, atol=1e-6
+                )
+    for k, agent in enumerate(alone):
+        mine = TensorDict.from_module(agent.network).detach()
+        theirs = stacked.params[k].detach()
+        for key, value in mine.items(True, True):
+            torch.testing.assert_close(theirs.get(key), value, rtol=1e-4, atol=1e-6)
+        target = TensorDict.from_module(agent.target_network)
+        for key, value in target.items(True, True):
+            torch.testing.assert_close(stacked.target[k].get(key), value, rtol=1e-4, atol=1e-6)
+    assert stacked.updates.tolist() == [2, 1, 2] == [a.updates for a in alone]
+
+
+def test_a_per_run_forward_outside_vmap_is_the_module_with_its_gradients():
+    torch.manual_seed(0)
+    plain = ObservationEncoder(A, P, F, NetworkConfig())
+    wrapped = ObservationEncoder(A, P, F, NetworkConfig())
+    wrapped.load_state_dict(plain.state_dict())
+    use_per_run_forward(wrapped, ObservationEncoder)
+    obs = observations(4)
+    vector = obs["vector"].clone().requires_grad_()
+    expected, got = plain(obs["patch"], vector), wrapped(obs["patch"], vector)
+    torch.testing.assert_close(got, expected)
+    weights = torch.randn_like(expected)
+    grads = torch.autograd.grad((expected * weights).sum(), [vector, *plain.parameters()])
+    wrapped_grads = torch.autograd.grad((got * weights).sum(), [vector, *wrapped.parameters()])
+    for a, b in zip(grads, wrapped_grads, strict=True):
+        torch.testing.assert_close(b, a)
