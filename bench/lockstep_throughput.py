@@ -1,6 +1,7 @@
 """Many runs in one process: run-steps/s of K runs in lockstep against the same runs one at a time.
 
 Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--baseline-runs 3]
+                                          [--kernels]
 
 Every run is the paper's condition (ii) (configs/paper_pavlovian.yaml: paper map, 16 envs x
 4 agents, w_P = 0.5 with the successor evaluation, learned cue values), with a smaller
@@ -12,6 +13,11 @@ memory) and no greedy evaluations; each run trains for ``--steps`` batched env s
 The baseline is the same runs, one at a time: the ordinary trainer (``Trainer``, the code
 behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-runs`` seeds
 (their rate does not depend on how many). Both are measured in the same invocation.
+
+``--kernels`` also profiles one Trainer run (torch.profiler) and reports the time its
+convolution and matrix-multiply kernels take per run-step: lockstep runs the same kernels
+on the same per-run batches (each run's own weights), so the Trainer's time per run-step
+over its kernel time bounds what batching runs can gain on this machine.
 """
 
 from __future__ import annotations
@@ -62,6 +68,28 @@ def one_at_a_time(runs: int, steps: int, buffer: int, lockstep: bool) -> float:
         return runs * steps / (time.perf_counter() - start)
 
 
+#: The kernels that do a run's arithmetic (the encoder's convolutions and the MLP layers).
+KERNELS = (
+    "aten::mkldnn_convolution",
+    "aten::convolution_backward",
+    "aten::addmm",
+    "aten::mm",
+    "aten::bmm",
+)
+
+
+def trainer_kernel_ms(steps: int, buffer: int) -> float:
+    """Milliseconds per run-step the Trainer spends in :data:`KERNELS` (profiled run)."""
+    from torch.profiler import ProfilerActivity, profile
+
+    with tempfile.TemporaryDirectory() as folder:
+        trainer = Trainer(config(0, Path(folder), steps, buffer))
+        with profile(activities=[ProfilerActivity.CPU]) as profiler:
+            trainer.train()
+    total_us = sum(e.self_cpu_time_total for e in profiler.key_averages() if e.key in KERNELS)
+    return total_us / 1000.0 / steps
+
+
 def in_lockstep(slots: int, steps: int, buffer: int) -> float:
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
@@ -78,6 +106,7 @@ def main() -> None:
     parser.add_argument("--baseline-runs", type=int, default=3)
     parser.add_argument("--buffer", type=int, default=2000, help="replay capacity per run")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
+    parser.add_argument("--kernels", action="store_true", help="profile the Trainer's kernel time")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -93,6 +122,13 @@ def main() -> None:
         print(
             f"lockstep K = {slots:4d}:                {rate:8.1f} run-steps/s "
             f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
+        )
+    if args.kernels:  # last: the profiler's memory would count in the peaks above
+        kernels = trainer_kernel_ms(args.steps, args.buffer)
+        wall = 1000.0 / plain
+        print(
+            f"Trainer: {wall:.2f} ms per run-step, {kernels:.2f} ms of it in convolution and matmul "
+            f"kernels: lockstep, running the same kernels per run, can gain at most {wall / kernels:.1f}x"
         )
 
 

@@ -146,12 +146,22 @@ def _fake_run(run_dir: Path, steps: list[int], competent_at: int | None, seconds
     with (run_dir / "metrics.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(
-            ["episode", "env_steps", "episode_steps", "gps_denied_steps", "collisions", "arbitration_weight"]
+            [
+                "episode",
+                "env_steps",
+                "episode_steps",
+                "success",
+                "steps_to_mission",
+                "gps_denied_steps",
+                "collisions",
+                "arbitration_weight",
+            ]
         )
         total = 0
         for k, s in enumerate(steps):
             total += s
-            writer.writerow([k + 1, total, s, 2, 1, ""])
+            success = s < 60  # the synthetic episode limit
+            writer.writerow([k + 1, total, s, int(success), s if success else "", 2, 1, ""])
     with (run_dir / "evaluations.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(
@@ -212,6 +222,13 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     markdown = (out / "summary.md").read_text()
     assert "| plain | 3 | 3 | 4 (2, 4, 6)" in markdown and "| biased | 3 | 1 | 6 (-, -, 6)" in markdown
     assert plain["best_greedy_steps"] == [20.0, 20.0, 20.0] and biased["final_successful_runs"] == 1
+    # The softmax policy's last training episodes: plain seed 2 succeeded in all 6 (50, 40, 30, 20,
+    # 10, 10: mean 26.7); biased in the last 2 of 6 (50, 40).
+    assert plain["training_success_tail"] == [1.0, 1.0, 1.0]
+    assert plain["training_steps_to_mission_tail"][2] == pytest.approx(160 / 6)
+    assert biased["training_success_tail"] == [pytest.approx(2 / 6)] * 3
+    assert biased["training_steps_to_mission_tail"] == [45.0] * 3
+    assert set(summary["oracle_steps"]) == {"plain", "biased"}
 
 
 def test_statistics():

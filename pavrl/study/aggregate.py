@@ -42,8 +42,13 @@ RUN_COLUMNS: tuple[str, ...] = (
     "gps_denied_steps_per_episode",  # agent-steps in GPS-denied cells, mean over training episodes
     "collisions_per_episode",  # mean over training episodes
     "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
+    "training_success_tail",  # fraction of the last TRAINING_TAIL training episodes (softmax) that succeeded
+    "training_steps_to_mission_tail",  # their mean steps to mission where they succeeded (empty: none)
     "wall_clock_s",  # training time of the run, seconds
 )
+
+#: Training episodes at the end of a run over which the softmax policy's success is measured.
+TRAINING_TAIL = 50
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -69,6 +74,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         return good[0] if good else None
 
     last = evaluations[-1]
+    tail = rows[-TRAINING_TAIL:]
+    succeeded = [int(r["steps_to_mission"]) for r in tail if r["success"] == "1"]
     has_no_bias = bool(last.get("success_rate_no_bias"))
     weight = rows[-1].get("arbitration_weight")
     return {
@@ -89,6 +96,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "gps_denied_steps_per_episode": statistics.mean(int(r["gps_denied_steps"]) for r in rows),
         "collisions_per_episode": statistics.mean(int(r["collisions"]) for r in rows),
         "final_arbitration_weight": float(weight) if weight else None,
+        "training_success_tail": len(succeeded) / len(tail),
+        "training_steps_to_mission_tail": statistics.mean(succeeded) if succeeded else None,
         "wall_clock_s": json.loads((run_dir / "wall_clock.json").read_text())["seconds"],
     }
 
@@ -170,6 +179,8 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
             "best_greedy_steps": [r["best_greedy_steps"] for r in runs],
             "gps_denied_steps_per_episode": statistics.mean(r["gps_denied_steps_per_episode"] for r in runs),
             "collisions_per_episode": statistics.mean(r["collisions_per_episode"] for r in runs),
+            "training_success_tail": [r["training_success_tail"] for r in runs],
+            "training_steps_to_mission_tail": [r["training_steps_to_mission_tail"] for r in runs],
             "wall_clock_s_mean": statistics.mean(r["wall_clock_s"] for r in runs),
             "wall_clock_s_total": sum(r["wall_clock_s"] for r in runs),
         }
@@ -202,32 +213,42 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
 
 
 def references(specs: list[RunSpec]) -> dict:
-    """The oracle bound of the study's map (when every run shares one map and task), and the
-    paper's own final trajectories' steps on the paper map."""
-    tasks = {(spec.config.env.map, spec.config.env.task) for spec in specs}
-    if len(tasks) != 1:
-        return {}
-    ((map_spec, task),) = tasks
-    try:
-        bound = oracle_bound(map_from_spec(map_spec), task)
-    except OracleSearchTooLarge as error:
-        return {"oracle": {"map": map_spec, "steps": None, "note": f"not computed: {error}"}}
-    found = {
-        "oracle": {
-            "map": map_spec,
-            "steps": bound.steps,
-            "achieved_steps": bound.achieved_steps,
-            "tight": bound.tight,
-            "cells": [list(c) for c in bound.cells],
-            "peb_m": bound.peb_m,
-        }
-    }
-    trajectories = paper_trajectories() if map_spec == "paper" else None
+    """The oracle bound of every condition's map (``oracle_steps``: condition -> steps, None
+    where the exact search is too large); where every run shares one map and task, that
+    bound in full (``oracle``) and, on the paper map, the paper's final trajectories' steps."""
+    bounds: dict = {}
+    per_condition = {}
+    for spec in specs:
+        key = (spec.config.env.map, spec.config.env.task)
+        if key not in bounds:
+            bounds[key] = _oracle(*key)
+        per_condition[spec.condition] = bounds[key]["steps"]
+    found: dict = {"oracle_steps": per_condition}
+    if len(bounds) != 1:
+        return found
+    (oracle,) = bounds.values()
+    found["oracle"] = oracle
+    trajectories = paper_trajectories() if oracle["map"] == "paper" else None
     if trajectories:
         found["paper_final_steps"] = {
             name: max(len(agent) - 1 for agent in team) for name, team in trajectories.items()
         }
     return found
+
+
+def _oracle(map_spec: str, task) -> dict:
+    try:
+        bound = oracle_bound(map_from_spec(map_spec), task)
+    except OracleSearchTooLarge as error:
+        return {"map": map_spec, "steps": None, "note": f"not computed: {error}"}
+    return {
+        "map": map_spec,
+        "steps": bound.steps,
+        "achieved_steps": bound.achieved_steps,
+        "tight": bound.tight,
+        "cells": [list(c) for c in bound.cells],
+        "peb_m": bound.peb_m,
+    }
 
 
 def _fmt(value, digits: int = 0) -> str:
@@ -243,9 +264,11 @@ def markdown(summary: dict) -> str:
         "| condition | runs | competent | median episodes to competence (per seed) | "
         "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (per seed) | "
         "competent at the end | best competent greedy steps (per seed) | GPS-denied agent-steps / episode | "
-        "collisions / episode | wall-clock per run (s) |",
-        "|---|---:|---:|---|---:|---|---:|---|---:|---:|---:|",
+        f"collisions / episode | training success, last {TRAINING_TAIL} episodes (per seed) | "
+        "their steps to mission (per seed) | oracle bound | wall-clock per run (s) |",
+        "|---|---:|---:|---|---:|---|---:|---|---:|---:|---|---|---:|---:|",
     ]
+    oracle_steps = summary.get("oracle_steps", {})
     for c in summary["conditions"]:
         per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence"])
         low, high = c["final_greedy_steps_ci95"]
@@ -257,7 +280,10 @@ def markdown(summary: dict) -> str:
             f"({', '.join(_fmt(v) for v in c['final_greedy_steps'])}) | {c['final_successful_runs']} | "
             f"{', '.join(_fmt(v) for v in c['best_greedy_steps'])} | "
             f"{c['gps_denied_steps_per_episode']:.1f} | "
-            f"{c['collisions_per_episode']:.1f} | {c['wall_clock_s_mean']:.0f} |"
+            f"{c['collisions_per_episode']:.1f} | "
+            f"{', '.join(_fmt(v, 2) for v in c['training_success_tail'])} | "
+            f"{', '.join(_fmt(v) for v in c['training_steps_to_mission_tail'])} | "
+            f"{_fmt(oracle_steps.get(c['condition']))} | {c['wall_clock_s_mean']:.0f} |"
         )
     oracle = summary.get("oracle")
     if oracle and oracle["steps"] is not None:
