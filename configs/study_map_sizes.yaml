@@ -1,0 +1,49 @@
+# Where the tabular agent stops reaching competence: the deep agent against the tabular one
+# on generated maps of growing side (16, 32, 64, 128; seed 0 of each size: rooms, a gated
+# target room, GPS-denied patches), the same budget and reward for both:
+#   python train.py --config configs/study_map_sizes.yaml       # writes results/map_sizes/
+# 300 episodes of at most 16 x the side, 16 envs x 4 agents, 2 seeds per agent and size.
+# Both agents pay 0.1 per step (env.task.step_penalty): without it the paper's reward
+# leaves cycles free and the tabular agent's near-greedy policies loop even on a 16 x 16
+# map (RESULTS.md, "the paper's tabular agent at the paper's budget"). The deep agent is
+# condition (i) (configs/paper_instrumental.yaml: observations and networks independent of
+# the map size); the tabular agent is the paper's (configs/paper_tabular.yaml: Q-learning,
+# a Pavlovian critic and Dyna-Q over each agent's own cell) with its temperature and
+# learning rate decaying at the deep agent's 0.99 per episode, so that both finish
+# exploring within the budget.
+study:
+  out_dir: results/map_sizes
+  seeds: [0, 1]
+  episodes: 300
+  eval_every: 25
+  eval_episodes: 4
+  workers: 1
+  conditions:
+    - name: deep_16
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:16x16:0, env.task.max_steps=256, env.task.step_penalty=0.1]
+    - name: tabular_16
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:16x16:0, env.task.max_steps=256, env.task.step_penalty=0.1,
+                  agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
+    - name: deep_32
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:32x32:0, env.task.max_steps=512, env.task.step_penalty=0.1]
+    - name: tabular_32
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:32x32:0, env.task.max_steps=512, env.task.step_penalty=0.1,
+                  agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
+    - name: deep_64
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1]
+    - name: tabular_64
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
+    - name: deep_128
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1]
+    - name: tabular_128
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
