@@ -1,10 +1,11 @@
-# Generalization study: the instrumental deep agent trained on 200 generated 16 x 16 maps
-# (configs/generalize_16.yaml), 3 seeds in one lockstep shard; 1500 episodes each (the CPU
-# budget of one session: the Pavlovian bias costs 3x per step, so it is left for later).
-# Then, for the held-out and paper-map table (RESULTS.md):
-#   python -m pavrl.study.generalization results/generalization/runs/* \
+# Generalization study: the deep agent trained on 200 generated 16 x 16 maps
+# (configs/generalize_16.yaml), instrumental (condition (i)) and Pavlovian-instrumental
+# (condition (ii): w_P = 1, cue values learned), 3 seeds each in one lockstep shard per
+# condition; 1500 episodes each. Then, for the held-out and paper-map table (RESULTS.md):
+#   python -m pavrl.study.generalization results/generalization/runs/instrumental_* \
 #       --group seen=generated:16x16:0-9 --group held_out=generated:16x16:1000-1019 \
 #       --group paper=paper --episodes 4 --out results/generalization
+# (and the same with runs/pavlovian_* and --out results/generalization/pavlovian).
 study:
   out_dir: results/generalization
   seeds: [0, 1, 2]
@@ -14,3 +15,6 @@ study:
   conditions:
     - name: instrumental
       config: generalize_16.yaml
+    - name: pavlovian
+      config: generalize_16.yaml
+      overrides: [agent.pavlovian.weight=1.0, agent.pavlovian.cues.mode=learned]

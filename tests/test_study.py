@@ -358,3 +358,28 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
     ]
     with pytest.raises(ConfigError, match="cannot be extended"):
         run_specs(settings, longer, figures=False, log=lambda _: None)
+
+
+def test_runs_added_to_a_finished_lockstep_study_train_in_a_new_shard(tmp_path):
+    plain = {"name": "plain", "config": SMOKE, "overrides": ["agent.pavlovian.weight=0.0"]}
+    biased = {"name": "biased", "config": SMOKE}
+    path = write_study(tmp_path, lockstep_slots=2, workers=1, conditions=[plain])
+    settings, specs = load_study(path)
+    run_specs(settings, specs, figures=False, log=lambda _: None)
+    out = Path(settings.out_dir)
+    first = {s.name: (out / "runs" / s.name / "metrics.csv").read_text() for s in specs}
+    # The second condition differs only in w_P, so its runs join the same lockstep group.
+    settings, specs = load_study(
+        write_study(tmp_path, lockstep_slots=2, workers=1, conditions=[plain, biased])
+    )
+    log = []
+    summary = run_specs(settings, specs, figures=False, log=log.append)
+    assert sum("finished before, skipped" in line for line in log) == 2
+    assert json.loads((out / "shards" / "group0_000_1" / "shard.json").read_text())["runs"] == [
+        "biased_seed0",
+        "biased_seed1",
+    ]
+    assert all(run_status(s, out / "runs" / s.name) == "done" for s in specs)
+    for name, text in first.items():
+        assert (out / "runs" / name / "metrics.csv").read_text() == text  # untouched
+    assert [c["condition"] for c in summary["conditions"]] == ["plain", "biased"]

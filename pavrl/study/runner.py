@@ -15,6 +15,7 @@ costs one shard, which resumes from its checkpoint; a finished shard is skipped.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import time
@@ -156,49 +157,66 @@ def plan_jobs(
         size = settings.shard_runs or math.ceil(len(members) / settings.workers)
         for start in range(0, len(members), size):
             chunk = members[start : start + size]
-            shard_dir = out / "shards" / f"group{group}_{start // size:03d}"
-            todo = [k for k in chunk if run_status(specs[k], run_dirs[specs[k].name]) != "done"]
             for k in chunk:
-                if k not in todo:
+                if run_status(specs[k], run_dirs[specs[k].name]) == "done":
                     log(f"[{k + 1}/{len(specs)}] {specs[k].name}: finished before, skipped")
-            if (shard_dir / "shard.json").exists():  # the shard started before: the same runs
-                saved = json.loads((shard_dir / "shard.json").read_text())
-                names = [specs[k].name for k in chunk]
-                if not set(saved["runs"]) <= set(names):
-                    raise ConfigError(
-                        f"{shard_dir} was started for runs {saved['runs']}, not a part of {names}; "
-                        "the study's grid changed: move the folder away (nothing was overwritten)"
-                    )
-                todo = [k for k in chunk if specs[k].name in saved["runs"]]
-                for k in todo:
-                    run_dir = run_dirs[specs[k].name]
-                    if (run_dir / "wall_clock.json").exists() and run_status(specs[k], run_dir) != "done":
-                        raise ConfigError(
-                            f"{run_dir} finished its budget in lockstep shard {shard_dir.name}, and a "
-                            f"lockstep run cannot be extended to train.episodes = "
-                            f"{specs[k].config.train.episodes} (its optimizer and replay were not kept): "
-                            "keep the budget, or move the run and shard folders away to retrain"
-                        )
-                if all(run_status(specs[k], run_dirs[specs[k].name]) == "done" for k in todo):
-                    continue
-            elif todo:
-                for k in todo:
-                    if run_status(specs[k], run_dirs[specs[k].name]) == "partial":
-                        raise ConfigError(
-                            f"{run_dirs[specs[k].name]} was trained in lockstep, but its shard's "
-                            f"checkpoint ({shard_dir}) is gone: move the run folder away to retrain it"
-                        )
-                shard_dir.mkdir(parents=True, exist_ok=True)
-                slots = min(settings.lockstep_slots, len(todo))
-                names = [specs[k].name for k in todo]
-                (shard_dir / "shard.json").write_text(json.dumps({"runs": names, "slots": slots}, indent=1))
-            if todo:
+            base = out / "shards" / f"group{group}_{start // size:03d}"
+            for shard_dir, todo in _chunk_shards(base, chunk, specs, run_dirs, settings.lockstep_slots):
                 jobs.append(
                     StudyJob(
                         todo, [specs[k] for k in todo], [run_dirs[specs[k].name] for k in todo], shard_dir
                     )
                 )
     return jobs
+
+
+def _chunk_shards(
+    base: Path, chunk: list[int], specs: list[RunSpec], run_dirs: dict[str, Path], lockstep_slots: int
+) -> list[tuple[Path, list[int]]]:
+    """The shards a chunk of the grid still needs, as (shard folder, run indices).
+
+    The shards started before come first (``base``, then ``base_1``, ``base_2``...; each
+    names its runs in shard.json): one with unfinished runs resumes. The chunk's runs that
+    no earlier shard holds (runs added to the grid since) get the next new shard."""
+    names = {specs[k].name: k for k in chunk}
+    shards, covered = [], set()
+    for index in itertools.count():
+        shard_dir = base if index == 0 else base.with_name(f"{base.name}_{index}")
+        if not (shard_dir / "shard.json").exists():
+            break
+        saved = json.loads((shard_dir / "shard.json").read_text())["runs"]
+        if not set(saved) <= set(names):
+            raise ConfigError(
+                f"{shard_dir} was started for runs {saved}, not a part of {list(names)}; "
+                "the study's grid changed: move the folder away (nothing was overwritten)"
+            )
+        covered |= set(saved)
+        todo = [names[n] for n in saved]
+        for k in todo:
+            run_dir = run_dirs[specs[k].name]
+            if (run_dir / "wall_clock.json").exists() and run_status(specs[k], run_dir) != "done":
+                raise ConfigError(
+                    f"{run_dir} finished its budget in lockstep shard {shard_dir.name}, and a "
+                    f"lockstep run cannot be extended to train.episodes = "
+                    f"{specs[k].config.train.episodes} (its optimizer and replay were not kept): "
+                    "keep the budget, or move the run and shard folders away to retrain"
+                )
+        if not all(run_status(specs[k], run_dirs[specs[k].name]) == "done" for k in todo):
+            shards.append((shard_dir, todo))
+    todo = [k for n, k in names.items() if n not in covered and run_status(specs[k], run_dirs[n]) != "done"]
+    if todo:
+        for k in todo:
+            if run_status(specs[k], run_dirs[specs[k].name]) == "partial":
+                raise ConfigError(
+                    f"{run_dirs[specs[k].name]} was trained in lockstep, but its shard's "
+                    f"checkpoint ({shard_dir}) is gone: move the run folder away to retrain it"
+                )
+        shard_dir.mkdir(parents=True, exist_ok=True)
+        runs = [specs[k].name for k in todo]
+        slots = min(lockstep_slots, len(todo))
+        (shard_dir / "shard.json").write_text(json.dumps({"runs": runs, "slots": slots}, indent=1))
+        shards.append((shard_dir, todo))
+    return shards
 
 
 def run_study(path: str | Path, figures: bool = True, log=print) -> dict:
