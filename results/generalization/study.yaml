@@ -8,6 +8,11 @@ study:
   - name: instrumental
     config: generalize_16.yaml
     overrides: []
+  - name: pavlovian
+    config: generalize_16.yaml
+    overrides:
+    - agent.pavlovian.weight=1.0
+    - agent.pavlovian.cues.mode=learned
   episodes: null
   eval_every: 25
   eval_episodes: 4
