@@ -2,13 +2,13 @@
 
 import torch
 from tensordict import TensorDict
+from test_agent import A, F, P, batch_of, observations
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
 from pavrl.training.config import AgentConfig, NetworkConfig
-from tests.test_agent import A, F, P, batch_of, observations
 
 RUNS = 3
 
