@@ -2,12 +2,14 @@
 
 The parameters of K :class:`PavlovianAgent` networks are stacked into one TensorDict with
 a leading run dim (``tensordict``'s ``from_module`` / ``to_module``) and every forward
-pass is ``torch.vmap``-ed over it, so K runs cost one batched call instead of K. The
-loss is the agent's own :meth:`PavlovianAgent.losses`, vmapped; each run's gradient is
-its own loss's. :class:`RunAdam` is Adam with a step count, a gradient-norm clip and an
-on/off switch per run: torch.optim.Adam keeps one step count per tensor, but a run that
-enters a lockstep slot later must start with fresh bias corrections, and a run that is
-not due an update must not move at all.
+pass is ``torch.vmap``-ed over it: the heads are one batched call for the K runs, the
+observation encoder one forward per run inside it (its convolutions are faster so on
+CPU; :mod:`pavrl.models.per_run`). The loss is the agent's own
+:meth:`PavlovianAgent.losses`, vmapped; each run's gradient is its own loss's.
+:class:`RunAdam` is Adam with a step count, a gradient-norm clip and an on/off switch
+per run: torch.optim.Adam keeps one step count per tensor, but a run that enters a
+lockstep slot later must start with fresh bias corrections, and a run that is not due an
+update must not move at all.
 """
 
 from __future__ import annotations

@@ -208,8 +208,9 @@ def _chunk_shards(
         for k in todo:
             if run_status(specs[k], run_dirs[specs[k].name]) == "partial":
                 raise ConfigError(
-                    f"{run_dirs[specs[k].name]} was trained in lockstep, but its shard's "
-                    f"checkpoint ({shard_dir}) is gone: move the run folder away to retrain it"
+                    f"{run_dirs[specs[k].name]} was trained in lockstep, but no shard of "
+                    f"{base.name} under {base.parent} holds it any more (its checkpoint is gone): "
+                    "move the run folder away to retrain it"
                 )
         shard_dir.mkdir(parents=True, exist_ok=True)
         runs = [specs[k].name for k in todo]
