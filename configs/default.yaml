@@ -107,6 +107,12 @@ agent:
     latent: 64
     # One set of parameters for all agents (the agent id is in the observation), or one each.
     share_parameters: true
+    # Octaves of Fourier features of the observed position: sin and cos of 2^k * pi * u for k < this,
+    # u = x / width and y / height, added to the encoder's input (0: the position as its two numbers
+    # only). A network reads cells 1 / side apart as nearly the same input; with k octaves, cells down
+    # to about 2^-k of a side apart look different (Tancik et al. 2020). The size of the input does
+    # not depend on the map's.
+    position_octaves: 0
   # Dueling Double DQN on the instrumental reward.
   dqn:
     # Discount of the instrumental return.

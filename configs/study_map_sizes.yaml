@@ -10,14 +10,18 @@
 # the map size); the tabular agent is the paper's (configs/paper_tabular.yaml: Q-learning,
 # a Pavlovian critic and Dyna-Q over each agent's own cell) with its temperature and
 # learning rate decaying at the deep agent's 0.99 per episode, so that both finish
-# exploring within the budget.
+# exploring within the budget. deep_fourier_* is the same deep agent with 7 octaves of
+# Fourier features of its position (agent.network.position_octaves: cells 1/128 of a side
+# apart look different to it; its inputs still do not depend on the map size).
 study:
   out_dir: results/map_sizes
   seeds: [0, 1]
   episodes: 300
   eval_every: 25
   eval_episodes: 4
-  workers: 1
+  # Two lockstep shards at once, each a size's 2 seeds (the shards the first runs made).
+  workers: 2
+  shard_runs: 2
   conditions:
     - name: deep_16
       config: paper_instrumental.yaml
@@ -47,3 +51,19 @@ study:
       config: paper_tabular.yaml
       overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
                   agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
+    - name: deep_fourier_16
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:16x16:0, env.task.max_steps=256, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_32
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:32x32:0, env.task.max_steps=512, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_64
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_128
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]

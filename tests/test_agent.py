@@ -8,7 +8,7 @@ from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
 from pavrl.agents.cues import CueAssociation
 from pavrl.agents.nstep import NStepWindow
 from pavrl.envs import BatchedLocalization
-from pavrl.models.networks import AgentNetwork
+from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
 from pavrl.training.config import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 
 A, P, F = 4, 11, 20
@@ -69,6 +69,29 @@ def test_separate_parameters_per_agent():
     q_own, _ = own(same["patch"], same["vector"])
     assert torch.allclose(q_shared[0, 0], q_shared[0, 1])
     assert not torch.allclose(q_own[0, 0], q_own[0, 1])
+
+
+def test_position_fourier_features_by_hand_and_they_tell_neighbouring_cells_apart():
+    vector = torch.zeros(2, 1, F)
+    vector[0, 0, POSITION_COLUMNS] = torch.tensor([0.25, 0.5])
+    features = position_fourier_features(vector, 2)
+    s = math.sqrt(0.5)
+    # sin(pi x), sin(2 pi x), sin(pi y), sin(2 pi y), then the cosines.
+    expected = torch.tensor([s, 1.0, 1.0, 0.0, s, 0.0, 0.0, -1.0])
+    assert torch.allclose(features[0, 0], expected, atol=1e-6)
+    assert torch.allclose(features[1, 0], torch.tensor([0.0] * 4 + [1.0] * 4))
+    # Cells 1/64 apart: the raw position moves by 1/64, six octaves' features by ~pi/2.
+    x = torch.zeros(64, 1, F)
+    x[:, 0, 0] = (torch.arange(64) + 0.5) / 64
+    step = (position_fourier_features(x[1:], 6) - position_fourier_features(x[:-1], 6)).norm(dim=-1)
+    assert step.min() > 1.0 and step.max() < 2.0
+
+    net = AgentNetwork(A, P, F, 5, NetworkConfig(position_octaves=6))
+    assert net.encoder.mlp.n_agent_inputs == 16 * 6 * 6 + F + 24  # a 6 x 6 map after stride 2
+    obs = observations(3)
+    moved = obs.clone()
+    moved["vector"][..., 0] += 0.5
+    assert not torch.allclose(net(obs["patch"], obs["vector"])[0], net(moved["patch"], moved["vector"])[0])
 
 
 def batch_of(n, seed=0):

@@ -50,6 +50,7 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["agent.dqn"], "malformed override 'agent.dqn'"),
         (["=3"], "malformed override"),
         (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
+        (["agent.network.position_octaves=17"], "agent.network.position_octaves = 17 is outside"),
     ],
 )
 def test_bad_configs_are_named(overrides, message):

@@ -12,7 +12,23 @@ import torch
 from torch import nn
 from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 
+from pavrl.envs.engine import VECTOR_FEATURES
 from pavrl.training.config import NetworkConfig
+
+#: Columns of the observation vector that hold the position estimate (x / width, y / height).
+POSITION_COLUMNS = slice(
+    VECTOR_FEATURES.index("position_estimate_x"), VECTOR_FEATURES.index("position_estimate_y") + 1
+)
+
+
+def position_fourier_features(vector: torch.Tensor, octaves: int) -> torch.Tensor:
+    """sin and cos of 2^k * pi * u, k < ``octaves``, for the position u of ``vector``'s rows.
+
+    Returns [..., 4 * octaves]: the sines of x's octaves, of y's, then the cosines.
+    """
+    scales = torch.pi * 2.0 ** torch.arange(octaves, device=vector.device, dtype=vector.dtype)
+    angles = (vector[..., POSITION_COLUMNS, None] * scales).flatten(-2)  # [..., 2 * octaves]
+    return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
 def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig) -> MultiAgentMLP:
@@ -30,7 +46,8 @@ def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig)
 
 
 class ObservationEncoder(nn.Module):
-    """CNN over the local patch plus an MLP over [CNN features, vector]: one latent per agent."""
+    """CNN over the local patch plus an MLP over [CNN features, vector, Fourier features of
+    the position (``config.position_octaves``)]: one latent per agent."""
 
     def __init__(
         self, num_agents: int, patch_size: int, num_vector_features: int, config: NetworkConfig
@@ -49,7 +66,9 @@ class ObservationEncoder(nn.Module):
             activation_class=nn.ReLU,
         )
         side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
-        self.mlp = agent_mlp(c2 * side * side + num_vector_features, config.latent, num_agents, config)
+        self.position_octaves = config.position_octaves
+        inputs = c2 * side * side + num_vector_features + 4 * config.position_octaves
+        self.mlp = agent_mlp(inputs, config.latent, num_agents, config)
         self.latent_size = config.latent
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
@@ -57,8 +76,10 @@ class ObservationEncoder(nn.Module):
         num_agents = patch.shape[-4]
         # MultiAgentConvNet wants exactly [B, A, C, H, W].
         image = patch.reshape(-1, num_agents, *patch.shape[-3:]).float()
-        features = self.conv(image).reshape(*lead, num_agents, -1)
-        return torch.relu(self.mlp(torch.cat([features, vector], dim=-1)))
+        features = [self.conv(image).reshape(*lead, num_agents, -1), vector]
+        if self.position_octaves:
+            features.append(position_fourier_features(vector, self.position_octaves))
+        return torch.relu(self.mlp(torch.cat(features, dim=-1)))
 
 
 class AgentNetwork(nn.Module):

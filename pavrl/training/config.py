@@ -54,6 +54,12 @@ class NetworkConfig:
     latent: int = 64
     #: One set of parameters for all agents (the agent id is in the observation), or one each.
     share_parameters: bool = True
+    #: Octaves of Fourier features of the observed position: sin and cos of 2^k * pi * u
+    #: for k < this, u = x / width and y / height, added to the encoder's input (0: the
+    #: position as its two numbers only). A network reads cells 1 / side apart as nearly the
+    #: same input; with k octaves, cells down to about 2^-k of a side apart look different
+    #: (Tancik et al. 2020). The size of the input does not depend on the map's.
+    position_octaves: int = 0
 
 
 @dataclass(frozen=True)
@@ -362,6 +368,8 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.dyna.min_accuracy": (0.0, 1.0),
     "agent.dyna.max_disagreement": (0.0, 10.0),
     "agent.network.latent": (1, 65536),
+    # Past 2^16 cells per side a float32 position has no finer digits to encode.
+    "agent.network.position_octaves": (0, 16),
     "train.episodes": (1, 10**9),
     "train.max_env_steps": (0, 10**12),
     "train.buffer_size": (1, 10**9),
