@@ -327,38 +327,55 @@ def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery):
 
 
 @pytest.mark.parametrize("patch_table", [True, False])
-def test_an_engine_of_several_maps_plays_each_as_its_own_engine(monkeypatch, patch_table):
+@pytest.mark.parametrize(
+    "specs",
+    [["generated:20x16:0-2"], ["generated:20x16:0", "generated:16x24:1", "paper"]],
+    ids=["one size", "mixed sizes"],
+)
+def test_an_engine_of_several_maps_plays_each_as_its_own_engine(monkeypatch, patch_table, specs):
     from tensordict import TensorDict
 
-    from pavrl.envs.maps import expand_map_specs, map_from_spec
+    from pavrl.envs.maps import expand_map_specs, generate_map, map_from_spec
 
     if not patch_table:  # the strided-view path of maps too big for a patch table
         monkeypatch.setattr(engine_module, "PATCH_TABLE_MAX_BYTES", 0)
-    specs = expand_map_specs(["generated:20x16:0-2"])
-    assert specs == [f"generated:20x16:{seed}" for seed in range(3)]
-    maps = [map_from_spec(spec) for spec in specs]
+    maps = [map_from_spec(spec) for spec in expand_map_specs(specs)]
+    assert len(maps) == 3
     together = BatchedLocalization(maps, num_envs=12, seed=0)
+    assert (together.width, together.height) == (max(m.width for m in maps), max(m.height for m in maps))
     together.reset()
     assert set(together.env_map.tolist()) == {0, 1, 2}
     alone = [BatchedLocalization(m, num_envs=1, seed=0) for m in maps]
     generator = torch.Generator().manual_seed(1)
+
+    def own_cell(cell, grid_map):  # a cell of the engine's grid as a cell of its map alone
+        local = cell % together.cells_per_map
+        x, y = local % together.width, local // together.width
+        assert bool((x < grid_map.width).all() and (y < grid_map.height).all()), "left its map"
+        return y * grid_map.width + x
+
     for _ in range(30):  # every env's noise-free view and move equal its map's own engine's
         actions = torch.randint(0, 5, (12, 4), generator=generator)
         for e in range(12):
-            engine = alone[int(together.env_map[e])]
-            local = together.cell[e] % together.cells_per_map
-            assert together.positions[e].tolist() == [[int(c) % 20, int(c) // 20] for c in local]
+            index = int(together.env_map[e])
+            engine = alone[index]
+            cell = own_cell(together.cell[e], maps[index])
+            expected_xy = [[int(c) % maps[index].width, int(c) // maps[index].width] for c in cell]
+            assert together.positions[e].tolist() == expected_xy
             mine = together.state()[e : e + 1]
             theirs = TensorDict(
-                {"cell": local[None], "steps": mine["steps"], "battery": mine["battery"]}, batch_size=[1]
+                {"cell": cell[None], "steps": mine["steps"], "battery": mine["battery"]}, batch_size=[1]
             )
             seen, expected = together.observe(mine), engine.observe(theirs)
             assert torch.equal(seen["patch"], expected["patch"])
             assert torch.allclose(seen["vector"], expected["vector"])
-            moved = together.simulate(mine, actions[e : e + 1])
-            reference = engine.simulate(theirs, actions[e : e + 1])
-            assert torch.equal(moved["state", "cell"] % together.cells_per_map, reference["state", "cell"])
-            assert torch.allclose(moved["reward", "instrumental"], reference["reward", "instrumental"])
+            # The same noise draws for both (GPS-denied cells add noise to the position).
+            moved = together.simulate(mine, actions[e : e + 1], torch.Generator().manual_seed(e))
+            reference = engine.simulate(theirs, actions[e : e + 1], torch.Generator().manual_seed(e))
+            assert torch.equal(own_cell(moved["state", "cell"], maps[index]), reference["state", "cell"])
+            for key in (("reward", "instrumental"), ("reward", "cue"), ("observation", "vector")):
+                assert torch.allclose(moved[key], reference[key])
+            assert torch.equal(moved["observation", "patch"], reference["observation", "patch"])
         together.step(actions)
-    with pytest.raises(ValueError, match="share size"):
-        BatchedLocalization([maps[0], map_from_spec("generated:24x16:0")])
+    with pytest.raises(ValueError, match="share the agent count"):
+        BatchedLocalization([maps[0], generate_map(24, 16, 0, num_agents=3)])

@@ -29,7 +29,7 @@ from tensordict import TensorDict
 
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
-from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map
+from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map, pad_map
 from pavrl.envs.radio import cell_tables, peb_from_information
 from pavrl.streams import CounterStreams
 
@@ -85,7 +85,7 @@ class BatchedLocalization:
 
     Args:
         grid_map: a GridMap, or a map name or path for :func:`load_map`; or a list of them
-            (all of one size and agent count): then every env draws one of the maps at each
+            (one agent count; sizes may differ): then every env draws one of the maps at each
             reset, so that each episode may be on another map (training on a distribution).
         num_envs: number of envs stepped at once.
         device: torch device of every tensor (``"cpu"``, ``"cuda"``, ...).
@@ -119,16 +119,16 @@ class BatchedLocalization:
         self.maps = [m if isinstance(m, GridMap) else load_map(m) for m in sources]
         self.map = self.maps[0]
         for other in self.maps[1:]:
-            if (other.width, other.height, other.num_agents) != (
-                self.map.width,
-                self.map.height,
-                self.map.num_agents,
-            ):
+            if other.num_agents != self.map.num_agents:
                 raise ValueError(
-                    f"maps of one engine must share size and agent count: {self.map.name} is "
-                    f"{self.map.width}x{self.map.height} with {self.map.num_agents} agents, {other.name} is "
-                    f"{other.width}x{other.height} with {other.num_agents}"
+                    f"maps of one engine must share the agent count: {self.map.name} has "
+                    f"{self.map.num_agents} agents, {other.name} has {other.num_agents}"
                 )
+        #: Size of the engine's cell grid, cells: the largest map's; smaller maps are
+        #: padded with obstacles beyond their right and top edges (:func:`pad_map`), so a
+        #: cell index is ``map * cells_per_map + y * width + x`` on every map.
+        self.width = max(m.width for m in self.maps)
+        self.height = max(m.height for m in self.maps)
         self.config = config or LocalizationConfig()
         self.device = torch.device(device)
         self.num_envs = int(num_envs)
@@ -161,12 +161,14 @@ class BatchedLocalization:
     def _build_static_tables(self) -> None:
         # With several maps, a cell index is global: map * cells_per_map + y * width + x, and
         # every per-cell table is the maps' tables one after another.
-        m, cfg, dev = self.map, self.config, self.device
+        cfg, dev = self.config, self.device
+        grids = [pad_map(each, self.width, self.height) for each in self.maps]
+        m = grids[0]
         num_cells = m.height * m.width
         self.cells_per_map = num_cells
         ys, xs = np.mgrid[0 : m.height, 0 : m.width]
         features, fisher, successor, blocked = [], [], [], []
-        for index, each in enumerate(self.maps):
+        for index, each in enumerate(grids):
             tables = cell_tables(each, cfg.radio)
             features.append(
                 np.stack(
@@ -208,10 +210,10 @@ class BatchedLocalization:
         # then holds every possible patch, indexed by its top-left cell.
         r, p = self.patch_size // 2, self.patch_size
         hp, wp = m.height + 2 * r, m.width + 2 * r
-        rows = hp * len(self.maps)
+        rows = hp * len(grids)
         source = torch.zeros(4, rows, wp, dtype=torch.uint8)
         source[0] = 1
-        for index, each in enumerate(self.maps):
+        for index, each in enumerate(grids):
             top = index * hp + r
             for channel, layer in enumerate((each.obstacles, each.gps_denied, each.gates)):
                 source[channel, top : top + m.height, r : r + m.width] = torch.from_numpy(layer[::-1].copy())
@@ -237,7 +239,10 @@ class BatchedLocalization:
         self._cue_values = torch.tensor(
             [cfg.gate_cue_value, cfg.gps_denied_cue_value, cfg.nlos_cue_value], device=dev
         )
-        self._map_size = torch.tensor([m.width, m.height], dtype=torch.float32, device=dev)
+        # The position is observed relative to its own map's size: [2], or [maps, 2] when
+        # the maps' sizes differ (then gathered per cell).
+        sizes = torch.tensor([[each.width, each.height] for each in self.maps], dtype=torch.float32)
+        self._map_size = (sizes[0] if bool((sizes == sizes[0]).all()) else sizes).to(dev)
         self._agent_one_hot = torch.zeros(self.num_agents, MAX_AGENTS, device=dev)
         self._agent_one_hot[torch.arange(self.num_agents), torch.arange(self.num_agents)] = 1.0
         # Ordered agent pairs (i, j), i != j, grouped by i; pair tensors are laid out
@@ -395,7 +400,7 @@ class BatchedLocalization:
     def positions(self) -> torch.Tensor:
         """True (x, y) of every agent, LongTensor [E, A, 2]."""
         local = self.cell % self.cells_per_map
-        return torch.stack([local % self.map.width, local // self.map.width], dim=-1)
+        return torch.stack([local % self.width, local // self.width], dim=-1)
 
     def successor_observations(self) -> TensorDict:
         """What each agent would observe after each of its actions, the others staying.
@@ -659,7 +664,8 @@ class BatchedLocalization:
             position = position + draw * features[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)
-        torch.div(position, self._map_size, out=vector[..., 0:2])
+        size = self._map_size if self._map_size.dim() == 1 else self._map_size[cell // self.cells_per_map]
+        torch.div(position, size, out=vector[..., 0:2])
         vector[..., 2:5] = features[..., : _GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
         vector[..., 5:8] = events
         vector[..., 8] = collided

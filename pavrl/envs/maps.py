@@ -106,6 +106,33 @@ class GridMap:
         Path(path).write_text(self.to_text())
 
 
+def pad_map(grid_map: GridMap, width: int, height: int) -> GridMap:
+    """``grid_map`` inside a ``width`` x ``height`` grid (cells), the cells beyond its right
+    and top edges obstacles: every cell keeps its (x, y), and an agent there sees and
+    meets the same walls as at the map's edge."""
+    if width < grid_map.width or height < grid_map.height:
+        raise ValueError(
+            f"cannot pad map '{grid_map.name}' of {grid_map.width} x {grid_map.height} cells "
+            f"to a smaller {width} x {height}"
+        )
+    if (width, height) == (grid_map.width, grid_map.height):
+        return grid_map
+
+    def grow(layer: np.ndarray, fill: bool) -> np.ndarray:
+        out = np.full((height, width), fill, dtype=bool)
+        out[: grid_map.height, : grid_map.width] = layer
+        return out
+
+    return GridMap(
+        obstacles=grow(grid_map.obstacles, True),
+        gps_denied=grow(grid_map.gps_denied, False),
+        gates=grow(grid_map.gates, False),
+        target=grid_map.target,
+        starts=grid_map.starts,
+        name=grid_map.name,
+    )
+
+
 def _resolve(name_or_path: str | os.PathLike) -> Path:
     text = str(name_or_path)
     is_name = os.sep not in text and "/" not in text and not text.endswith(".txt")

@@ -32,9 +32,9 @@ class EnvConfig:
     map: str = "paper"
     #: Train on a distribution of maps instead of env.map: map specs, where
     #: "generated:WxH:FIRST-LAST" stands for the generated maps of seeds FIRST..LAST. Every
-    #: env draws one of them at each reset (a new map every episode); all must share one
-    #: size. env.map stays the map of the greedy evaluations (keep it out of this list to
-    #: measure generalization). Empty: train on env.map.
+    #: env draws one of them at each reset (a new map every episode); sizes may differ
+    #: (the engine pads smaller maps with obstacles). env.map stays the map of the greedy
+    #: evaluations (keep it out of this list to measure generalization). Empty: env.map.
     train_maps: tuple[str, ...] = ()
     #: Envs stepped together by the batched engine.
     num_envs: int = 16
