@@ -12,7 +12,9 @@
 # learning rate decaying at the deep agent's 0.99 per episode, so that both finish
 # exploring within the budget. deep_fourier_* is the same deep agent with 7 octaves of
 # Fourier features of its position (agent.network.position_octaves: cells 1/128 of a side
-# apart look different to it; its inputs still do not depend on the map size).
+# apart look different to it; its inputs still do not depend on the map size), and
+# deep_fourier_pavlovian_* adds the Pavlovian bias with learned cue values (w_P = 1,
+# configs/paper_pavlovian.yaml), as the tabular agent has it.
 study:
   out_dir: results/map_sizes
   seeds: [0, 1]
@@ -66,4 +68,16 @@ study:
     - name: deep_fourier_128
       config: paper_instrumental.yaml
       overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_pavlovian_16
+      config: paper_pavlovian.yaml
+      overrides: [env.map=generated:16x16:0, env.task.max_steps=256, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_pavlovian_32
+      config: paper_pavlovian.yaml
+      overrides: [env.map=generated:32x32:0, env.task.max_steps=512, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_pavlovian_64
+      config: paper_pavlovian.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
                   agent.network.position_octaves=7]

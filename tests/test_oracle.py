@@ -90,3 +90,30 @@ def test_a_search_too_large_gives_up_with_a_clear_error(paper_map, monkeypatch):
     monkeypatch.setattr(oracle, "MAX_PARTIAL_TEAMS", 100)
     with pytest.raises(oracle.OracleSearchTooLarge, match="more than 100 partial teams"):
         oracle.oracle_bound(paper_map)
+
+
+def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch):
+    from pavrl.envs import oracle
+
+    cache = tmp_path / "oracle_cache.json"
+    task = LocalizationConfig(max_steps=200)
+    first = oracle.oracle_record("generated:16x16:3", task, cache)
+    assert first["steps"] == oracle.oracle_bound(oracle.map_from_spec("generated:16x16:3"), task).steps
+    assert first["tight"] == (first["achieved_steps"] == first["steps"])
+
+    def no_search(*args, **kwargs):
+        raise AssertionError("searched again")
+
+    monkeypatch.setattr(oracle, "oracle_bound", no_search)
+    assert oracle.oracle_record("generated:16x16:3", task, cache) == first  # read back
+    with pytest.raises(AssertionError, match="searched again"):  # another task: another bound
+        oracle.oracle_record("generated:16x16:3", LocalizationConfig(max_steps=200, peb_threshold_m=2.0), cache)
+    with pytest.raises(AssertionError, match="searched again"):  # another map
+        oracle.oracle_record("generated:16x16:4", task, cache)
+    cache.write_text("{not json")
+    with pytest.raises(AssertionError, match="searched again"):  # a damaged cache is not trusted
+        oracle.oracle_record("generated:16x16:3", task, cache)
+    monkeypatch.undo()
+    monkeypatch.setattr(oracle, "MAX_PARTIAL_TEAMS", 100)
+    too_large = oracle.oracle_record("paper", LocalizationConfig(), tmp_path / "other.json")
+    assert too_large["steps"] is None and "more than 100 partial teams" in too_large["note"]

@@ -24,13 +24,17 @@ bound is tight, so it is the exact optimum).
 
 from __future__ import annotations
 
+import hashlib
+import json
+import os
 from dataclasses import dataclass
+from pathlib import Path
 
 import torch
 
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import distance_field
-from pavrl.envs.maps import GridMap
+from pavrl.envs.maps import GridMap, map_from_spec
 from pavrl.envs.radio import cell_tables
 
 #: Dominance tests are done in chunks of this many candidates (memory: chunk x n x 3 doubles).
@@ -196,6 +200,46 @@ def oracle_bound(
             if bool(out["next", "truncated"][0]):
                 break
     return OracleBound(steps, tuple(goals), peb, achieved)
+
+
+def oracle_record(map_spec: str, config: LocalizationConfig, cache_file: str | os.PathLike | None = None) -> dict:
+    """:func:`oracle_bound` of map ``map_spec`` under ``config`` as a JSON-ready dict:
+    ``steps`` (None, with a ``note``, where the exact search is too large), and else
+    ``achieved_steps``, ``tight``, ``cells`` and ``peb_m``.
+
+    With ``cache_file`` the answer is read from that JSON file when it holds one for this
+    map's layout and this task, and added to it otherwise: on a 37 x 25 map the search
+    takes about a minute, and studies ask for the same bounds again at every aggregation.
+    """
+    grid_map = map_from_spec(map_spec)
+    digest = hashlib.sha1((grid_map.to_text() + repr(config)).encode()).hexdigest()[:16]
+    key = f"{map_spec} {digest}"
+    cache: dict = {}
+    if cache_file is not None and Path(cache_file).is_file():
+        try:
+            cache = json.loads(Path(cache_file).read_text())
+        except json.JSONDecodeError:
+            cache = {}  # a damaged cache is recomputed, never trusted
+        if key in cache:
+            return cache[key]
+    try:
+        bound = oracle_bound(grid_map, config)
+    except OracleSearchTooLarge as error:
+        record = {"map": map_spec, "steps": None, "note": f"not computed: {error}"}
+    else:
+        record = {
+            "map": map_spec,
+            "steps": bound.steps,
+            "achieved_steps": bound.achieved_steps,
+            "tight": bound.tight,
+            "cells": [list(c) for c in bound.cells],
+            "peb_m": bound.peb_m,
+        }
+    if cache_file is not None:
+        cache[key] = record
+        Path(cache_file).parent.mkdir(parents=True, exist_ok=True)
+        Path(cache_file).write_text(json.dumps(cache, indent=1) + "\n")
+    return record
 
 
 def paper_trajectories() -> dict[str, list[list[tuple[int, int]]]] | None:

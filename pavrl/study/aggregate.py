@@ -21,8 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from pavrl.envs.maps import map_from_spec
-from pavrl.envs.oracle import OracleSearchTooLarge, oracle_bound, paper_trajectories
+from pavrl.envs.oracle import oracle_record, paper_trajectories
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
 
@@ -49,6 +48,8 @@ RUN_COLUMNS: tuple[str, ...] = (
 
 #: Training episodes at the end of a run over which the softmax policy's success is measured.
 TRAINING_TAIL = 50
+#: File of the study folder that keeps the oracle bounds computed by earlier aggregations.
+ORACLE_CACHE = "oracle_cache.json"
 
 
 def read_csv(path: Path) -> list[dict]:
@@ -148,7 +149,7 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
     records = [run_record(spec, run_dirs[spec.name], settings.competent_success) for spec in specs]
     _write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
     summary = summarize(settings, records)
-    summary.update(references(specs))
+    summary.update(references(specs, out / ORACLE_CACHE))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "summary.md").write_text(markdown(summary))
     return summary
@@ -212,16 +213,17 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
     }
 
 
-def references(specs: list[RunSpec]) -> dict:
+def references(specs: list[RunSpec], cache_file: Path | None = None) -> dict:
     """The oracle bound of every condition's map (``oracle_steps``: condition -> steps, None
     where the exact search is too large); where every run shares one map and task, that
-    bound in full (``oracle``) and, on the paper map, the paper's final trajectories' steps."""
+    bound in full (``oracle``) and, on the paper map, the paper's final trajectories' steps.
+    Bounds are cached in ``cache_file`` (:func:`pavrl.envs.oracle.oracle_record`)."""
     bounds: dict = {}
     per_condition = {}
     for spec in specs:
         key = (spec.config.env.map, spec.config.env.task)
         if key not in bounds:
-            bounds[key] = _oracle(*key)
+            bounds[key] = oracle_record(*key, cache_file=cache_file)
         per_condition[spec.condition] = bounds[key]["steps"]
     found: dict = {"oracle_steps": per_condition}
     if len(bounds) != 1:
@@ -234,21 +236,6 @@ def references(specs: list[RunSpec]) -> dict:
             name: max(len(agent) - 1 for agent in team) for name, team in trajectories.items()
         }
     return found
-
-
-def _oracle(map_spec: str, task) -> dict:
-    try:
-        bound = oracle_bound(map_from_spec(map_spec), task)
-    except OracleSearchTooLarge as error:
-        return {"map": map_spec, "steps": None, "note": f"not computed: {error}"}
-    return {
-        "map": map_spec,
-        "steps": bound.steps,
-        "achieved_steps": bound.achieved_steps,
-        "tight": bound.tight,
-        "cells": [list(c) for c in bound.cells],
-        "peb_m": bound.peb_m,
-    }
 
 
 def _fmt(value, digits: int = 0) -> str:

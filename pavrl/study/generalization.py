@@ -9,8 +9,9 @@ or ``--checkpoint last.pt``) and every map of every group: the greedy success ra
 steps to mission over ``--episodes`` episodes (they differ by the GPS-denied position
 noise), and the oracle's proven lower bound on the team's steps to mission on that map
 (:func:`pavrl.envs.oracle.oracle_bound`; "not computed" where its exact search is too
-large). Writes ``generalization.json`` (every map) and ``generalization.md`` (per group:
-success rate, steps to mission, their ratio to the oracle).
+large; kept in ``OUT/oracle_cache.json`` for the next evaluation). Writes
+``generalization.json`` (every map) and ``generalization.md`` (per group: success rate,
+steps to mission, their ratio to the oracle).
 """
 
 from __future__ import annotations
@@ -25,36 +26,34 @@ from pathlib import Path
 import numpy as np
 
 from pavrl.envs.maps import expand_map_specs, map_from_spec
-from pavrl.envs.oracle import OracleSearchTooLarge, oracle_bound
+from pavrl.envs.oracle import oracle_record
 from pavrl.training.checkpoint import CheckpointError
 from pavrl.training.evaluate import evaluate_greedy, load_agent
 
 
-def oracle_steps(spec: str, task, cache: dict) -> int | None:
-    """The oracle's lower bound on steps to mission on map ``spec`` (None: search too large)."""
-    if spec not in cache:
-        try:
-            cache[spec] = oracle_bound(map_from_spec(spec), task).steps
-        except OracleSearchTooLarge:
-            cache[spec] = None
-    return cache[spec]
-
-
 def evaluate_groups(
-    run_dirs: list[Path], groups: dict[str, list[str]], episodes: int, checkpoint: str, seed: int = 0
+    run_dirs: list[Path],
+    groups: dict[str, list[str]],
+    episodes: int,
+    checkpoint: str,
+    seed: int = 0,
+    oracle_cache: Path | None = None,
 ) -> dict:
-    """Every run on every map of every group: the per-map rows and the per-group summary."""
+    """Every run on every map of every group: the per-map rows and the per-group summary.
+    The oracle bounds are kept in ``oracle_cache`` (:func:`pavrl.envs.oracle.oracle_record`)."""
     agents = {}
     for run_dir in run_dirs:
         path = run_dir / "checkpoints" / checkpoint
         agents[str(run_dir)] = load_agent(path)
-    oracle_cache: dict = {}
     rows = []
+    bounds: dict = {}  # (map, task) -> steps: runs of one study share their task
     for group, specs in groups.items():
         for spec in specs:
             grid_map = map_from_spec(spec)
             for run, agent in agents.items():
                 task = agent.config.env.task
+                if (spec, task) not in bounds:
+                    bounds[spec, task] = oracle_record(spec, task, oracle_cache)["steps"]
                 report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed)
                 rows.append(
                     {
@@ -63,7 +62,7 @@ def evaluate_groups(
                         "run": run,
                         "success_rate": report["success_rate"],
                         "mean_steps_to_mission": report["mean_steps_to_mission"],
-                        "oracle_steps": oracle_steps(spec, task, oracle_cache),
+                        "oracle_steps": bounds[spec, task],
                     }
                 )
     return {"rows": rows, "groups": {g: summarize([r for r in rows if r["group"] == g]) for g in groups}}
@@ -137,7 +136,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {error}", file=sys.stderr)
         return 2
     started = time.perf_counter()
-    result = evaluate_groups(args.runs, groups, args.episodes, args.checkpoint)
+    result = evaluate_groups(
+        args.runs, groups, args.episodes, args.checkpoint, oracle_cache=args.out / "oracle_cache.json"
+    )
     result["seconds"] = time.perf_counter() - started
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "generalization.json").write_text(json.dumps(result, indent=1) + "\n")
