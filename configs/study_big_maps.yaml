@@ -3,8 +3,9 @@
 #   python train.py --config configs/study_big_maps.yaml
 # The deep agent: configs/big_128.yaml / big_256.yaml (instrumental Dueling Double DQN,
 # observations and networks independent of the map size). The tabular agent: the paper's
-# (configs/paper_tabular.yaml) on the same maps; at 1024 x 1024 its tables no longer fit
-# agent.tabular.max_table_bytes and the run is refused before any compute.
+# (configs/paper_tabular.yaml) on the same maps; its tables take 376 MiB even at 1024 x 1024,
+# the largest map pavrl makes, under agent.tabular.max_table_bytes (1 GiB), so the refusal
+# of tables too big (with their size, before any compute) needs a smaller limit there.
 study:
   out_dir: results/big_maps
   seeds: [0]
@@ -17,5 +18,4 @@ study:
     - name: tabular_128
       config: paper_tabular.yaml
       overrides: [env.map=generated:128x128:0, env.task.max_steps=2048]
-# The 256 x 256 pair (the same, with big_256.yaml and max_steps 4096) costs about an hour
-# of this machine per run at this budget: not run yet.
+# The 256 x 256 pair with the size study's reward and schedules: configs/study_map_sizes_256.yaml.
