@@ -14,7 +14,9 @@
 # Fourier features of its position (agent.network.position_octaves: cells 1/128 of a side
 # apart look different to it; its inputs still do not depend on the map size), and
 # deep_fourier_pavlovian_* adds the Pavlovian bias with learned cue values (w_P = 1,
-# configs/paper_pavlovian.yaml), as the tabular agent has it.
+# configs/paper_pavlovian.yaml), as the tabular agent has it; deep_fourier_dyna_64 adds
+# planning instead (condition (iii), configs/paper_dyna.yaml: the learned model ensemble and
+# 4 imagined transitions per real one), as the tabular agent plans with Dyna-Q.
 study:
   out_dir: results/map_sizes
   seeds: [0, 1]
@@ -79,5 +81,9 @@ study:
                   agent.network.position_octaves=7]
     - name: deep_fourier_pavlovian_64
       config: paper_pavlovian.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7]
+    - name: deep_fourier_dyna_64
+      config: paper_dyna.yaml
       overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
                   agent.network.position_octaves=7]
