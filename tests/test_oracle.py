@@ -107,7 +107,9 @@ def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch
     monkeypatch.setattr(oracle, "oracle_bound", no_search)
     assert oracle.oracle_record("generated:16x16:3", task, cache) == first  # read back
     with pytest.raises(AssertionError, match="searched again"):  # another task: another bound
-        oracle.oracle_record("generated:16x16:3", LocalizationConfig(max_steps=200, peb_threshold_m=2.0), cache)
+        oracle.oracle_record(
+            "generated:16x16:3", LocalizationConfig(max_steps=200, peb_threshold_m=2.0), cache
+        )
     with pytest.raises(AssertionError, match="searched again"):  # another map
         oracle.oracle_record("generated:16x16:4", task, cache)
     cache.write_text("{not json")

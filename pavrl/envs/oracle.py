@@ -202,7 +202,9 @@ def oracle_bound(
     return OracleBound(steps, tuple(goals), peb, achieved)
 
 
-def oracle_record(map_spec: str, config: LocalizationConfig, cache_file: str | os.PathLike | None = None) -> dict:
+def oracle_record(
+    map_spec: str, config: LocalizationConfig, cache_file: str | os.PathLike | None = None
+) -> dict:
     """:func:`oracle_bound` of map ``map_spec`` under ``config`` as a JSON-ready dict:
     ``steps`` (None, with a ``note``, where the exact search is too large), and else
     ``achieved_steps``, ``tight``, ``cells`` and ``peb_m``.
