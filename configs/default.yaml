@@ -165,7 +165,7 @@ agent:
       scale: 1.0
       # Bound on a learned cue value's magnitude.
       max_abs: 5.0
-  # Softmax policy temperature, per finished episode e: max(floor, start * decay**e).
+  # Exploration: softmax temperature max(floor, start * decay**e) after e episodes, and a count bonus.
   exploration:
     # Temperature at episode 0.
     start: 1.0
@@ -173,6 +173,11 @@ agent:
     decay: 0.99
     # Lowest temperature (the paper: 0.08).
     floor: 0.08
+    # Count-based bonus beta (reward per agent-step): each agent's instrumental reward in replay gains
+    # beta / sqrt(N), N the visits so far of the cell it arrived in (by the whole team, over the run,
+    # per training map), so that unvisited cells look worth visiting (pavrl.agents.novelty). Metrics
+    # and cue learning see the env's reward alone. Deep agent only; 0: no bonus.
+    count_bonus: 0.0
   # The learned transition model (an ensemble on the encoder's latent and the action).
   model:
     # Learn the model (from real one-step transitions, alongside the Q updates).

@@ -50,22 +50,34 @@ def assert_same_curve(alone, together):
                 )
 
 
-def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path):
+@pytest.mark.parametrize("extra", [[], ["agent.exploration.count_bonus=0.5"]], ids=["plain", "count bonus"])
+def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)
-    watched = [(3, 0.5), (16, 0.0)]  # seed 16 enters a slot that seed 0 leaves (a refill)
-    for seed, weight in watched:
-        LockstepTrainer([run(tmp_path, seed, weight, "alone")]).train()
-    shard = [run(tmp_path, seed, 0.5 if seed % 2 else 0.0, "shard") for seed in range(17)]
-    shard[0] = run(tmp_path, 0, 0.0, "shard", ["train.episodes=4"])  # finishes first
-    LockstepTrainer(shard, slots=16).train()
-    for seed, weight in watched:
+    watched = {3: (0.5, 3), 16: (0.0, 0)}  # seed: (w_P, slot); 16 refills the slot seed 0 leaves
+    alone = {}
+    for seed, (weight, _) in watched.items():
+        alone[seed] = LockstepTrainer([run(tmp_path, seed, weight, "alone", extra)])
+        alone[seed].train()
+    shard = [run(tmp_path, seed, 0.5 if seed % 2 else 0.0, "shard", extra) for seed in range(17)]
+    shard[0] = run(tmp_path, 0, 0.0, "shard", ["train.episodes=4", *extra])  # finishes first
+    together = LockstepTrainer(shard, slots=16)
+    together.train()
+    # With the bonus, one ReLU unit of the Pavlovian head ends near its kink, where the
+    # batched kernels' last-bit rounding decides a few Adam steps: measured 1.7e-5 (of 0.05)
+    # against 5e-7 without; a tenth of one Adam step (lr 5e-4) bounds it. The visit counts,
+    # which the bonus comes from, must agree exactly.
+    parameter_atol = 5e-5 if extra else 1e-5
+    for seed, (weight, slot) in watched.items():
         name = f"seed{seed}_w{weight}"
         assert_same_curve(tmp_path / "alone" / name, tmp_path / "shard" / name)
         for file in ("best.pt", "last.pt"):
             a = load_agent(tmp_path / "alone" / name / "checkpoints" / file).network.state_dict()
             b = load_agent(tmp_path / "shard" / name / "checkpoints" / file).network.state_dict()
             for key in a:
-                torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=1e-5)
+                torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=parameter_atol)
+        if extra:
+            assert alone[seed].visits.table(0).sum() > 0
+            assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
     # The runs really differ from each other (seeds and w_P reach the results).
     assert rows(tmp_path / "shard" / "seed3_w0.5") != rows(tmp_path / "shard" / "seed5_w0.5")
 
@@ -94,7 +106,7 @@ def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shar
 
 def test_a_killed_shard_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
-    extra = ["train.save_buffer=true"]
+    extra = ["train.save_buffer=true", "agent.exploration.count_bonus=0.5"]  # the counts resume too
 
     def shard(tag):
         return [

@@ -101,8 +101,11 @@ def test_train_writes_a_complete_run_and_evaluates(tmp_path):
     }
 
 
-def test_resume_continues_counters_curves_and_parameters(tmp_path):
-    config = smoke_config(tmp_path, "train.episodes=8", "train.save_buffer=true", "train.eval_episodes=0")
+@pytest.mark.parametrize("extra", [[], ["agent.exploration.count_bonus=0.5"]], ids=["plain", "count bonus"])
+def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
+    config = smoke_config(
+        tmp_path, "train.episodes=8", "train.save_buffer=true", "train.eval_episodes=0", *extra
+    )
     first = Trainer(config)
     first.train()
     saved = load_checkpoint(first.run_dir)
@@ -125,9 +128,12 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path):
             "train.save_buffer=true",
             "train.eval_episodes=0",
             "train.checkpoint_every=8",
+            *extra,
         )
     )
     straight.train()
+    if extra:  # the visit counts came back with the checkpoint
+        assert torch.equal(straight.visits.counts, resumed.visits.counts)
     for (name, a), b in zip(
         straight.agent.network.state_dict().items(), resumed.agent.network.state_dict().values(), strict=True
     ):

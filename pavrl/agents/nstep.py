@@ -51,13 +51,20 @@ class NStepWindow:
             self._window = TensorDict(window, batch_size=window["action"].shape[:2])
 
     def push_outcome(
-        self, observation: TensorDict, action: torch.Tensor, nxt: TensorDict, state: TensorDict | None = None
+        self,
+        observation: TensorDict,
+        action: torch.Tensor,
+        nxt: TensorDict,
+        state: TensorDict | None = None,
+        reward_bonus: torch.Tensor | None = None,
     ) -> TensorDict | None:
-        """:meth:`push` of one engine step: ``nxt`` is the step's ``"next"`` TensorDict."""
+        """:meth:`push` of one engine step: ``nxt`` is the step's ``"next"`` TensorDict;
+        ``reward_bonus`` [E, A] (an exploration bonus) is added to its instrumental reward."""
+        reward = nxt["reward", "instrumental"]
         return self.push(
             observation,
             action,
-            nxt["reward", "instrumental"],
+            reward if reward_bonus is None else reward + reward_bonus,
             nxt["observation"],
             nxt["terminated"],
             nxt["done"],

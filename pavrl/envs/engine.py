@@ -15,7 +15,8 @@ Layout of what :meth:`BatchedLocalization.step` returns (a TensorDict, batch [nu
 * ``("next", "terminated" | "truncated" | "done")``: bool [E], for the whole team.
 * ``("next", "info", ...)``: ``peb`` [E] (m), ``success`` [E], ``steps`` [E],
   ``position`` [E, A, 2] true (x, y), ``los``, ``gps_denied``, ``collision`` [E, A],
-  ``cue_events`` [E, A, 3] (entered gate, entered GPS-denied, NLOS).
+  ``cue_events`` [E, A, 3] (entered gate, entered GPS-denied, NLOS), ``map_index`` [E]
+  (which of the engine's maps the env played).
 * ``"observation"``: what to act on next: equal to the next observation, except in envs
   that finished, where (with ``auto_reset``) it is the first observation of the new
   episode.
@@ -690,6 +691,7 @@ class BatchedLocalization:
                 "gps_denied": features[..., _GPS_DENIED] > 0.5,
                 "collision": collided,
                 "cue_events": events,
+                "map_index": self.env_map,
             },
             self.num_envs,
             self.device,

@@ -127,7 +127,7 @@ class PavlovianConfig:
 
 @dataclass(frozen=True)
 class ExplorationConfig:
-    """Softmax policy temperature, per finished episode e: max(floor, start * decay**e)."""
+    """Exploration: softmax temperature max(floor, start * decay**e) after e episodes, and a count bonus."""
 
     #: Temperature at episode 0.
     start: float = 1.0
@@ -135,6 +135,12 @@ class ExplorationConfig:
     decay: float = 0.99
     #: Lowest temperature (the paper: 0.08).
     floor: float = 0.08
+    #: Count-based bonus beta (reward per agent-step): each agent's instrumental reward in
+    #: replay gains beta / sqrt(N), N the visits so far of the cell it arrived in (by the
+    #: whole team, over the run, per training map), so that unvisited cells look worth
+    #: visiting (pavrl.agents.novelty). Metrics and cue learning see the env's reward alone.
+    #: Deep agent only; 0: no bonus.
+    count_bonus: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -340,6 +346,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.exploration.start": (1e-6, 1e6),
     "agent.exploration.decay": (1e-6, 1.0),
     "agent.exploration.floor": (1e-6, 1e6),
+    "agent.exploration.count_bonus": (0.0, 1e6),
     "agent.network.hidden": (1, 65536),
     "agent.model.members": (1, 64),
     "agent.model.hidden": (1, 65536),
@@ -406,6 +413,12 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.exploration.floor = {config.agent.exploration.floor} is above "
             f"agent.exploration.start = {config.agent.exploration.start}"
+        )
+    if config.agent.kind == "tabular" and config.agent.exploration.count_bonus > 0:
+        raise ConfigError(
+            f"{where}: agent.exploration.count_bonus = {config.agent.exploration.count_bonus} "
+            "applies to the deep agent; the tabular agent explores by its zero-initialized "
+            "tables (set it to 0)"
         )
     if config.agent.motivation.enabled and not config.env.task.battery_capacity > 0:
         raise ConfigError(

@@ -38,6 +38,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
+from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import BatchedLocalization
@@ -273,6 +274,7 @@ class LockstepTrainer:
         )
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
         self.replay = RunReplay(k, base.train.buffer_size, self.device)
+        self.visits = make_visit_counts(base, self.engine, runs=k)
         # The template carries the architecture and the update rule; slots get their runs'
         # own initial networks when the runs start.
         self.template = self.fresh_agent(base)
@@ -326,6 +328,8 @@ class LockstepTrainer:
         mask[slot] = True
         self.cues.restart(mask)
         self.replay.clear(slot)
+        if self.visits is not None:
+            self.visits.restart(slot)
         self.pavlovian_weight[slot] = run.config.agent.pavlovian.weight
         self.slot_steps[slot] = 0
         self.episodes[slot] = 0
@@ -401,6 +405,7 @@ class LockstepTrainer:
             },
             "cues": self.cues.state_dict(),
             "engine": self.engine.state_dict(),
+            "visits": self.visits.state_dict() if self.visits is not None else None,
             "streams": {
                 "actions": self.action_streams.state_dict(),
                 "replay": self.replay_streams.state_dict(),
@@ -434,6 +439,8 @@ class LockstepTrainer:
                 target.copy_(value)
         trainer.cues.load_state_dict(state["cues"])
         trainer.engine.load_state_dict(state["engine"])
+        if trainer.visits is not None:
+            trainer.visits.load_state_dict(state["visits"])
         trainer.action_streams.load_state_dict(state["streams"]["actions"])
         trainer.replay_streams.load_state_dict(state["streams"]["replay"])
         observation = state["collector"]["observation"]
@@ -500,8 +507,14 @@ class LockstepTrainer:
             nxt = out["next"]
             self.slot_steps += 1
             steps_done += 1
-            # 3. Store n-step transitions of the runs whose window holds only their own steps.
-            transitions = self.window.push_outcome(self.observation, actions, nxt)
+            # 3. Store n-step transitions of the runs whose window holds only their own steps
+            # (their reward with each run's count bonus when it is on).
+            bonus = (
+                self.visits.observe(nxt["info"], self.live.repeat_interleave(e))
+                if self.visits is not None
+                else None
+            )
+            transitions = self.window.push_outcome(self.observation, actions, nxt, reward_bonus=bonus)
             if transitions is not None:
                 self.replay.extend(transitions.reshape(k, e), self.live & (self.slot_steps >= n_step))
             # 4. Cue association, in each run's cue phase.
@@ -509,7 +522,7 @@ class LockstepTrainer:
             cues = nxt["observation", "vector"][..., CUE_COLUMNS]
             self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
             # 5. Episode bookkeeping, per run.
-            accumulate(self._episode, nxt)
+            accumulate(self._episode, nxt, bonus)
             ended = self._log_finished_episodes(nxt, tau)
             self.observation = out["observation"]
             # 6. Gradient updates of the runs due one.

@@ -16,6 +16,7 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "team_return",  # sum over agents of instrumental + cue rewards
     "instrumental_return",  # sum over agents of instrumental rewards
     "cue_return",  # sum over agents of the env's cue rewards
+    "novelty_return",  # sum over agents of the count bonus added in replay (0: no bonus)
     "final_peb_m",  # team PEB at the last step, metres
     "collisions",  # agent collisions
     "gps_denied_steps",  # agent-steps in GPS-denied cells

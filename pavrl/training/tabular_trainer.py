@@ -14,7 +14,7 @@ from pavrl.agents.agent import temperature
 from pavrl.agents.nstep import CUE_COLUMNS
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
 from pavrl.training.config import ConfigError
-from pavrl.training.trainer import LoopClock, Trainer
+from pavrl.training.trainer import LoopClock, Trainer, accumulate
 
 
 class TabularTrainer(Trainer):
@@ -74,7 +74,7 @@ class TabularTrainer(Trainer):
                 else:
                     self.cues.freeze()
                 # 5. Bookkeeping of finished episodes.
-                self._accumulate(nxt)
+                accumulate(self._episode, nxt)
                 for row in self._finished_episodes(nxt, tau):
                     logger.log_episode(row)
                 self.observation = out["observation"]

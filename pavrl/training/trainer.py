@@ -18,6 +18,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedR
 
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
+from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
@@ -70,6 +71,7 @@ class Trainer:
             pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
         )
         self.cue_learning_episodes = cue_phase_episodes(pav.cues, train.episodes)
+        self.visits = make_visit_counts(config, self.engine)
         self._build_learner()
         self.model_accuracy = 0.0  # running mean over updates
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
@@ -132,8 +134,11 @@ class Trainer:
                 out = self.engine.step(actions)
                 nxt = out["next"]
                 self.env_steps += 1
-                # 3. Store n-step transitions.
-                transitions = self.window.push_outcome(self.observation, actions, nxt, state=acting_state)
+                # 3. Store n-step transitions, their reward with the count bonus when it is on.
+                bonus = self.visits.observe(nxt["info"]) if self.visits is not None else None
+                transitions = self.window.push_outcome(
+                    self.observation, actions, nxt, state=acting_state, reward_bonus=bonus
+                )
                 if transitions is not None:
                     self.replay.extend(transitions)
                 # 3b. Dyna: K imagined transitions per real one, into their own buffer.
@@ -154,7 +159,7 @@ class Trainer:
                 else:
                     self.cues.freeze()
                 # 5. Bookkeeping of finished episodes (with the model's SPE on this real step).
-                self._accumulate(nxt)
+                accumulate(self._episode, nxt, bonus)
                 if self.agent.model is not None:
                     spe = self.agent.state_prediction_error(
                         self.observation, actions, nxt["observation", "vector"]
@@ -254,9 +259,6 @@ class Trainer:
     def _fresh_accumulators(self) -> dict[str, torch.Tensor]:
         return episode_accumulators(self.config.env.num_envs, self.device)
 
-    def _accumulate(self, nxt: TensorDict) -> None:
-        accumulate(self._episode, nxt)
-
     def _finished_episodes(self, nxt: TensorDict, tau: float) -> list[dict]:
         done = nxt["done"]
         if not bool(done.any()):
@@ -321,6 +323,7 @@ class Trainer:
             },
             "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
             "engine": self.engine.state_dict(),
+            "visits": self.visits.state_dict() if self.visits is not None else None,
             "collector": {
                 "observation": self.observation.to_dict(),
                 "episode": dict(self._episode),
@@ -375,7 +378,15 @@ class Trainer:
         trainer.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(
             trainer.device
         )
-        trainer._episode = {k: v.to(trainer.device) for k, v in collector["episode"].items()}
+        # Checkpoints of earlier versions lack some sums; they start at zero.
+        trainer._episode.update({k: v.to(trainer.device) for k, v in collector["episode"].items()})
+        if trainer.visits is not None:
+            if state.get("visits") is None:
+                raise CheckpointError(
+                    f"{state['path']}: the run was trained without agent.exploration.count_bonus; "
+                    "its visit counts are unknown, so it cannot continue with one"
+                )
+            trainer.visits.load_state_dict(state["visits"])
         if trainer.window is not None:
             trainer.window.load_state_dict(collector["window"])
         trainer._losses = dict(collector["losses"])
@@ -387,13 +398,15 @@ class Trainer:
 
 def episode_accumulators(num_envs: int, device: torch.device) -> dict[str, torch.Tensor]:
     """Per-env sums over the running episode, zeroed at each episode's end."""
-    names = ("spe", "instrumental", "cue", "collisions", "gps_denied_steps", "nlos_steps")
+    names = ("spe", "instrumental", "cue", "novelty", "collisions", "gps_denied_steps", "nlos_steps")
     return {name: torch.zeros(num_envs, device=device) for name in names}
 
 
-def accumulate(acc: dict[str, torch.Tensor], nxt: TensorDict) -> None:
-    """Add one batched step's rewards and events to the episode sums."""
+def accumulate(acc: dict[str, torch.Tensor], nxt: TensorDict, novelty: torch.Tensor | None = None) -> None:
+    """Add one batched step's rewards (and count bonus [E, A], when on) and events to the episode sums."""
     acc["instrumental"] += nxt["reward", "instrumental"].sum(-1)
+    if novelty is not None:
+        acc["novelty"] += novelty.sum(-1)
     acc["cue"] += nxt["reward", "cue"].sum(-1)
     acc["collisions"] += nxt["info", "collision"].sum(-1)
     acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
@@ -426,6 +439,7 @@ def episode_row(
             "team_return": acc["instrumental"] + acc["cue"],
             "instrumental_return": acc["instrumental"],
             "cue_return": acc["cue"],
+            "novelty_return": acc["novelty"],
             "final_peb_m": float(nxt["info", "peb"][env]),
             "collisions": int(acc["collisions"]),
             "gps_denied_steps": int(acc["gps_denied_steps"]),

@@ -1,0 +1,26 @@
+# Does a count-based exploration bonus let the deep agent find the target where it did not
+# (configs/study_map_sizes.yaml: on the 64 x 64 map no deep variant reaches it, while the
+# tabular agent does from episode 113)? The same map, budget, reward and agent as that
+# study's deep_fourier_64 (condition (i) with 7 octaves of Fourier features of the
+# position), plus agent.exploration.count_bonus = beta: each agent's replayed reward gains
+# beta / sqrt(N), N the team's visits so far of the cell it arrived in.
+#   python train.py --config configs/study_count_bonus.yaml       # writes results/count_bonus/
+study:
+  out_dir: results/count_bonus
+  seeds: [0, 1]
+  episodes: 300
+  eval_every: 25
+  eval_episodes: 4
+  # Two lockstep shards side by side, each a condition's 2 seeds.
+  launcher: processes
+  workers: 2
+  shard_runs: 2
+  conditions:
+    - name: deep_fourier_bonus_0.1_64
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.1]
+    - name: deep_fourier_bonus_0.5_64
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5]
