@@ -16,11 +16,21 @@ study:
   workers: 2
   shard_runs: 2
   conditions:
-    - name: deep_fourier_bonus_0.1_64
+    - name: deep_fourier_bonus_01_64
       config: paper_instrumental.yaml
       overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
                   agent.network.position_octaves=7, agent.exploration.count_bonus=0.1]
-    - name: deep_fourier_bonus_0.5_64
+    - name: deep_fourier_bonus_05_64
       config: paper_instrumental.yaml
       overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5]
+    - name: deep_fourier_bonus_2_64
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=2.0]
+    # The 128 x 128 map, where the tabular agent reaches the target in 8-22% of its last
+    # episodes and no deep agent without the bonus ever does.
+    - name: deep_fourier_bonus_05_128
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
                   agent.network.position_octaves=7, agent.exploration.count_bonus=0.5]
