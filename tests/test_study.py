@@ -228,6 +228,10 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     assert plain["training_steps_to_mission_tail"][2] == pytest.approx(160 / 6)
     assert biased["training_success_tail"] == [pytest.approx(2 / 6)] * 3
     assert biased["training_steps_to_mission_tail"] == [45.0] * 3
+    # The first training success: plain's first episodes all succeed; biased's first below
+    # the limit of 60 steps is its fifth (50).
+    assert plain["first_training_success"] == [1, 1, 1] and biased["first_training_success"] == [5, 5, 5]
+    assert [r["first_training_success"] for r in runs] == ["1", "1", "1", "5", "5", "5"]
     assert set(summary["oracle_steps"]) == {"plain", "biased"}
 
 

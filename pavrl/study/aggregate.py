@@ -43,6 +43,7 @@ RUN_COLUMNS: tuple[str, ...] = (
     "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
     "training_success_tail",  # fraction of the last TRAINING_TAIL training episodes (softmax) that succeeded
     "training_steps_to_mission_tail",  # their mean steps to mission where they succeeded (empty: none)
+    "first_training_success",  # the first training episode (softmax) that succeeded (empty: none)
     "wall_clock_s",  # training time of the run, seconds
 )
 
@@ -77,6 +78,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     last = evaluations[-1]
     tail = rows[-TRAINING_TAIL:]
     succeeded = [int(r["steps_to_mission"]) for r in tail if r["success"] == "1"]
+    first_success = next((int(r["episode"]) for r in rows if r["success"] == "1"), None)
     has_no_bias = bool(last.get("success_rate_no_bias"))
     weight = rows[-1].get("arbitration_weight")
     return {
@@ -99,6 +101,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "final_arbitration_weight": float(weight) if weight else None,
         "training_success_tail": len(succeeded) / len(tail),
         "training_steps_to_mission_tail": statistics.mean(succeeded) if succeeded else None,
+        "first_training_success": first_success,
         "wall_clock_s": json.loads((run_dir / "wall_clock.json").read_text())["seconds"],
     }
 
@@ -182,6 +185,7 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
             "collisions_per_episode": statistics.mean(r["collisions_per_episode"] for r in runs),
             "training_success_tail": [r["training_success_tail"] for r in runs],
             "training_steps_to_mission_tail": [r["training_steps_to_mission_tail"] for r in runs],
+            "first_training_success": [r["first_training_success"] for r in runs],
             "wall_clock_s_mean": statistics.mean(r["wall_clock_s"] for r in runs),
             "wall_clock_s_total": sum(r["wall_clock_s"] for r in runs),
         }
@@ -252,8 +256,9 @@ def markdown(summary: dict) -> str:
         "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (per seed) | "
         "competent at the end | best competent greedy steps (per seed) | GPS-denied agent-steps / episode | "
         f"collisions / episode | training success, last {TRAINING_TAIL} episodes (per seed) | "
-        "their steps to mission (per seed) | oracle bound | wall-clock per run (s) |",
-        "|---|---:|---:|---|---:|---|---:|---|---:|---:|---|---|---:|---:|",
+        "their steps to mission (per seed) | first training success, episode (per seed) | "
+        "oracle bound | wall-clock per run (s) |",
+        "|---|---:|---:|---|---:|---|---:|---|---:|---:|---|---|---|---:|---:|",
     ]
     oracle_steps = summary.get("oracle_steps", {})
     for c in summary["conditions"]:
@@ -270,6 +275,7 @@ def markdown(summary: dict) -> str:
             f"{c['collisions_per_episode']:.1f} | "
             f"{', '.join(_fmt(v, 2) for v in c['training_success_tail'])} | "
             f"{', '.join(_fmt(v) for v in c['training_steps_to_mission_tail'])} | "
+            f"{', '.join(_fmt(v) for v in c['first_training_success'])} | "
             f"{_fmt(oracle_steps.get(c['condition']))} | {c['wall_clock_s_mean']:.0f} |"
         )
     oracle = summary.get("oracle")
