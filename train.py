@@ -33,6 +33,12 @@ def _parser() -> argparse.ArgumentParser:
     parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
     parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
     parser.add_argument(
+        "--temperature",
+        type=float,
+        metavar="TAU",
+        help="sample the softmax policy at TAU instead of the greedy one (with --evaluate; e.g. 0.08)",
+    )
+    parser.add_argument(
         "--pavlovian-weight",
         type=float,
         default=None,
@@ -98,6 +104,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.temperature is not None and not args.temperature > 0:
+        raise ValueError(f"--temperature must be > 0, got {args.temperature}")
     for text in args.overrides:
         key, _ = parse_override(text)
         if not key.startswith("env."):
@@ -125,6 +133,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         seed=config.train.seed,
         pavlovian_weight=args.pavlovian_weight,
         record=bool(args.render),
+        temperature=args.temperature,
     )
     report["checkpoint"] = str(args.evaluate)
     report["map"] = config.env.map
@@ -133,11 +142,12 @@ def _evaluate(args: argparse.Namespace) -> int:
     write_report(report, out)
     if args.render:
         trail = list(report["trajectories"][0])
+        policy = "greedy" if args.temperature is None else f"softmax (tau {args.temperature:g})"
         save_figure(
             grid_map,
             args.render,
             trail,
-            title=f"greedy trajectories, {source.name} ({report['success_rate']:.0%} success)",
+            title=f"{policy} trajectories, {source.name} ({report['success_rate']:.0%} success)",
         )
     shown = {k: v for k, v in report.items() if k != "trajectories"}
     print(json.dumps(shown, indent=2))

@@ -154,6 +154,11 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         "--evaluate", checkpoint, "--episodes", 1, "--pavlovian-weight", 0, "--out", tmp_path / "no_bias.json"
     )
     assert json.loads((tmp_path / "no_bias.json").read_text())["pavlovian_weight"] == 0.0
+    result = run_cli(
+        "--evaluate", checkpoint, "--episodes", 1, "--temperature", 0.08, "--out", tmp_path / "softmax.json"
+    )
+    assert result.returncode == 0, result.stderr
+    assert json.loads((tmp_path / "softmax.json").read_text())["temperature"] == 0.08
 
 
 @pytest.mark.parametrize(
@@ -167,6 +172,7 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--config", "configs/nope.yaml"], "config file not found"),
         (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
         (["--resume", "runs/does_not_exist"], "run folder not found"),
+        (["--evaluate", "runs/any", "--temperature", "0"], "--temperature must be > 0"),
     ],
 )
 def test_cli_bad_input_exits_2_without_traceback(args, message):
@@ -256,3 +262,28 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
     with (first.run_dir / "metrics.csv").open() as handle:
         last = list(csv.DictReader(handle))[-1]
     assert last["arbitration_weight"] != "" and last["spe"] != ""
+
+
+def test_evaluation_samples_the_softmax_policy_at_a_temperature(paper_map):
+    from pavrl.agents.agent import PavlovianAgent
+    from pavrl.envs.engine import BatchedLocalization
+
+    config = load_config(SMOKE)
+    engine = BatchedLocalization(paper_map, num_envs=1, config=config.env.task)
+    torch.manual_seed(0)
+    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent)
+
+    def trajectories(**options):
+        report = evaluate_greedy(agent, paper_map, config.env.task, episodes=3, record=True, **options)
+        return report, [t.tolist() for t in report["trajectories"]]
+
+    greedy, greedy_paths = trajectories()
+    assert greedy["temperature"] is None
+    hot, hot_paths = trajectories(temperature=100.0)
+    again, again_paths = trajectories(temperature=100.0)
+    assert hot["temperature"] == 100.0 and hot_paths == again_paths  # seeded: reproducible
+    assert hot_paths != greedy_paths  # nearly uniform actions, not the argmax
+    _, other_seed = trajectories(temperature=100.0, seed=5)
+    assert other_seed != hot_paths
+    with pytest.raises(ValueError, match="temperature must be > 0"):
+        evaluate_greedy(agent, paper_map, config.env.task, episodes=1, temperature=0.0)

@@ -112,12 +112,17 @@ def evaluate_greedy(
     device: str | torch.device = "cpu",
     pavlovian_weight: float | None = None,
     record: bool = False,
+    temperature: float | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` greedy episodes at once; return the summary (and trajectories if ``record``).
 
     ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
-    (0: the instrumental values alone).
+    (0: the instrumental values alone); ``temperature`` samples the softmax policy at that
+    temperature instead of taking the argmax (e.g. the training floor: an argmax policy can
+    loop where its softmax does not), from a stream seeded by ``seed``.
     """
+    if temperature is not None and not temperature > 0:
+        raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
     learner = agent.agent if isinstance(agent, InferenceAgent) else agent
     weight = learner.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
     was_training = learner.training
@@ -133,10 +138,12 @@ def evaluate_greedy(
     collisions = torch.zeros(episodes, device=device)
     gps_denied = torch.zeros(episodes, device=device)
     trajectories = [engine.positions.cpu().numpy()] if record else None
+    generator = torch.Generator(device=device).manual_seed(seed + 1) if temperature is not None else None
     while not bool(finished.all()):
         needs_state = weight or getattr(learner, "needs_state", False)  # the tabular agent acts on cells
         successors = learner.successors(observation, engine) if needs_state else None
-        out = engine.step(learner.act(observation, successors, None, pavlovian_weight=weight))["next"]
+        actions = learner.act(observation, successors, temperature, generator, pavlovian_weight=weight)
+        out = engine.step(actions)["next"]
         live = ~finished
         collisions += out["info", "collision"].sum(-1) * live
         gps_denied += out["info", "gps_denied"].sum(-1) * live
@@ -152,6 +159,7 @@ def evaluate_greedy(
     report: dict[str, Any] = {
         "episodes": episodes,
         "pavlovian_weight": weight,
+        "temperature": temperature,
         "success_rate": float(success.float().mean()),
         "mean_steps": float(steps.float().mean()),
         "mean_steps_to_mission": float(steps[success].float().mean()) if bool(success.any()) else None,
