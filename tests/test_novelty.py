@@ -10,6 +10,7 @@ from tensordict import TensorDict
 from pavrl.agents.novelty import VisitCounts
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
+from pavrl.training.checkpoint import CheckpointError
 from pavrl.training.config import ConfigError, load_config
 from pavrl.training.trainer import Trainer
 
@@ -113,3 +114,14 @@ def test_the_trainer_adds_the_bonus_of_each_arrival_to_the_replayed_reward(tmp_p
 def test_the_tabular_agent_refuses_a_count_bonus():
     with pytest.raises(ConfigError, match="count_bonus = 0.5 applies to the deep agent"):
         load_config("configs/paper_tabular.yaml", ["agent.exploration.count_bonus=0.5"])
+
+
+def test_a_run_without_counts_cannot_resume_with_a_bonus(tmp_path):
+    config = load_config(
+        "configs/smoke.yaml", [f"train.runs_dir={tmp_path}", "train.episodes=4", "train.eval_episodes=0"]
+    )
+    run_dir = Trainer(config).train()
+    saved = (run_dir / "metrics.csv").read_text()
+    with pytest.raises(CheckpointError, match="trained without agent.exploration.count_bonus"):
+        Trainer.resume(run_dir, {"agent.exploration.count_bonus": 0.5})
+    assert (run_dir / "metrics.csv").read_text() == saved  # nothing lost

@@ -440,6 +440,11 @@ class LockstepTrainer:
         trainer.cues.load_state_dict(state["cues"])
         trainer.engine.load_state_dict(state["engine"])
         if trainer.visits is not None:
+            if state.get("visits") is None:
+                raise CheckpointError(
+                    f"{shard_dir}: the shard was trained without agent.exploration.count_bonus; "
+                    "its visit counts are unknown, so it cannot continue with one"
+                )
             trainer.visits.load_state_dict(state["visits"])
         trainer.action_streams.load_state_dict(state["streams"]["actions"])
         trainer.replay_streams.load_state_dict(state["streams"]["replay"])
