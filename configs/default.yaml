@@ -178,6 +178,9 @@ agent:
     # per training map), so that unvisited cells look worth visiting (pavrl.agents.novelty). Metrics
     # and cue learning see the env's reward alone. Deep agent only; 0: no bonus.
     count_bonus: 0.0
+    # Multiplicative decay of count_bonus per finished episode (1: none): beta * decay**e, so that the
+    # pull towards unvisited cells fades as the temperature does.
+    count_bonus_decay: 1.0
   # The learned transition model (an ensemble on the encoder's latent and the action).
   model:
     # Learn the model (from real one-step transitions, alongside the Q updates).

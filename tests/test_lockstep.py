@@ -50,7 +50,11 @@ def assert_same_curve(alone, together):
                 )
 
 
-@pytest.mark.parametrize("extra", [[], ["agent.exploration.count_bonus=0.5"]], ids=["plain", "count bonus"])
+@pytest.mark.parametrize(
+    "extra",
+    [[], ["agent.exploration.count_bonus=0.5", "agent.exploration.count_bonus_decay=0.9"]],
+    ids=["plain", "count bonus"],
+)
 def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)
     watched = {3: (0.5, 3), 16: (0.0, 0)}  # seed: (w_P, slot); 16 refills the slot seed 0 leaves

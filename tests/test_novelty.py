@@ -48,6 +48,16 @@ def test_counts_are_kept_per_run_and_map_and_shared_by_a_runs_agents_and_envs():
         visits.load_state_dict({"counts": torch.zeros(5)})
 
 
+def test_the_bonus_decays_with_each_runs_own_episodes():
+    visits = VisitCounts(
+        runs=2, num_maps=1, width=3, height=2, envs_per_run=1, bonus=0.5, device="cpu", decay=0.5
+    )
+    step = info([[[0, 0]], [[0, 0]]], [0, 0])
+    torch.testing.assert_close(visits.observe(step, torch.tensor([0, 2])), torch.tensor([[0.5], [0.125]]))
+    # Both runs' second visit, after 1 episode each (an int: every run alike).
+    torch.testing.assert_close(visits.observe(step, 1), torch.full((2, 1), 0.25 / math.sqrt(2)))
+
+
 def test_the_step_info_names_the_map_an_ending_episode_played():
     maps = [map_from_spec("generated:16x16:0"), map_from_spec("generated:16x16:1")]
     engine = BatchedLocalization(maps, num_envs=8, seed=0, config=load_config("configs/smoke.yaml").env.task)
@@ -63,8 +73,8 @@ def test_the_step_info_names_the_map_an_ending_episode_played():
     assert redrawn > 0, "no ending episode was followed by the other map: the test shows nothing"
 
 
-def test_the_trainer_adds_the_bonus_of_each_arrival_to_the_replayed_reward(tmp_path):
-    beta = 0.5
+def test_the_trainer_adds_the_decaying_bonus_of_each_arrival_to_the_replayed_reward(tmp_path):
+    beta, decay = 0.5, 0.9
     config = load_config(
         "configs/smoke.yaml",
         [
@@ -73,6 +83,7 @@ def test_the_trainer_adds_the_bonus_of_each_arrival_to_the_replayed_reward(tmp_p
             "train.eval_episodes=0",
             "agent.dqn.n_step=1",
             f"agent.exploration.count_bonus={beta}",
+            f"agent.exploration.count_bonus_decay={decay}",
             "env.train_maps=[generated:16x16:0-1]",
         ],
     )
@@ -91,7 +102,7 @@ def test_the_trainer_adds_the_bonus_of_each_arrival_to_the_replayed_reward(tmp_p
         for e in range(position.shape[0]):
             for a in range(position.shape[1]):
                 n = visits[int(played[e]), int(position[e, a, 0]), int(position[e, a, 1])]
-                expected[e, a] = beta / math.sqrt(n)
+                expected[e, a] = beta * decay**trainer.episodes / math.sqrt(n)
         torch.testing.assert_close(reward_bonus, expected)
         transitions = push(observation, action, nxt, state, reward_bonus)
         # One-step transitions: the replayed reward is the env's plus the bonus.

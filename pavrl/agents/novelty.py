@@ -29,6 +29,7 @@ class VisitCounts:
         envs_per_run: envs of each run.
         bonus: beta, the bonus of a cell's first visit (reward units per agent-step).
         device: where the tables live.
+        decay: the bonus is beta * decay**e after e finished episodes of the run (1: constant).
     """
 
     def __init__(
@@ -40,22 +41,27 @@ class VisitCounts:
         envs_per_run: int,
         bonus: float,
         device: torch.device,
+        decay: float = 1.0,
     ) -> None:
+        self.runs = runs
         self.width, self.height = width, height
         self.cells_per_run = num_maps * width * height
         self.bonus = bonus
+        self.decay = decay
         self.counts = torch.zeros(runs * self.cells_per_run, device=device)
-        self._run_offset = (
-            torch.arange(runs * envs_per_run, device=device) // envs_per_run * self.cells_per_run
-        )
+        self._env_run = torch.arange(runs * envs_per_run, device=device) // envs_per_run
+        self._run_offset = self._env_run * self.cells_per_run
 
-    def observe(self, info: TensorDict, counted: torch.Tensor | None = None) -> torch.Tensor:
+    def observe(
+        self, info: TensorDict, episodes: int | torch.Tensor = 0, counted: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Count the cells the agents arrived in and return their bonus [E, A].
 
         Args:
             info: the step's ``("next", "info")`` of the engine: ``position`` [E, A, 2]
                 (x, y, cells) and ``map_index`` [E], both where the step ended (before any
                 automatic reset).
+            episodes: finished episodes of each run (an int, or a tensor [runs]), for the decay.
             counted: bool [E], the envs whose arrivals count (default: all; lockstep's idle
                 slots step on without a run).
         """
@@ -68,7 +74,12 @@ class VisitCounts:
             visits = visits * counted[:, None]
         self.counts.index_put_((flat.view(-1),), visits.view(-1), accumulate=True)
         # An uncounted env's cell may still be unvisited: its bonus is never used.
-        return self.bonus * self.counts[flat].clamp(min=1.0).rsqrt()
+        bonus = self.counts[flat].clamp(min=1.0).rsqrt()
+        if self.decay == 1.0:
+            return self.bonus * bonus
+        episodes = torch.as_tensor(episodes, device=bonus.device, dtype=torch.float64)
+        scale = (self.bonus * self.decay**episodes).float().expand(self.runs)
+        return scale[self._env_run, None] * bonus
 
     def restart(self, run: int) -> None:
         """Forget run ``run``'s visits (a new run starts in its slot)."""
@@ -95,8 +106,8 @@ class VisitCounts:
 
 def make_visit_counts(config, engine, runs: int = 1) -> VisitCounts | None:
     """The run's visit counts when ``agent.exploration.count_bonus`` > 0, else None."""
-    bonus = config.agent.exploration.count_bonus
-    if bonus <= 0:
+    exploration = config.agent.exploration
+    if exploration.count_bonus <= 0:
         return None
     return VisitCounts(
         runs,
@@ -104,6 +115,7 @@ def make_visit_counts(config, engine, runs: int = 1) -> VisitCounts | None:
         engine.width,
         engine.height,
         engine.num_envs // runs,
-        bonus,
+        exploration.count_bonus,
         engine.device,
+        exploration.count_bonus_decay,
     )

@@ -141,6 +141,9 @@ class ExplorationConfig:
     #: visiting (pavrl.agents.novelty). Metrics and cue learning see the env's reward alone.
     #: Deep agent only; 0: no bonus.
     count_bonus: float = 0.0
+    #: Multiplicative decay of count_bonus per finished episode (1: none): beta * decay**e,
+    #: so that the pull towards unvisited cells fades as the temperature does.
+    count_bonus_decay: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -347,6 +350,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.exploration.decay": (1e-6, 1.0),
     "agent.exploration.floor": (1e-6, 1e6),
     "agent.exploration.count_bonus": (0.0, 1e6),
+    "agent.exploration.count_bonus_decay": (1e-6, 1.0),
     "agent.network.hidden": (1, 65536),
     "agent.model.members": (1, 64),
     "agent.model.hidden": (1, 65536),

@@ -515,7 +515,7 @@ class LockstepTrainer:
             # 3. Store n-step transitions of the runs whose window holds only their own steps
             # (their reward with each run's count bonus when it is on).
             bonus = (
-                self.visits.observe(nxt["info"], self.live.repeat_interleave(e))
+                self.visits.observe(nxt["info"], self.episodes, self.live.repeat_interleave(e))
                 if self.visits is not None
                 else None
             )

@@ -135,7 +135,7 @@ class Trainer:
                 nxt = out["next"]
                 self.env_steps += 1
                 # 3. Store n-step transitions, their reward with the count bonus when it is on.
-                bonus = self.visits.observe(nxt["info"]) if self.visits is not None else None
+                bonus = self.visits.observe(nxt["info"], self.episodes) if self.visits is not None else None
                 transitions = self.window.push_outcome(
                     self.observation, actions, nxt, state=acting_state, reward_bonus=bonus
                 )
