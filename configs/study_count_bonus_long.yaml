@@ -22,3 +22,13 @@ study:
       config: paper_tabular.yaml
       overrides: [env.map=generated:64x64:0, env.task.max_steps=1024, env.task.step_penalty=0.1,
                   agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
+    # The 128 x 128 map at the same doubled budget (no success in 300 episodes with the bonus;
+    # the tabular agent's 8-22% of its last 300-budget episodes).
+    - name: deep_fourier_bonus_05_128
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5]
+    - name: tabular_128
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.exploration.decay=0.99, agent.tabular.lr_decay=0.99]
