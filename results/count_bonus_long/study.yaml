@@ -20,6 +20,22 @@ study:
     - env.task.step_penalty=0.1
     - agent.exploration.decay=0.99
     - agent.tabular.lr_decay=0.99
+  - name: deep_fourier_bonus_05_128
+    config: paper_instrumental.yaml
+    overrides:
+    - env.map=generated:128x128:0
+    - env.task.max_steps=2048
+    - env.task.step_penalty=0.1
+    - agent.network.position_octaves=7
+    - agent.exploration.count_bonus=0.5
+  - name: tabular_128
+    config: paper_tabular.yaml
+    overrides:
+    - env.map=generated:128x128:0
+    - env.task.max_steps=2048
+    - env.task.step_penalty=0.1
+    - agent.exploration.decay=0.99
+    - agent.tabular.lr_decay=0.99
   episodes: 600
   eval_every: 25
   eval_episodes: 4
