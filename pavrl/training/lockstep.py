@@ -53,6 +53,7 @@ from pavrl.training.trainer import (
     checkpoint_evaluation,
     episode_accumulators,
     episode_row,
+    restore_visit_counts,
     training_maps,
 )
 
@@ -439,13 +440,7 @@ class LockstepTrainer:
                 target.copy_(value)
         trainer.cues.load_state_dict(state["cues"])
         trainer.engine.load_state_dict(state["engine"])
-        if trainer.visits is not None:
-            if state.get("visits") is None:
-                raise CheckpointError(
-                    f"{shard_dir}: the shard was trained without agent.exploration.count_bonus; "
-                    "its visit counts are unknown, so it cannot continue with one"
-                )
-            trainer.visits.load_state_dict(state["visits"])
+        restore_visit_counts(trainer.visits, state, shard_dir)
         trainer.action_streams.load_state_dict(state["streams"]["actions"])
         trainer.replay_streams.load_state_dict(state["streams"]["replay"])
         observation = state["collector"]["observation"]

@@ -18,7 +18,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedR
 
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
-from pavrl.agents.novelty import make_visit_counts
+from pavrl.agents.novelty import VisitCounts, make_visit_counts
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
@@ -380,13 +380,7 @@ class Trainer:
         )
         # Checkpoints of earlier versions lack some sums; they start at zero.
         trainer._episode.update({k: v.to(trainer.device) for k, v in collector["episode"].items()})
-        if trainer.visits is not None:
-            if state.get("visits") is None:
-                raise CheckpointError(
-                    f"{state['path']}: the run was trained without agent.exploration.count_bonus; "
-                    "its visit counts are unknown, so it cannot continue with one"
-                )
-            trainer.visits.load_state_dict(state["visits"])
+        restore_visit_counts(trainer.visits, state, state["path"])
         if trainer.window is not None:
             trainer.window.load_state_dict(collector["window"])
         trainer._losses = dict(collector["losses"])
@@ -394,6 +388,19 @@ class Trainer:
             trainer.replay.load_state_dict(state["replay"])
         save_config(config, run_dir / "config.yaml")
         return trainer
+
+
+def restore_visit_counts(visits: VisitCounts | None, state: dict, source: str | Path) -> None:
+    """Load the visit counts of checkpoint ``state`` into ``visits`` (None: no bonus, nothing
+    to load); refuse a checkpoint trained without counts."""
+    if visits is None:
+        return
+    if state.get("visits") is None:
+        raise CheckpointError(
+            f"{source}: trained without agent.exploration.count_bonus; its visit counts are "
+            "unknown, so it cannot continue with one"
+        )
+    visits.load_state_dict(state["visits"])
 
 
 def episode_accumulators(num_envs: int, device: torch.device) -> dict[str, torch.Tensor]:
