@@ -1,7 +1,7 @@
 """Many runs in one process: run-steps/s of K runs in lockstep against the same runs one at a time.
 
 Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--baseline-runs 3]
-                                          [--kernels]
+                                          [--device cpu] [--encoders auto] [--kernels]
 
 Every run is the paper's condition (ii) (configs/paper_pavlovian.yaml: paper map, 16 envs x
 4 agents, w_P = 0.5 with the successor evaluation, learned cue values), with a smaller
@@ -14,7 +14,11 @@ The baseline is the same runs, one at a time: the ordinary trainer (``Trainer``,
 behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-runs`` seeds
 (their rate does not depend on how many). Both are measured in the same invocation.
 
-``--kernels`` also profiles one Trainer run (torch.profiler) and reports the time its
+``--encoders`` lists the lockstep encoder evaluations to time (``train.lockstep_encoder``:
+per_run, vmap, auto), each at every ``--slots``; ``--device`` runs everything there (e.g.
+cuda).
+
+``--kernels`` (CPU only) also profiles one Trainer run (torch.profiler) and reports the time its
 convolution and matrix-multiply kernels take per run-step: lockstep runs the same kernels
 on the same per-run batches (each run's own weights), so the Trainer's time per run-step
 over its kernel time bounds what batching runs can gain on this machine.
@@ -37,7 +41,7 @@ from pavrl.training.trainer import Trainer
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def config(seed: int, folder: Path, steps: int, buffer: int):
+def config(seed: int, folder: Path, steps: int, buffer: int, device: str = "cpu", encoder: str = "auto"):
     return load_config(
         ROOT / "configs" / "paper_pavlovian.yaml",
         [
@@ -51,20 +55,28 @@ def config(seed: int, folder: Path, steps: int, buffer: int):
             "train.learning_starts=100",
             f"train.buffer_size={buffer}",
             f"train.max_env_steps={steps}",
+            f"train.device={device}",
+            f"train.lockstep_encoder={encoder}",
         ],
     )
 
 
-def one_at_a_time(runs: int, steps: int, buffer: int, lockstep: bool) -> float:
+def synchronize(device: str) -> None:
+    if torch.device(device).type == "cuda":
+        torch.cuda.synchronize(device)
+
+
+def one_at_a_time(runs: int, steps: int, buffer: int, lockstep: bool, device: str) -> float:
     """Run-steps/s of ``runs`` runs trained one after the other."""
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         for seed in range(runs):
-            cfg = config(seed, Path(folder), steps, buffer)
+            cfg = config(seed, Path(folder), steps, buffer, device)
             if lockstep:
                 LockstepTrainer([LockstepRun(cfg, Path(folder) / f"seed{seed}")]).train()
             else:
                 Trainer(cfg).train()
+        synchronize(device)
         return runs * steps / (time.perf_counter() - start)
 
 
@@ -90,12 +102,16 @@ def trainer_kernel_ms(steps: int, buffer: int) -> float:
     return total_us / 1000.0 / steps
 
 
-def in_lockstep(slots: int, steps: int, buffer: int) -> float:
+def in_lockstep(slots: int, steps: int, buffer: int, device: str, encoder: str) -> float:
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
-        runs = [LockstepRun(config(s, root, steps, buffer), root / f"seed{s}") for s in range(slots)]
+        runs = [
+            LockstepRun(config(s, root, steps, buffer, device, encoder), root / f"seed{s}")
+            for s in range(slots)
+        ]
         start = time.perf_counter()
         LockstepTrainer(runs, slots=slots).train()
+        synchronize(device)
         return slots * steps / (time.perf_counter() - start)
 
 
@@ -106,23 +122,37 @@ def main() -> None:
     parser.add_argument("--baseline-runs", type=int, default=3)
     parser.add_argument("--buffer", type=int, default=2000, help="replay capacity per run")
     parser.add_argument("--threads", type=int, default=0, help="torch threads (0: torch's default)")
-    parser.add_argument("--kernels", action="store_true", help="profile the Trainer's kernel time")
+    parser.add_argument("--device", default="cpu", help="torch device of every run (cpu, cuda, ...)")
+    parser.add_argument(
+        "--encoders",
+        nargs="+",
+        default=["auto"],
+        choices=["auto", "per_run", "vmap"],
+        help="lockstep encoder evaluations to time (train.lockstep_encoder)",
+    )
+    parser.add_argument("--kernels", action="store_true", help="profile the Trainer's kernel time (CPU)")
     args = parser.parse_args()
+    if args.kernels and torch.device(args.device).type != "cpu":
+        parser.error("--kernels profiles CPU kernels; run it with --device cpu")
     if args.threads:
         torch.set_num_threads(args.threads)
     threads = torch.get_num_threads()
-    print(f"torch threads {threads}, {args.steps} batched steps per run, buffer {args.buffer}")
-    plain = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=False)
-    single = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=True)
+    print(
+        f"device {args.device}, torch threads {threads}, {args.steps} batched steps per run, "
+        f"buffer {args.buffer}"
+    )
+    plain = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=False, device=args.device)
+    single = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=True, device=args.device)
     print(f"one at a time, Trainer:            {plain:8.1f} run-steps/s")
     print(f"one at a time, lockstep 1 slot:    {single:8.1f} run-steps/s ({single / plain:.2f}x)")
-    for slots in args.slots:
-        rate = in_lockstep(slots, args.steps, args.buffer)
-        peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
-        print(
-            f"lockstep K = {slots:4d}:                {rate:8.1f} run-steps/s "
-            f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
-        )
+    for encoder in args.encoders:
+        for slots in args.slots:
+            rate = in_lockstep(slots, args.steps, args.buffer, args.device, encoder)
+            peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
+            print(
+                f"lockstep K = {slots:4d}, encoder {encoder:7s}: {rate:8.1f} run-steps/s "
+                f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
+            )
     if args.kernels:  # last: the profiler's memory would count in the peaks above
         kernels = trainer_kernel_ms(args.steps, args.buffer)
         wall = 1000.0 / plain

@@ -1,5 +1,6 @@
 """K agents' networks stacked on a run axis compute what each agent computes alone."""
 
+import pytest
 import torch
 from tensordict import TensorDict
 from test_agent import A, F, P, batch_of, observations
@@ -8,7 +9,8 @@ from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
-from pavrl.training.config import AgentConfig, NetworkConfig
+from pavrl.training.config import AgentConfig, NetworkConfig, TrainConfig
+from pavrl.training.lockstep import per_run_encoder
 
 RUNS = 3
 
@@ -21,9 +23,10 @@ def agents(config: AgentConfig):
     return out[0], out[1:]
 
 
-def test_stacked_acting_equals_each_agent_alone():
+@pytest.mark.parametrize("per_run_encoder", [True, False], ids=["per_run", "vmap"])
+def test_stacked_acting_equals_each_agent_alone(per_run_encoder):
     template, alone = agents(AgentConfig())
-    stacked = StackedAgents(template, alone)
+    stacked = StackedAgents(template, alone, per_run_encoder=per_run_encoder)
     obs = torch.stack([observations(5, seed=k) for k in range(RUNS)])  # [K, 5]
     q = stacked.q_values(obs)
     for k, agent in enumerate(alone):
@@ -36,9 +39,10 @@ def test_stacked_acting_equals_each_agent_alone():
         torch.testing.assert_close(values[row], expected, rtol=1e-5, atol=1e-6)
 
 
-def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs():
+@pytest.mark.parametrize("per_run_encoder", [True, False], ids=["per_run", "vmap"])
+def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_encoder):
     template, alone = agents(AgentConfig(network=NetworkConfig(hidden=32, latent=16)))
-    stacked = StackedAgents(template, alone)
+    stacked = StackedAgents(template, alone, per_run_encoder=per_run_encoder)
     cue_values = torch.tensor([[5.0, -5.0, -2.0], [1.0, 0.0, -1.0], [2.0, -3.0, 0.5]])
     schedule = [torch.tensor([True, False, True]), torch.tensor([True, True, True])]
     for step, active in enumerate(schedule):
@@ -76,3 +80,10 @@ def test_a_per_run_forward_outside_vmap_is_the_module_with_its_gradients():
     wrapped_grads = torch.autograd.grad((got * weights).sum(), [vector, *wrapped.parameters()])
     for a, b in zip(grads, wrapped_grads, strict=True):
         torch.testing.assert_close(b, a)
+
+
+def test_lockstep_encoder_auto_is_per_run_on_cpu_and_vmap_elsewhere():
+    cpu, cuda = torch.device("cpu"), torch.device("cuda")
+    assert per_run_encoder(TrainConfig(), cpu) and not per_run_encoder(TrainConfig(), cuda)
+    assert per_run_encoder(TrainConfig(lockstep_encoder="per_run"), cuda)
+    assert not per_run_encoder(TrainConfig(lockstep_encoder="vmap"), cpu)

@@ -109,13 +109,16 @@ class StackedAgents:
 
     ``template`` supplies the architecture and the update rule; its own weights are never
     used (each call swaps run k's in). The agents' options must agree except w_P, which
-    is per run (:attr:`pavlovian_weight`).
+    is per run (:attr:`pavlovian_weight`). ``per_run_encoder``: evaluate the encoder one run
+    at a time inside vmap (faster on CPU) instead of torch.vmap's batched convolution.
     """
 
-    def __init__(self, template: PavlovianAgent, agents: list[PavlovianAgent]) -> None:
-        # The template evaluates its encoders one run at a time (see models/per_run.py).
+    def __init__(
+        self, template: PavlovianAgent, agents: list[PavlovianAgent], per_run_encoder: bool = True
+    ) -> None:
         self.template = template
-        use_per_run_forward(template, ObservationEncoder)
+        if per_run_encoder:  # the encoders one run at a time under vmap (models/per_run.py)
+            use_per_run_forward(template, ObservationEncoder)
         config = template.config
         self.params = stack_networks([a.network for a in agents])
         self.params.apply_(lambda p: p.requires_grad_())

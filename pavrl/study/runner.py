@@ -33,12 +33,14 @@ from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signa
 from pavrl.training.trainer import Trainer, make_trainer
 
 #: Config keys that may differ from a run folder's: they do not change the training (threads,
-#: progress, snapshots: these only add files and greedy evaluations), or (the budget) a
+#: progress, device and the lockstep encoder's evaluation beyond float rounding; snapshots
+#: only add files and greedy evaluations), or (the budget) a
 #: shorter run is continued to the new one.
 _IGNORED_KEYS = (
     "train.threads",
     "train.progress_seconds",
     "train.device",
+    "train.lockstep_encoder",
     "train.episodes",
     "train.snapshot_episodes",
 )

@@ -45,7 +45,7 @@ from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
-from pavrl.training.config import Config, ConfigError, flat_options, save_config, to_dict
+from pavrl.training.config import Config, ConfigError, TrainConfig, flat_options, save_config, to_dict
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.trainer import (
     LoopClock,
@@ -87,6 +87,13 @@ def lockstep_unsupported(config: Config) -> str | None:
     ]
     found = [why for bad, why in reasons if bad]
     return "; ".join(found) if found else None
+
+
+def per_run_encoder(train: TrainConfig, device: torch.device) -> bool:
+    """Whether lockstep evaluates the encoders one run at a time (``train.lockstep_encoder``)."""
+    if train.lockstep_encoder == "auto":
+        return device.type == "cpu"
+    return train.lockstep_encoder == "per_run"
 
 
 def lockstep_signature(config: Config) -> tuple:
@@ -279,7 +286,9 @@ class LockstepTrainer:
         # The template carries the architecture and the update rule; slots get their runs'
         # own initial networks when the runs start.
         self.template = self.fresh_agent(base)
-        self.stacked = StackedAgents(self.template, [self.template] * k)
+        self.stacked = StackedAgents(
+            self.template, [self.template] * k, per_run_encoder=per_run_encoder(base.train, self.device)
+        )
         self.slots: list[_SlotRun | None] = [None] * k
         self.next_run = 0
         zeros = lambda dtype=torch.float32: torch.zeros(k, dtype=dtype, device=self.device)  # noqa: E731
