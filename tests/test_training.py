@@ -287,3 +287,36 @@ def test_evaluation_samples_the_softmax_policy_at_a_temperature(paper_map):
     assert other_seed != hot_paths
     with pytest.raises(ValueError, match="temperature must be > 0"):
         evaluate_greedy(agent, paper_map, config.env.task, episodes=1, temperature=0.0)
+
+
+def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
+    from pavrl.agents.agent import PavlovianAgent
+    from pavrl.envs.engine import BatchedLocalization
+    from pavrl.envs.geometry import HOVER
+    from pavrl.training.evaluate import LOOP_WINDOW
+
+    config = load_config(SMOKE, ["env.task.max_steps=100"])
+    engine = BatchedLocalization(paper_map, num_envs=1, config=config.env.task)
+    torch.manual_seed(0)
+    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent)
+
+    class Hovering(torch.nn.Module):  # the agent's interface, always hovering
+        def __init__(self):
+            super().__init__()
+            self.config = agent.config
+
+        def act(self, observation, successors, temperature, generator, pavlovian_weight):
+            return torch.full(observation["vector"].shape[:2], HOVER, dtype=torch.long)
+
+    hover = evaluate_greedy(Hovering(), paper_map, config.env.task, 2, pavlovian_weight=0.0)
+    assert hover["success_rate"] == 0.0 and hover["failed_cells_last_steps"] == 1.0
+    moving = evaluate_greedy(agent, paper_map, config.env.task, episodes=2, record=True, temperature=100.0)
+    assert moving["success_rate"] == 0.0
+    # The same count from the recorded trajectories: distinct cells of each agent's last 64 steps.
+    expected = [
+        len({tuple(p) for p in trail[-LOOP_WINDOW:, a].tolist()})
+        for trail in moving["trajectories"]
+        for a in range(engine.num_agents)
+    ]
+    assert moving["failed_cells_last_steps"] == pytest.approx(sum(expected) / len(expected))
+    assert moving["failed_cells_last_steps"] > 2.0

@@ -102,6 +102,17 @@ def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) 
         )
 
 
+#: Steps at the end of an episode over which :func:`evaluate_greedy` counts each agent's
+#: distinct cells (a policy that hovers or steps back and forth occupies 1 or 2).
+LOOP_WINDOW = 64
+
+
+def distinct_per_column(values: torch.Tensor) -> torch.Tensor:
+    """Distinct entries along dim 0 of ``values`` [L, ...], for every other index: [...]."""
+    ordered = values.sort(dim=0).values
+    return (ordered[1:] != ordered[:-1]).sum(dim=0) + 1
+
+
 @torch.no_grad()
 def evaluate_greedy(
     agent: Any,
@@ -119,7 +130,10 @@ def evaluate_greedy(
     ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
     (0: the instrumental values alone); ``temperature`` samples the softmax policy at that
     temperature instead of taking the argmax (e.g. the training floor: an argmax policy can
-    loop where its softmax does not), from a stream seeded by ``seed``.
+    loop where its softmax does not), from a stream seeded by ``seed``. The report's
+    ``failed_cells_last_steps`` is the mean number of distinct cells each agent occupied in
+    the last :data:`LOOP_WINDOW` steps of the episodes that failed (None if none did): near
+    1-2 the policy ended hovering or stepping back and forth; larger, it was still moving.
     """
     if temperature is not None and not temperature > 0:
         raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
@@ -138,12 +152,17 @@ def evaluate_greedy(
     collisions = torch.zeros(episodes, device=device)
     gps_denied = torch.zeros(episodes, device=device)
     trajectories = [engine.positions.cpu().numpy()] if record else None
+    recent_cells = engine.cell.unsqueeze(0).repeat(LOOP_WINDOW, 1, 1)  # [L, E, A], a ring
+    window_cells = torch.zeros(engine.cell.shape, device=device)
+    step = 0
     generator = torch.Generator(device=device).manual_seed(seed + 1) if temperature is not None else None
     while not bool(finished.all()):
         needs_state = weight or getattr(learner, "needs_state", False)  # the tabular agent acts on cells
         successors = learner.successors(observation, engine) if needs_state else None
         actions = learner.act(observation, successors, temperature, generator, pavlovian_weight=weight)
         out = engine.step(actions)["next"]
+        recent_cells[step % LOOP_WINDOW] = engine.cell
+        step += 1
         live = ~finished
         collisions += out["info", "collision"].sum(-1) * live
         gps_denied += out["info", "gps_denied"].sum(-1) * live
@@ -151,6 +170,9 @@ def evaluate_greedy(
         steps = torch.where(ended, out["info", "steps"], steps)
         success |= ended & out["terminated"]
         final_peb = torch.where(ended, out["info", "peb"], final_peb)
+        if bool(ended.any()):
+            counted = distinct_per_column(recent_cells).float()
+            window_cells = torch.where(ended[:, None], counted, window_cells)
         finished |= ended
         if record:
             trajectories.append(out["info", "position"].cpu().numpy())
@@ -166,6 +188,7 @@ def evaluate_greedy(
         "mean_final_peb_m": float(final_peb.mean()),
         "mean_collisions": float(collisions.mean()),
         "mean_gps_denied_steps": float(gps_denied.mean()),
+        "failed_cells_last_steps": float(window_cells[~success].mean()) if not bool(success.all()) else None,
     }
     if record:
         stacked = np.stack(trajectories)  # [T + 1, E, A, 2]

@@ -47,6 +47,9 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     "mean_final_peb_m",
     "mean_collisions",
     "mean_gps_denied_steps",
+    # distinct cells per agent over the last 64 steps of the failed episodes (1-2: it hovered
+    # or stepped back and forth; empty when every episode succeeded)
+    "failed_cells_last_steps",
     "success_rate_no_bias",  # the same greedy evaluation with w_P = 0 (empty when w_P = 0 already)
     "mean_steps_no_bias",
 )
