@@ -3,7 +3,8 @@
 # its Python (3.12, x86-64) into .whl/ (git-ignored through .git/info/exclude), for
 # bench/device_check.sh. The image brings its own torch (2.11 when last read, against the
 # 2.14.1 pavrl pins): torchrl's compiled extension then does not load, which costs only
-# prioritized replay (pure-Python torchrl and tensordict run; tried here with torch 2.13).
+# prioritized replay (tried here with torch 2.13: the stacked, agent, novelty and engine
+# tests pass, the prioritized replay test fails).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 grep -qx '/.whl/' .git/info/exclude 2>/dev/null || echo '/.whl/' >> .git/info/exclude
