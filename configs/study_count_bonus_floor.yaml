@@ -8,7 +8,7 @@
 #   python train.py --config configs/study_count_bonus_floor.yaml   # writes results/count_bonus_floor/
 study:
   out_dir: results/count_bonus_floor
-  seeds: [0, 1]
+  seeds: [0, 1, 2, 3]
   episodes: 600
   eval_every: 25
   eval_episodes: 4
