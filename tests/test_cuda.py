@@ -6,9 +6,11 @@ Run on a machine with a GPU: ``pytest -q tests/test_cuda.py`` (bench/device_chec
 import pytest
 import torch
 from tensordict import TensorDict
+from test_agent import A, F, P, observations
 
+from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
-from pavrl.training.config import load_config
+from pavrl.training.config import AgentConfig, load_config
 from pavrl.training.evaluate import evaluate_greedy, load_agent
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer
 from pavrl.training.trainer import Trainer
@@ -51,11 +53,6 @@ def test_lockstep_trains_on_cuda_with_either_encoder(tmp_path, encoder):
 
 
 def test_stacked_q_values_on_cuda_equal_the_cpu_ones():
-    from test_agent import A, F, P, observations
-
-    from pavrl.agents.agent import PavlovianAgent
-    from pavrl.training.config import AgentConfig
-
     torch.manual_seed(0)
     agents = [PavlovianAgent(A, P, F, AgentConfig()) for _ in range(3)]
     obs = torch.stack([observations(5, seed=k) for k in range(2)])

@@ -3,6 +3,8 @@ study:
   seeds:
   - 0
   - 1
+  - 2
+  - 3
   conditions:
   - name: deep_fourier_bonus_05_decay_64_floor002
     config: paper_instrumental.yaml
