@@ -10,6 +10,7 @@ from test_agent import A, F, P, observations
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
+from pavrl.envs.maps import map_from_spec
 from pavrl.training.config import AgentConfig, load_config
 from pavrl.training.evaluate import evaluate_greedy, load_agent
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer
@@ -36,7 +37,7 @@ def test_a_run_trains_on_cuda_and_its_checkpoint_loads_on_the_cpu(tmp_path, extr
     config = load_config("configs/smoke.yaml", [*SETTINGS, f"train.runs_dir={tmp_path}", *extra])
     Trainer(config).train()
     agent = load_agent(tmp_path / config.train.name, device="cpu")
-    report = evaluate_greedy(agent, Trainer(config).grid_map, config.env.task, episodes=2)
+    report = evaluate_greedy(agent, map_from_spec(config.env.map), config.env.task, episodes=2)
     assert 0.0 <= report["success_rate"] <= 1.0
 
 

@@ -319,7 +319,7 @@ class TrainConfig:
     #: Torch intra-op threads (0: torch's default).
     threads: int = 0
     #: How lockstep training (many runs in one process) evaluates its K runs' observation
-    #: encoders: "per_run", one run after another inside torch.vmap (on CPU 1.6x faster at
+    #: encoders: "per_run", one run after another inside torch.vmap (on CPU 1.7x faster at
     #: K = 64 than "vmap", BENCHMARKS.md); "vmap", torch.vmap's own rule, one grouped
     #: convolution for the K runs (few kernel launches, meant for GPUs); "auto": "per_run"
     #: on CPU, "vmap" on other devices. Both compute the same values.
