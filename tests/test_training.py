@@ -7,7 +7,11 @@ from pathlib import Path
 import pytest
 import torch
 from conftest import MODEL_BASED_OVERRIDES
+from tensordict import TensorDict
+from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 
+from pavrl.envs.geometry import NUM_ACTIONS
+from pavrl.models import networks
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
 from pavrl.training.evaluate import evaluate_greedy, load_agent
@@ -99,6 +103,78 @@ def test_train_writes_a_complete_run_and_evaluates(tmp_path):
         "mean_collisions",
         "mean_gps_denied_steps",
     }
+
+
+def version_1_network(monkeypatch, *args):
+    """An AgentNetwork as version 1 built it: torchrl's multi-agent modules with shared parameters."""
+
+    def mlp(in_features, out_features, **layers):
+        return MultiAgentMLP(
+            n_agent_inputs=in_features,
+            n_agent_outputs=out_features,
+            n_agents=args[0],
+            centralized=False,
+            share_params=True,
+            **layers,
+        )
+
+    def conv(**layers):
+        return MultiAgentConvNet(n_agents=args[0], centralized=False, share_params=True, **layers)
+
+    with monkeypatch.context() as patched:
+        patched.setattr(networks, "MLP", mlp)
+        patched.setattr(networks, "ConvNet", conv)
+        return networks.AgentNetwork(*args)
+
+
+def test_version_1_checkpoints_load_with_their_parameters_renamed(tmp_path, monkeypatch):
+    config = smoke_config(tmp_path, "train.episodes=2", "train.eval_episodes=0")
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    network = trainer.agent.network
+    num_agents, _, patch_size, _ = trainer.observation["patch"].shape[1:]
+    args = (
+        num_agents,
+        patch_size,
+        trainer.observation["vector"].shape[-1],
+        NUM_ACTIONS,
+        config.agent.network,
+    )
+    torch.manual_seed(0)
+    fresh = networks.AgentNetwork(*args)
+    torch.manual_seed(0)
+    old = version_1_network(monkeypatch, *args)
+    # The same network (same initial weights, same outputs) under version 1's names.
+    assert all(
+        torch.equal(a, b) for a, b in zip(fresh.state_dict().values(), old.state_dict().values(), strict=True)
+    )
+    assert any(".params." in name for name in old.state_dict())
+    old_name = dict(zip(fresh.state_dict(), old.state_dict(), strict=True))
+    # A real checkpoint, rewritten as version 1 wrote it (the flat names of the Trainer's
+    # networks and the nested ones of a lockstep shard's stacked parameters).
+    state = torch.load(run_dir / "checkpoints" / "last.pt", weights_only=True)
+    old.load_state_dict({old_name[k]: v for k, v in state["agent"]["network"].items()})
+    state["version"] = 1
+    for key in ("network", "target_network"):
+        state["agent"][key] = {old_name[k]: v for k, v in state["agent"][key].items()}
+    state["agent"]["stacked"] = {"params": TensorDict.from_module(old).to_dict()}
+    version_1 = tmp_path / "version_1.pt"
+    torch.save(state, version_1)
+
+    upgraded = load_checkpoint(version_1)
+    assert upgraded["version"] == 2
+    stacked = TensorDict(upgraded["agent"].pop("stacked")["params"], [])
+    assert set(stacked.keys(True, True)) == set(TensorDict.from_module(network).keys(True, True))
+    assert (stacked == TensorDict.from_module(network).detach()).all()
+    for key in ("network", "target_network"):
+        current = load_checkpoint(run_dir / "checkpoints" / "last.pt")["agent"][key]
+        assert upgraded["agent"][key].keys() == current.keys()
+        assert all(torch.equal(upgraded["agent"][key][k], current[k]) for k in current)
+    observation = trainer.engine.reset()["observation"]
+    successors = trainer.engine.successor_observations()
+    assert torch.equal(
+        load_agent(version_1).act(observation, successors), trainer.agent.act(observation, successors, None)
+    )
 
 
 @pytest.mark.parametrize("extra", [[], ["agent.exploration.count_bonus=0.5"]], ids=["plain", "count bonus"])

@@ -1,16 +1,22 @@
 """The agent's networks: a shared observation encoder, dueling Q heads, a Pavlovian value head.
 
 All modules take inputs with any leading batch dims and an agent dim: patch
-[..., A, 4, P, P] uint8, vector [..., A, F]. They are built on torchrl's multi-agent
-modules, so one flag switches between parameters shared by all agents (the agent id is in
-the observation) and one set per agent (vmapped, no Python loop over agents).
+[..., A, 4, P, P] uint8, vector [..., A, F]. They are built on torchrl's models, so one
+flag switches between parameters shared by all agents (the agent id is in the
+observation: torchrl's ``MLP`` and ``ConvNet`` over the agent dim) and one set per agent
+(its ``MultiAgentMLP`` and ``MultiAgentConvNet``, vmapped, no Python loop over agents).
+The shared case does not use the multi-agent modules with ``share_params=True``: they
+compute the same, from the same initial weights, but swap their parameters into an empty
+network on every forward (tensordict's ``to_module``), which costs more than the heads'
+arithmetic: the five layers' forward on 16 x 4 rows (acting) took 4.7 ms that way
+against 2.4 ms (bench/network_wrappers.py, BENCHMARKS.md).
 """
 
 from __future__ import annotations
 
 import torch
 from torch import nn
-from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
+from torchrl.modules import MLP, ConvNet, MultiAgentConvNet, MultiAgentMLP
 
 from pavrl.envs.engine import VECTOR_FEATURES
 from pavrl.training.config import NetworkConfig
@@ -31,17 +37,34 @@ def position_fourier_features(vector: torch.Tensor, octaves: int) -> torch.Tenso
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
-def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig) -> MultiAgentMLP:
-    """One hidden ReLU layer of ``config.hidden`` units, per agent (shared or own parameters)."""
+def conv_layers(config: NetworkConfig) -> dict:
+    """The encoder's two 3 x 3 convolutions (the second of stride 2), as torchrl ConvNet arguments."""
+    return dict(
+        in_features=4,
+        num_cells=list(config.conv_channels),
+        kernel_sizes=3,
+        strides=[1, 2],
+        paddings=[1, 1],
+        activation_class=nn.ReLU,
+    )
+
+
+def mlp_layers(config: NetworkConfig) -> dict:
+    """One hidden ReLU layer of ``config.hidden`` units, as torchrl MLP arguments (less the sizes)."""
+    return dict(depth=1, num_cells=config.hidden, activation_class=nn.ReLU)
+
+
+def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig) -> nn.Module:
+    """:func:`mlp_layers` on [..., A, inputs], per agent (shared or own parameters)."""
+    if config.share_parameters:
+        return MLP(in_features=inputs, out_features=outputs, **mlp_layers(config))
     return MultiAgentMLP(
         n_agent_inputs=inputs,
         n_agent_outputs=outputs,
         n_agents=num_agents,
         centralized=False,
-        share_params=config.share_parameters,
-        depth=1,
-        num_cells=config.hidden,
-        activation_class=nn.ReLU,
+        share_params=False,
+        **mlp_layers(config),
     )
 
 
@@ -53,28 +76,22 @@ class ObservationEncoder(nn.Module):
         self, num_agents: int, patch_size: int, num_vector_features: int, config: NetworkConfig
     ) -> None:
         super().__init__()
-        c1, c2 = config.conv_channels
-        self.conv = MultiAgentConvNet(
-            n_agents=num_agents,
-            centralized=False,
-            share_params=config.share_parameters,
-            in_features=4,
-            num_cells=[c1, c2],
-            kernel_sizes=3,
-            strides=[1, 2],
-            paddings=[1, 1],
-            activation_class=nn.ReLU,
-        )
+        if config.share_parameters:
+            self.conv = ConvNet(**conv_layers(config))
+        else:
+            self.conv = MultiAgentConvNet(
+                n_agents=num_agents, centralized=False, share_params=False, **conv_layers(config)
+            )
         side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
         self.position_octaves = config.position_octaves
-        inputs = c2 * side * side + num_vector_features + 4 * config.position_octaves
+        inputs = config.conv_channels[1] * side * side + num_vector_features + 4 * config.position_octaves
         self.mlp = agent_mlp(inputs, config.latent, num_agents, config)
         self.latent_size = config.latent
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
         lead = patch.shape[:-4]
         num_agents = patch.shape[-4]
-        # MultiAgentConvNet wants exactly [B, A, C, H, W].
+        # MultiAgentConvNet wants exactly [B, A, C, H, W] (ConvNet takes any leading dims).
         image = patch.reshape(-1, num_agents, *patch.shape[-3:]).float()
         features = [self.conv(image).reshape(*lead, num_agents, -1), vector]
         if self.position_octaves:

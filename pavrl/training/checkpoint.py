@@ -13,6 +13,11 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
 Writes go to a temporary file in the same folder, then ``os.replace``: a crash mid-write
 leaves the previous checkpoint intact. :class:`CheckpointManager` keeps the last few and
 the best.
+
+Versions: 2 names the networks' parameters as torchrl's ``MLP`` and ``ConvNet`` do when
+agents share them (``encoder.conv.0.weight``); version 1 held them as the multi-agent
+modules did (``encoder.conv.params.0.weight``) and is read by renaming (the tensors are
+the same).
 """
 
 from __future__ import annotations
@@ -29,7 +34,11 @@ import torchrl
 import pavrl
 
 FORMAT = "pavrl-checkpoint"
-VERSION = 1
+VERSION = 2
+
+#: The network submodules that were torchrl multi-agent modules in version 1.
+_MULTI_AGENT_MODULES = ("conv", "mlp", "value", "advantage", "pavlovian")
+_V1_PARAMETER_NAME = re.compile(rf"(^|\.)({'|'.join(_MULTI_AGENT_MODULES)})\.params\.")
 
 
 class CheckpointError(ValueError):
@@ -75,13 +84,36 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         ) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a pavrl checkpoint")
-    if data.get("version") != VERSION:
-        raise CheckpointError(f"{path}: checkpoint version {data.get('version')} is not {VERSION}")
+    if data.get("version") not in (1, VERSION):
+        raise CheckpointError(f"{path}: checkpoint version {data.get('version')} is not 1 or {VERSION}")
     for key in ("config", "agent", "observation_shapes"):
         if key not in data:
             raise CheckpointError(f"{path}: checkpoint is incomplete (no {key!r})")
+    if data["version"] == 1:
+        data = _upgrade_from_version_1(data)
     data["path"] = str(path)
     return data
+
+
+def _upgrade_from_version_1(data: dict[str, Any]) -> dict[str, Any]:
+    """Version 1's parameter names, as version 2 names them (see the module's docstring)."""
+    network = data["config"].get("agent", {}).get("network", {})
+    if not network.get("share_parameters", True):
+        return {**data, "version": VERSION}  # per-agent parameters: still multi-agent modules
+
+    def rename(value: Any) -> Any:
+        if not isinstance(value, dict):
+            return value
+        renamed = {}
+        for key, item in value.items():
+            if isinstance(key, str):
+                key = _V1_PARAMETER_NAME.sub(r"\1\2.", key)  # a state_dict's flat name
+            if key in _MULTI_AGENT_MODULES and isinstance(item, dict) and list(item) == ["params"]:
+                item = item["params"]  # a nested TensorDict's (the lockstep shard's stacked state)
+            renamed[key] = rename(item)
+        return renamed
+
+    return {**data, "agent": rename(data["agent"]), "version": VERSION}
 
 
 class CheckpointManager:
