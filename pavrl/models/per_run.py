@@ -22,7 +22,8 @@ from torch import nn
 
 
 class PerRunForward(torch.autograd.Function):
-    """``forward(*inputs)`` of ``module`` with parameters ``params`` (its leaves, in order)."""
+    """``forward(*inputs)`` of ``module`` (a :class:`_ClassForward`) with parameters ``params``
+    (its leaves, in order, named ``names``)."""
 
     @staticmethod
     def forward(module, names, num_inputs, *tensors):
@@ -62,16 +63,28 @@ class PerRunForward(torch.autograd.Function):
         return torch.stack(outputs), 0
 
 
-def _call(module: nn.Module, names: tuple, params, inputs) -> torch.Tensor:
-    # The module's own forward (the class's, not the per-run one installed on the instance).
-    with TensorDict(dict(zip(names, params, strict=True)), []).to_module(module):
-        return type(module).forward(module, *inputs)
+class _ClassForward(nn.Module):
+    """``module``'s class forward, not the per-run one installed on the instance."""
+
+    def __init__(self, module: nn.Module) -> None:
+        super().__init__()
+        self.module = module
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return type(self.module).forward(self.module, *inputs)
+
+
+def _call(wrapped: _ClassForward, names: tuple[str, ...], params, inputs) -> torch.Tensor:
+    # torch.func.functional_call, not tensordict's to_module: about 0.6 ms per call
+    # cheaper here, and it is called K times per encoder evaluation.
+    return torch.func.functional_call(wrapped, dict(zip(names, params, strict=True)), tuple(inputs))
 
 
 def _per_run_forward(module: nn.Module, *inputs: torch.Tensor) -> torch.Tensor:
     params = TensorDict.from_module(module)
-    names = tuple(params.keys(True, True))
-    return PerRunForward.apply(module, names, len(inputs), *inputs, *params.values(True, True))
+    names = tuple(".".join(("module", *key)) for key in params.keys(True, True))
+    wrapped = _ClassForward(module)
+    return PerRunForward.apply(wrapped, names, len(inputs), *inputs, *params.values(True, True))
 
 
 def use_per_run_forward(module: nn.Module, kind: type[nn.Module]) -> nn.Module:
