@@ -3,7 +3,7 @@
 Usage: python bench/network_wrappers.py [--batch 16] [--repeats 300] [--threads 1]
 
 torchrl's ``MultiAgentMLP`` and ``MultiAgentConvNet`` with ``share_params=True`` compute
-the same as an ``MLP`` / ``ConvNet`` applied over the agent dim (from the same initial
+the same as an ``MLP`` / ``ConvNet`` applied over the agent dim (with the same
 weights), but swap their parameters into an empty network on every forward (tensordict's
 ``to_module``). This times, in one run, the layers of pavrl's agent network
 (pavrl.models.networks: the encoder's convolutions and MLP, the dueling and Pavlovian
@@ -17,50 +17,45 @@ import argparse
 import time
 
 import torch
+from tensordict import TensorDict
 from torch import nn
-from torchrl.modules import MLP, ConvNet, MultiAgentConvNet, MultiAgentMLP
+from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 
-from pavrl.models.networks import conv_layers, mlp_layers
+from pavrl.envs.engine import VECTOR_FEATURES
+from pavrl.envs.geometry import NUM_ACTIONS
+from pavrl.models.networks import AgentNetwork, conv_layers, mlp_layers
 from pavrl.training.config import NetworkConfig
 
 AGENTS = 4
 PATCH = 11  # the default env.observation.patch_size
-VECTOR = 20  # about the observation vector's width
 
 
-def layers(config: NetworkConfig) -> list[tuple[str, dict, tuple[int, ...]]]:
-    """(name, keyword arguments, input shape after the batch and agent dims) of each layer."""
-    conv = conv_layers(config)
-    side = (PATCH + 2 - 3) // 2 + 1
-    encoder_inputs = config.conv_channels[1] * side * side + VECTOR
-    mlp = mlp_layers(config)
-    encoder_mlp = dict(in_features=encoder_inputs, out_features=config.latent, **mlp)
-    return [
-        ("encoder conv", conv, (4, PATCH, PATCH)),
-        ("encoder mlp", encoder_mlp, (encoder_inputs,)),
-        ("value head", dict(in_features=config.latent, out_features=1, **mlp), (config.latent,)),
-        ("advantage head", dict(in_features=config.latent, out_features=5, **mlp), (config.latent,)),
-        ("Pavlovian head", dict(in_features=config.latent, out_features=1, **mlp), (config.latent,)),
-    ]
-
-
-def build(name: str, kwargs: dict, multi_agent: bool) -> nn.Module:
+def layers(config: NetworkConfig) -> list[tuple[str, nn.Module, nn.Module, tuple[int, ...]]]:
+    """(name, pavrl's layer, its multi-agent twin with the same weights, the input shape after
+    the batch and agent dims) of each layer of pavrl's agent network."""
     torch.manual_seed(0)
-    if "conv" in name:
-        if multi_agent:
-            return MultiAgentConvNet(n_agents=AGENTS, centralized=False, share_params=True, **kwargs)
-        return ConvNet(**kwargs)
-    if multi_agent:
-        inputs, outputs = kwargs.pop("in_features"), kwargs.pop("out_features")
-        return MultiAgentMLP(
+    network = AgentNetwork(AGENTS, PATCH, len(VECTOR_FEATURES), NUM_ACTIONS, config)
+    conv = MultiAgentConvNet(n_agents=AGENTS, centralized=False, share_params=True, **conv_layers(config))
+    TensorDict.from_module(network.encoder.conv).to_module(conv.params)  # the same weights
+    rows = [("encoder conv", network.encoder.conv, conv, (4, PATCH, PATCH))]
+    for name, mlp in (
+        ("encoder mlp", network.encoder.mlp),
+        ("value head", network.value),
+        ("advantage head", network.advantage),
+        ("Pavlovian head", network.pavlovian),
+    ):
+        inputs, outputs = mlp[0].in_features, mlp[-1].out_features
+        twin = MultiAgentMLP(
             n_agent_inputs=inputs,
             n_agent_outputs=outputs,
             n_agents=AGENTS,
             centralized=False,
             share_params=True,
-            **kwargs,
+            **mlp_layers(config),
         )
-    return MLP(**kwargs)
+        TensorDict.from_module(mlp).to_module(twin.params)  # the same weights
+        rows.append((name, mlp, twin, (inputs,)))
+    return rows
 
 
 def milliseconds(call, repeats: int) -> float:
@@ -82,8 +77,7 @@ def main() -> None:
     print(f"torch {torch.__version__}, {torch.get_num_threads()} threads, {AGENTS} agents")
     for batch in args.batch:
         totals = {False: [0.0, 0.0], True: [0.0, 0.0]}
-        for name, kwargs, shape in layers(NetworkConfig()):
-            plain, wrapped = build(name, dict(kwargs), False), build(name, dict(kwargs), True)
+        for name, plain, wrapped, shape in layers(NetworkConfig()):
             inputs = torch.randn(batch, AGENTS, *shape)
             with torch.no_grad():
                 assert torch.equal(plain(inputs), wrapped(inputs)), name

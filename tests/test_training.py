@@ -166,8 +166,9 @@ def test_version_1_checkpoints_load_with_their_parameters_renamed(tmp_path, monk
     stacked = TensorDict(upgraded["agent"].pop("stacked")["params"], [])
     assert set(stacked.keys(True, True)) == set(TensorDict.from_module(network).keys(True, True))
     assert (stacked == TensorDict.from_module(network).detach()).all()
+    saved = load_checkpoint(run_dir / "checkpoints" / "last.pt")["agent"]
     for key in ("network", "target_network"):
-        current = load_checkpoint(run_dir / "checkpoints" / "last.pt")["agent"][key]
+        current = saved[key]
         assert upgraded["agent"][key].keys() == current.keys()
         assert all(torch.equal(upgraded["agent"][key][k], current[k]) for k in current)
     observation = trainer.engine.reset()["observation"]
