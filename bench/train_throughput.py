@@ -1,6 +1,6 @@
 """Training throughput per condition: env steps/s of collection, gradient updates/s, the whole loop.
 
-Usage: python bench/train_throughput.py [--conditions ...] [--steps 150]
+Usage: python bench/train_throughput.py [--conditions ...] [--steps 150] [--threads 1 2]
 
 Each condition's config (paper map, 16 envs x 4 agents) runs the real training loop
 (``Trainer.train``) for a fixed number of batched env steps, twice: with no gradient
@@ -8,7 +8,9 @@ updates (collection alone: acting, with the Pavlovian successor evaluation where
 and the Q_MB lookahead where arbitration is on, stepping, n-step transitions, cue
 learning, SPE, Dyna planning) and as configured. Planning and arbitration warm-ups are set
 to 0 so that the model-based parts run throughout. Gradient updates/s are timed apart on
-replayed batches.
+replayed batches. With ``--threads``, every condition is measured at each torch intra-op
+thread count in turn, in the same process (the runs are small batches: on a 2-core CPU
+one thread per run may beat two).
 """
 
 from __future__ import annotations
@@ -74,28 +76,43 @@ def main() -> None:
         default=["paper_instrumental", "paper_pavlovian", "paper_dyna", "paper_full"],
     )
     parser.add_argument("--steps", type=int, default=150, help="batched env steps per measurement")
+    parser.add_argument(
+        "--threads", type=int, nargs="+", default=[0], help="intra-op thread counts (0: torch's default)"
+    )
     args = parser.parse_args()
-    print(f"torch {torch.__version__}, {torch.get_num_threads()} threads; 16 envs x 4 agents, paper map")
+    default_threads = torch.get_num_threads()
+    print(f"torch {torch.__version__}, default {default_threads} threads; 16 envs x 4 agents, paper map")
     rows = []
     with tempfile.TemporaryDirectory() as runs_dir:
-        for condition in args.conditions:
-            collection, _ = loop_rate(condition, args.steps, runs_dir, ["train.updates_per_step=0"])
-            training, trainer = loop_rate(condition, args.steps, f"{runs_dir}/t", [])
-            rows.append(
-                (
-                    condition,
-                    collection,
-                    update_rate(trainer, 40),
-                    training,
-                    trainer.config.train.updates_per_step,
+        for trial, threads in enumerate(args.threads):
+            torch.set_num_threads(threads or default_threads)
+            for condition in args.conditions:
+                # The trainer sets its own thread count: give it the one measured.
+                options = [f"train.threads={torch.get_num_threads()}"]
+                where = f"{runs_dir}/{trial}"
+                no_updates = [*options, "train.updates_per_step=0"]
+                collection, _ = loop_rate(condition, args.steps, where, no_updates)
+                training, trainer = loop_rate(condition, args.steps, f"{where}/t", options)
+                rows.append(
+                    (
+                        trial,
+                        torch.get_num_threads(),
+                        condition,
+                        collection,
+                        update_rate(trainer, 40),
+                        training,
+                        trainer.config.train.updates_per_step,
+                    )
                 )
-            )
-    base = rows[0][3]
-    for condition, collection, updates, training, per_step in rows:
+    # Ratios: against the first condition of the same trial, and the same condition's first trial.
+    loop = {(trial, condition): training for trial, _, condition, _, _, training, _ in rows}
+    first_condition, first_threads = args.conditions[0], rows[0][1]
+    for trial, threads, condition, collection, updates, training, per_step in rows:
         print(
-            f"{condition:<20} collection {collection:>7,.0f} env-steps/s   updates {updates:>5.1f}/s   "
-            f"training loop {training:>6,.0f} env-steps/s ({per_step} updates/step; "
-            f"{base / training:.2f}x the time of {rows[0][0]} per real step)"
+            f"{threads} threads  {condition:<20} collection {collection:>7,.0f} env-steps/s   "
+            f"updates {updates:>5.1f}/s   training loop {training:>6,.0f} env-steps/s ({per_step} "
+            f"updates/step; {loop[trial, first_condition] / training:.2f}x the time of {first_condition} "
+            f"per real step; {training / loop[0, condition]:.2f}x the speed at {first_threads} threads)"
         )
 
 
