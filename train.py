@@ -110,8 +110,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         key, _ = parse_override(text)
         if not key.startswith("env."):
             raise ValueError(f"with --evaluate only env.* overrides apply, got {text!r}")
-    if args.render and not Path(args.render).resolve().parent.is_dir():
-        raise ValueError(f"--render: folder {Path(args.render).parent} does not exist")
+    # Checked before the episodes run, so that a long evaluation is not lost at the end.
+    for option, path in (("--render", args.render), ("--out", args.out)):
+        if path and not Path(path).resolve().parent.is_dir():
+            raise ValueError(f"{option}: folder {Path(path).parent} does not exist")
     agent = load_agent(args.evaluate)
     tree = to_dict(agent.config)
     for text in args.overrides:

@@ -250,6 +250,8 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
         (["--resume", "runs/does_not_exist"], "run folder not found"),
         (["--evaluate", "runs/any", "--temperature", "0"], "--temperature must be > 0"),
+        (["--evaluate", "runs/any", "--out", "nowhere/eval.json"], "--out: folder nowhere does"),
+        (["--evaluate", "runs/any", "--render", "nowhere/x.png"], "--render: folder nowhere does"),
     ],
 )
 def test_cli_bad_input_exits_2_without_traceback(args, message):
