@@ -9,8 +9,8 @@ and the Q_MB lookahead where arbitration is on, stepping, n-step transitions, cu
 learning, SPE, Dyna planning) and as configured. Planning and arbitration warm-ups are set
 to 0 so that the model-based parts run throughout. Gradient updates/s are timed apart on
 replayed batches. With ``--threads``, every condition is measured at each torch intra-op
-thread count in turn, in the same process (the runs are small batches: on a 2-core CPU
-one thread per run may beat two).
+thread count in turn, in the same process (the batches are small: a second thread need
+not make a run faster).
 """
 
 from __future__ import annotations
