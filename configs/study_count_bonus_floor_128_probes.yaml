@@ -1,0 +1,35 @@
+# Two one-seed probes of why the 128 x 128 recipe (configs/study_count_bonus_floor_128.yaml)
+# finds the target and then loses it, each one change to it, seed 0 (its 42 successes in
+# 900 episodes are the baseline):
+# - gamma 0.997 instead of 0.99. The shortest team mission is 162 steps and the softmax's
+#   successful missions took over 1,000; with gamma = 0.99 (a horizon of about 100 steps)
+#   the success bonus seen from 300 steps away is worth 0.99^300 = 5% of itself and the Q
+#   values of neighbouring cells that far out differ by about 0.01 per step, below what
+#   the network resolves; at 0.997 (horizon 333), about 5 times as much.
+# - 4 times the replay (200,000 team transitions). A round of 16 failed episodes of 2048
+#   steps writes 32,768 transitions, so the default 50,000 hold the last 1.5 rounds (on
+#   64 x 64, where the recipe keeps its successes, 3 rounds): a success is gone from replay
+#   two rounds later.
+#   python train.py --config configs/study_count_bonus_floor_128_probes.yaml   # writes results/count_bonus_floor_128_probes/
+study:
+  out_dir: results/count_bonus_floor_128_probes
+  seeds: [0]
+  episodes: 900
+  eval_every: 25
+  eval_episodes: 4
+  shard_runs: 1
+  launcher: processes
+  workers: 2
+  conditions:
+    - name: deep_fourier_bonus_05_decay_128_floor002_gamma0997
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5,
+                  agent.exploration.count_bonus_decay=0.995, agent.exploration.decay=0.995,
+                  agent.exploration.floor=0.02, agent.dqn.gamma=0.997]
+    - name: deep_fourier_bonus_05_decay_128_floor002_buffer_200k
+      config: paper_instrumental.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5,
+                  agent.exploration.count_bonus_decay=0.995, agent.exploration.decay=0.995,
+                  agent.exploration.floor=0.02, train.buffer_size=200000]
