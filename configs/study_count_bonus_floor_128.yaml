@@ -17,8 +17,4 @@ study:
   workers: 2
   conditions:
     - name: deep_fourier_bonus_05_decay_128_floor002
-      config: paper_instrumental.yaml
-      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
-                  agent.network.position_octaves=7, agent.exploration.count_bonus=0.5,
-                  agent.exploration.count_bonus_decay=0.995, agent.exploration.decay=0.995,
-                  agent.exploration.floor=0.02]
+      config: count_bonus_128.yaml
