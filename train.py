@@ -28,7 +28,9 @@ def _parser() -> argparse.ArgumentParser:
         "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint"
     )
     mode.add_argument(
-        "--evaluate", metavar="CHECKPOINT", help="greedy evaluation of a checkpoint or run folder"
+        "--evaluate",
+        metavar="CHECKPOINT",
+        help="evaluate a checkpoint or run folder (its train.eval_network at its train.eval_temperature)",
     )
     parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
     parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
@@ -36,7 +38,14 @@ def _parser() -> argparse.ArgumentParser:
         "--temperature",
         type=float,
         metavar="TAU",
-        help="sample the softmax policy at TAU instead of the greedy one (with --evaluate; e.g. 0.08)",
+        help="sample the softmax policy at TAU, 0: the argmax (with --evaluate; default: the run's "
+        "train.eval_temperature)",
+    )
+    parser.add_argument(
+        "--network",
+        choices=("online", "target"),
+        help="the network whose policy acts: the online one or its Polyak-averaged target "
+        "(with --evaluate; default: the run's train.eval_network)",
     )
     parser.add_argument(
         "--pavlovian-weight",
@@ -104,8 +113,8 @@ def _evaluate(args: argparse.Namespace) -> int:
 
     if args.episodes < 1:
         raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
-    if args.temperature is not None and not args.temperature > 0:
-        raise ValueError(f"--temperature must be > 0, got {args.temperature}")
+    if args.temperature is not None and not args.temperature >= 0:
+        raise ValueError(f"--temperature must be >= 0 (0: the argmax), got {args.temperature}")
     for text in args.overrides:
         key, _ = parse_override(text)
         if not key.startswith("env."):
@@ -114,7 +123,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     for option, path in (("--render", args.render), ("--out", args.out)):
         if path and not Path(path).resolve().parent.is_dir():
             raise ValueError(f"{option}: folder {Path(path).parent} does not exist")
-    agent = load_agent(args.evaluate)
+    agent = load_agent(args.evaluate, network=args.network)
     tree = to_dict(agent.config)
     for text in args.overrides:
         key, value = parse_override(text)
@@ -124,6 +133,7 @@ def _evaluate(args: argparse.Namespace) -> int:
             node = node.setdefault(part, {})
         node[leaf] = value
     config = config_from_dict(tree, f"{args.evaluate} with {' '.join(args.overrides) or 'no overrides'}")
+    temperature = config.train.eval_temperature if args.temperature is None else args.temperature
     grid_map = map_from_spec(config.env.map)
     probe = BatchedLocalization(grid_map, num_envs=1, config=config.env.task)
     check_fits(agent, probe, str(args.evaluate))
@@ -135,16 +145,17 @@ def _evaluate(args: argparse.Namespace) -> int:
         seed=config.train.seed,
         pavlovian_weight=args.pavlovian_weight,
         record=bool(args.render),
-        temperature=args.temperature,
+        temperature=temperature or None,
     )
     report["checkpoint"] = str(args.evaluate)
+    report["network"] = args.network or config.train.eval_network
     report["map"] = config.env.map
     source = Path(args.evaluate)
     out = Path(args.out) if args.out else (source if source.is_dir() else source.parent.parent) / "eval.json"
     write_report(report, out)
     if args.render:
         trail = list(report["trajectories"][0])
-        policy = "greedy" if args.temperature is None else f"softmax (tau {args.temperature:g})"
+        policy = f"softmax (tau {temperature:g})" if temperature else "greedy"
         save_figure(
             grid_map,
             args.render,

@@ -287,15 +287,25 @@ train:
   learning_starts: 500
   # Checkpoint every this many finished episodes (and at the end).
   checkpoint_every: 50
-  # Keep this many latest checkpoints (the best by greedy success is kept apart).
+  # Keep this many latest checkpoints (the best by evaluation success is kept apart).
   keep_checkpoints: 3
   # Also checkpoint at the first moment these many episodes have finished, kept apart from the
   # rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
   snapshot_episodes: []
   # Save the replay buffer in checkpoints (large; resume then continues exactly).
   save_buffer: false
-  # Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).
+  # Evaluation episodes at each checkpoint (the policy of ``eval_network`` at ``eval_temperature``),
+  # for choosing the best (0: none).
   eval_episodes: 8
+  # Softmax temperature of the evaluation policy (checkpoint evaluations, ``--evaluate``,
+  # generalization); 0: the argmax. In a deterministic env an argmax policy repeats any loop of its
+  # values forever, where a little randomness steps off it; DQN's own protocol evaluates with epsilon
+  # = 0.05 for this reason (Mnih et al. 2015).
+  eval_temperature: 0.0
+  # The network whose policy evaluations measure and ``load_agent`` serves: "online", the network
+  # being trained, or "target", its Polyak average (agent.dqn.target_update soft), which moves slower
+  # than the online network's policy does between updates (deep agent only).
+  eval_network: online
   # Print a progress line every this many seconds (0: never).
   progress_seconds: 5.0
   # Torch intra-op threads (0: torch's default).

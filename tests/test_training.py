@@ -14,7 +14,7 @@ from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models import networks
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
-from pavrl.training.evaluate import evaluate_greedy, load_agent
+from pavrl.training.evaluate import evaluate_greedy, load_agent, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS
 from pavrl.training.trainer import Trainer
 
@@ -55,6 +55,9 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["=3"], "malformed override"),
         (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
         (["agent.network.position_octaves=17"], "agent.network.position_octaves = 17 is outside"),
+        (["train.eval_temperature=-0.1"], "train.eval_temperature = -0.1 is outside"),
+        (["train.eval_network=average"], "must be one of ['online', 'target']"),
+        (["agent.kind=tabular", "train.eval_network=target"], "the tabular agent has no target network"),
     ],
 )
 def test_bad_configs_are_named(overrides, message):
@@ -236,6 +239,11 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
     )
     assert result.returncode == 0, result.stderr
     assert json.loads((tmp_path / "softmax.json").read_text())["temperature"] == 0.08
+    args = ("--episodes", 1, "--network", "target", "--temperature", 0, "--out", tmp_path / "target.json")
+    result = run_cli("--evaluate", checkpoint, *args)
+    assert result.returncode == 0, result.stderr
+    report = json.loads((tmp_path / "target.json").read_text())
+    assert report["network"] == "target" and report["temperature"] is None  # 0: the argmax
 
 
 @pytest.mark.parametrize(
@@ -249,7 +257,8 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--config", "configs/nope.yaml"], "config file not found"),
         (["--evaluate", "runs/does_not_exist/checkpoints/best.pt"], "checkpoint not found"),
         (["--resume", "runs/does_not_exist"], "run folder not found"),
-        (["--evaluate", "runs/any", "--temperature", "0"], "--temperature must be > 0"),
+        (["--evaluate", "runs/any", "--temperature", "-1"], "--temperature must be >= 0"),
+        (["--evaluate", "runs/any", "--network", "average"], "invalid choice: 'average'"),
         (["--evaluate", "runs/any", "--out", "nowhere/eval.json"], "--out: folder nowhere does"),
         (["--evaluate", "runs/any", "--render", "nowhere/x.png"], "--render: folder nowhere does"),
     ],
@@ -399,3 +408,31 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     ]
     assert moving["failed_cells_last_steps"] == pytest.approx(sum(expected) / len(expected))
     assert moving["failed_cells_last_steps"] > 2.0
+
+
+def test_evaluations_use_the_configured_network_and_temperature(tmp_path):
+    config = smoke_config(tmp_path, "train.eval_network=target", "train.eval_temperature=0.05")
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    with (run_dir / "evaluations.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    assert rows and all(float(row["temperature"]) == 0.05 for row in rows)
+    # The target network's policy: a copy acting with the Polyak average, the agent untouched.
+    agent = trainer.agent
+    online = {k: v.clone() for k, v in agent.network.state_dict().items()}
+    policy = policy_of(agent, "target")
+    assert policy_of(agent, "online") is agent
+    for key, value in policy.network.state_dict().items():
+        assert torch.equal(value, agent.target_network.state_dict()[key])
+    assert any(not torch.equal(online[k], agent.target_network.state_dict()[k]) for k in online)
+    assert all(torch.equal(online[k], v) for k, v in agent.network.state_dict().items())
+    # load_agent serves the run's eval_network by default, either one on request.
+    last = run_dir / "checkpoints" / "last.pt"
+    stored = torch.load(last, weights_only=True)["agent"]
+    for network, entry in ((None, "target_network"), ("target", "target_network"), ("online", "network")):
+        weights = load_agent(last, network=network).network.state_dict()
+        assert all(torch.equal(weights[k], stored[entry][k]) for k in weights), network
+    observation = trainer.engine.reset()["observation"]
+    successors = trainer.engine.successor_observations()
+    expected = policy.act(observation, successors, None)
+    assert torch.equal(load_agent(last).act(observation, successors), expected)

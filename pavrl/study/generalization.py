@@ -1,13 +1,15 @@
-"""Greedy evaluation of trained runs on groups of maps, against the oracle on each map.
+"""Evaluation of trained runs on groups of maps, against the oracle on each map.
 
     python -m pavrl.study.generalization RUN_DIR [RUN_DIR ...] \\
         --group seen=generated:24x24:0-9 --group held_out=generated:24x24:1000-1019 \\
         --group paper=paper --episodes 4 --out results/generalization
 
 For every run (its ``best.pt``, which training chose on its own validation map ``env.map``,
-or ``--checkpoint last.pt``) and every map of every group: the greedy success rate and
-steps to mission over ``--episodes`` episodes (they differ by the GPS-denied position
-noise), and the oracle's proven lower bound on the team's steps to mission on that map
+or ``--checkpoint last.pt``) and every map of every group: the success rate and steps to
+mission of the run's evaluation policy (greedy unless its ``train.eval_network`` and
+``train.eval_temperature`` say otherwise) over ``--episodes`` episodes (they differ by the
+GPS-denied position noise and the softmax's draws), and the oracle's proven lower bound on
+the team's steps to mission on that map
 (:func:`pavrl.envs.oracle.oracle_bound`; "not computed" where its exact search is too
 large; kept in ``OUT/oracle_cache.json`` for the next evaluation). Writes
 ``generalization.json`` (every map) and ``generalization.md`` (per group: success rate,
@@ -54,7 +56,8 @@ def evaluate_groups(
                 task = agent.config.env.task
                 if (spec, task) not in bounds:
                     bounds[spec, task] = oracle_record(spec, task, oracle_cache)["steps"]
-                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed)
+                temperature = agent.config.train.eval_temperature or None
+                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed, temperature=temperature)
                 rows.append(
                     {
                         "group": group,

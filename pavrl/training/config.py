@@ -305,15 +305,26 @@ class TrainConfig:
     learning_starts: int = 500
     #: Checkpoint every this many finished episodes (and at the end).
     checkpoint_every: int = 50
-    #: Keep this many latest checkpoints (the best by greedy success is kept apart).
+    #: Keep this many latest checkpoints (the best by evaluation success is kept apart).
     keep_checkpoints: int = 3
     #: Also checkpoint at the first moment these many episodes have finished, kept apart from
     #: the rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
     snapshot_episodes: tuple[int, ...] = ()
     #: Save the replay buffer in checkpoints (large; resume then continues exactly).
     save_buffer: bool = False
-    #: Greedy evaluation episodes at each checkpoint, for choosing the best (0: none).
+    #: Evaluation episodes at each checkpoint (the policy of ``eval_network`` at
+    #: ``eval_temperature``), for choosing the best (0: none).
     eval_episodes: int = 8
+    #: Softmax temperature of the evaluation policy (checkpoint evaluations, ``--evaluate``,
+    #: generalization); 0: the argmax. In a deterministic env an argmax policy repeats any
+    #: loop of its values forever, where a little randomness steps off it; DQN's own
+    #: protocol evaluates with epsilon = 0.05 for this reason (Mnih et al. 2015).
+    eval_temperature: float = 0.0
+    #: The network whose policy evaluations measure and ``load_agent`` serves: "online", the
+    #: network being trained, or "target", its Polyak average (agent.dqn.target_update soft),
+    #: which moves slower than the online network's policy does between updates (deep agent
+    #: only).
+    eval_network: Literal["online", "target"] = "online"
     #: Print a progress line every this many seconds (0: never).
     progress_seconds: float = 5.0
     #: Torch intra-op threads (0: torch's default).
@@ -396,6 +407,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "train.checkpoint_every": (1, 10**9),
     "train.keep_checkpoints": (1, 1000),
     "train.eval_episodes": (0, 10**6),
+    "train.eval_temperature": (0.0, 1e6),
     "train.progress_seconds": (0.0, 1e9),
     "train.threads": (0, 1024),
 }
@@ -468,6 +480,11 @@ def validate(config: Config, where: str) -> Config:
                 f"{where}: env.train_maps ({len(specs)} maps) needs the deep agent: the tabular agent's "
                 "tables are over one map's cells"
             )
+    if config.agent.kind == "tabular" and config.train.eval_network != "online":
+        raise ConfigError(
+            f"{where}: train.eval_network = {config.train.eval_network!r} needs the deep agent "
+            "(the tabular agent has no target network)"
+        )
     if any(e < 1 for e in config.train.snapshot_episodes):
         raise ConfigError(
             f"{where}: train.snapshot_episodes = {list(config.train.snapshot_episodes)} must be >= 1"

@@ -1,13 +1,15 @@
-"""Inference without training machinery, and greedy evaluation.
+"""Inference without training machinery, and evaluation.
 
 ``load_agent(path)`` rebuilds the networks of a checkpoint (no optimizer, no buffers, no
-target networks); ``evaluate_greedy`` runs greedy episodes, all envs in one batched
-engine, and reports success rate, steps to mission, final PEB, collisions and steps in
-GPS-denied areas.
+cue learner), acting with its online or its target network; ``evaluate_greedy`` runs
+episodes of the argmax policy (or of the softmax at a temperature), all envs in one
+batched engine, and reports success rate, steps to mission, final PEB, collisions and
+steps in GPS-denied areas.
 """
 
 from __future__ import annotations
 
+import copy
 import json
 from pathlib import Path
 from typing import Any
@@ -23,6 +25,21 @@ from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict
+
+#: The networks a deep agent's policy can act with, and their checkpoint entries.
+POLICY_NETWORKS = {"online": "network", "target": "target_network"}
+
+
+def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
+    """``agent`` itself for ``network`` "online"; for "target", a copy of it whose acting
+    network holds its target network's weights (for evaluating that policy)."""
+    if network == "online":
+        return agent
+    if network != "target":
+        raise ValueError(f"network must be one of {tuple(POLICY_NETWORKS)}, got {network!r}")
+    policy = copy.deepcopy(agent)
+    policy.network.load_state_dict(agent.target_network.state_dict())
+    return policy
 
 
 class InferenceAgent:
@@ -56,13 +73,24 @@ class InferenceAgent:
         return bool(self.pavlovian_weight) or getattr(self.agent, "needs_state", False)
 
 
-def load_agent(path: str | Path, device: str | torch.device = "cpu") -> InferenceAgent:
-    """The greedy policy of a checkpoint file (or of a run folder's last checkpoint)."""
+def load_agent(
+    path: str | Path, device: str | torch.device = "cpu", network: str | None = None
+) -> InferenceAgent:
+    """The policy of a checkpoint file (or of a run folder's last checkpoint).
+
+    ``network``: whose weights act, "online" or "target" (the deep agent's Polyak-averaged
+    target network); default: the run's ``train.eval_network``.
+    """
     state = load_checkpoint(path, map_location=device)
     try:
         config = config_from_dict(state["config"], f"{state['path']} (stored config)")
     except ConfigError as error:
         raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
+    network = config.train.eval_network if network is None else network
+    if network not in POLICY_NETWORKS:
+        raise ValueError(f"network must be one of {tuple(POLICY_NETWORKS)}, got {network!r}")
+    if network != "online" and config.agent.kind == "tabular":
+        raise CheckpointError(f"{state['path']}: a tabular agent has no {network} network")
     shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
     num_agents, _, patch_size, _ = shapes["patch"]
     if config.agent.kind == "tabular":
@@ -72,7 +100,7 @@ def load_agent(path: str | Path, device: str | torch.device = "cpu") -> Inferenc
         return InferenceAgent(agent.to(device), config, shapes)
     agent = PavlovianAgent(num_agents, patch_size, shapes["vector"][-1], config.agent, for_inference=True)
     try:
-        agent.network.load_state_dict(state["agent"]["network"])
+        agent.network.load_state_dict(state["agent"][POLICY_NETWORKS[network]])
         agent.target_network.load_state_dict(state["agent"]["target_network"])
         if agent.model is not None:
             agent.model.load_state_dict(state["agent"]["model"])

@@ -14,7 +14,7 @@ target updates are batched over the run axis. What keeps the runs independent:
   which starts fresh there (its envs reset, its window and buffer empty).
 
 A run trained here writes the usual run folder (config.yaml, metrics.csv,
-evaluations.csv, checkpoints/ with greedy evaluations, best.pt, last.pt and snapshots), so
+evaluations.csv, checkpoints/ with evaluations, best.pt, last.pt and snapshots), so
 ``--evaluate``, :func:`load_agent`, the study aggregation and the plots read it as any
 other. Its checkpoints hold the networks, not the optimizer: the shard's own checkpoint
 (``<shard_dir>/shard.pt``) is what resumes it.

@@ -42,16 +42,18 @@ EPISODE_COLUMNS: tuple[str, ...] = (
 EVALUATION_COLUMNS: tuple[str, ...] = (
     "episode",  # finished training episodes at the evaluation
     "env_steps",  # training env steps at the evaluation
-    "success_rate",  # fraction of greedy episodes that localized the target
-    "mean_steps",  # mean greedy episode length (max_steps where the mission failed)
+    "success_rate",  # fraction of evaluation episodes that localized the target
+    "mean_steps",  # mean evaluation episode length (max_steps where the mission failed)
     "mean_final_peb_m",
     "mean_collisions",
     "mean_gps_denied_steps",
     # distinct cells per agent over the last 64 steps of the failed episodes (1-2: it hovered
     # or stepped back and forth; empty when every episode succeeded)
     "failed_cells_last_steps",
-    "success_rate_no_bias",  # the same greedy evaluation with w_P = 0 (empty when w_P = 0 already)
+    "success_rate_no_bias",  # the same evaluation with w_P = 0 (empty when w_P = 0 already)
     "mean_steps_no_bias",
+    "temperature",  # the evaluation policy's softmax temperature (empty: the argmax)
+    "network",  # the network whose policy was evaluated: online or target
 )
 
 

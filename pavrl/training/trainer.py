@@ -25,7 +25,7 @@ from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict, save_config, to_dict
-from pavrl.training.evaluate import evaluate_greedy
+from pavrl.training.evaluate import evaluate_greedy, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
 
 
@@ -302,7 +302,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, logger: MetricsLogger | None = None) -> Path:
-        """Checkpoint the whole run, after a greedy evaluation that scores it (logged to evaluations.csv)."""
+        """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv)."""
         score = checkpoint_evaluation(
             self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
         )
@@ -471,21 +471,24 @@ def checkpoint_evaluation(
     device: torch.device,
     logger: MetricsLogger | None,
 ) -> float | None:
-    """The greedy evaluation before a checkpoint (logged to evaluations.csv); its score
-    (success rate, ties broken by fewer steps) or None without evaluation episodes."""
+    """The evaluation before a checkpoint (logged to evaluations.csv), of the policy of
+    ``train.eval_network`` at ``train.eval_temperature``; its score (success rate, ties
+    broken by fewer steps) or None without evaluation episodes."""
     train = config.train
     if not train.eval_episodes:
         return None
+    policy = policy_of(agent, train.eval_network)
 
     def evaluate(pavlovian_weight: float | None = None) -> dict:
         return evaluate_greedy(
-            agent,
+            policy,
             grid_map,
             config.env.task,
             train.eval_episodes,
             seed=train.seed + 2,
             device=device,
             pavlovian_weight=pavlovian_weight,
+            temperature=train.eval_temperature or None,
         )
 
     report = evaluate()
@@ -495,7 +498,8 @@ def checkpoint_evaluation(
         report["success_rate_no_bias"] = plain["success_rate"]
         report["mean_steps_no_bias"] = plain["mean_steps"]
     if logger is not None:
-        logger.log_evaluation({"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report})
+        row = {"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report}
+        logger.log_evaluation({**row, "network": train.eval_network})
     return report["success_rate"] - 1e-3 * report["mean_steps"]
 
 
