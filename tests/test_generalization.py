@@ -50,6 +50,16 @@ def test_an_agent_trained_on_many_maps_is_evaluated_on_unseen_ones(tmp_path, cap
     assert report["rows"][2]["oracle_steps"] == 22  # the paper map's exact bound
     assert set(report["groups"]) == {"held_out", "paper"}
     assert "held_out (2)" in (out / "generalization.md").read_text()
+    # Another policy on request: the target network's softmax, named in the report.
+    softmax = tmp_path / "softmax"
+    args = [str(run), "--group", "paper=paper", "--episodes", "2", "--out", str(softmax)]
+    assert generalization_main([*args, "--network", "target", "--temperature", "100"]) == 0
+    assert (
+        json.loads((softmax / "generalization.json").read_text())["policy"]
+        == "target network, softmax at 100"
+    )
+    assert "target network, softmax at 100" in (softmax / "generalization.md").read_text()
+    assert generalization_main([*args, "--temperature", "-1"]) == 2
     # Bad input: a clear error, exit 2, before any evaluation.
     assert generalization_main([str(run), "--group", "x=nowhere_map", "--out", str(out)]) == 2
     assert "nowhere_map" in capsys.readouterr().err

@@ -40,13 +40,17 @@ def evaluate_groups(
     checkpoint: str,
     seed: int = 0,
     oracle_cache: Path | None = None,
+    network: str | None = None,
+    temperature: float | None = None,
 ) -> dict:
     """Every run on every map of every group: the per-map rows and the per-group summary.
-    The oracle bounds are kept in ``oracle_cache`` (:func:`pavrl.envs.oracle.oracle_record`)."""
+    The oracle bounds are kept in ``oracle_cache`` (:func:`pavrl.envs.oracle.oracle_record`).
+    ``network`` and ``temperature`` (0: the argmax) override each run's ``train.eval_network``
+    and ``train.eval_temperature``."""
     agents = {}
     for run_dir in run_dirs:
         path = run_dir / "checkpoints" / checkpoint
-        agents[str(run_dir)] = load_agent(path)
+        agents[str(run_dir)] = load_agent(path, network=network)
     rows = []
     bounds: dict = {}  # (map, task) -> steps: runs of one study share their task
     for group, specs in groups.items():
@@ -56,8 +60,8 @@ def evaluate_groups(
                 task = agent.config.env.task
                 if (spec, task) not in bounds:
                     bounds[spec, task] = oracle_record(spec, task, oracle_cache)["steps"]
-                temperature = agent.config.train.eval_temperature or None
-                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed, temperature=temperature)
+                tau = agent.config.train.eval_temperature if temperature is None else temperature
+                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed, temperature=tau or None)
                 rows.append(
                     {
                         "group": group,
@@ -95,9 +99,9 @@ def summarize(rows: list[dict]) -> dict:
     }
 
 
-def markdown(result: dict, episodes: int, checkpoint: str) -> str:
+def markdown(result: dict, episodes: int, checkpoint: str, policy: str = "each run's own") -> str:
     lines = [
-        f"Greedy evaluation, {episodes} episodes per (run, map), checkpoint {checkpoint}.",
+        f"Evaluation ({policy} policy), {episodes} episodes per (run, map), checkpoint {checkpoint}.",
         "",
         "| maps | runs | success rate | maps solved (any run) | steps to mission | / oracle |",
         "|---|---|---|---|---|---|",
@@ -122,6 +126,16 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--episodes", type=int, default=4)
     parser.add_argument("--checkpoint", default="best.pt")
     parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument(
+        "--network",
+        choices=("online", "target"),
+        help="acting network (default: each run's train.eval_network)",
+    )
+    parser.add_argument(
+        "--temperature",
+        type=float,
+        help="softmax temperature, 0: argmax (default: each run's train.eval_temperature)",
+    )
     args = parser.parse_args(argv)
     groups = {}
     try:
@@ -135,18 +149,33 @@ def main(argv: list[str] | None = None) -> int:
         for run in args.runs:
             if not (run / "checkpoints" / args.checkpoint).is_file():
                 raise CheckpointError(f"{run}: no checkpoints/{args.checkpoint}")
+        if args.temperature is not None and not args.temperature >= 0:
+            raise ValueError(f"--temperature must be >= 0 (0: the argmax), got {args.temperature}")
     except (OSError, ValueError, CheckpointError) as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
     started = time.perf_counter()
     result = evaluate_groups(
-        args.runs, groups, args.episodes, args.checkpoint, oracle_cache=args.out / "oracle_cache.json"
+        args.runs,
+        groups,
+        args.episodes,
+        args.checkpoint,
+        oracle_cache=args.out / "oracle_cache.json",
+        network=args.network,
+        temperature=args.temperature,
     )
+    network = f"{args.network} network" if args.network else "each run's train.eval_network"
+    if args.temperature is None:
+        policy = f"{network} at each run's train.eval_temperature"
+    else:
+        policy = f"{network}, " + (f"softmax at {args.temperature:g}" if args.temperature else "argmax")
+    result["policy"] = policy
     result["seconds"] = time.perf_counter() - started
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "generalization.json").write_text(json.dumps(result, indent=1) + "\n")
-    (args.out / "generalization.md").write_text(markdown(result, args.episodes, args.checkpoint))
-    print(markdown(result, args.episodes, args.checkpoint))
+    table = markdown(result, args.episodes, args.checkpoint, policy)
+    (args.out / "generalization.md").write_text(table)
+    print(table)
     return 0
 
 
