@@ -43,7 +43,8 @@ def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
 
 
 class InferenceAgent:
-    """A trained team's greedy policy: argmax over Q (or Q_hyb) + w_P * B_P.
+    """A trained team's greedy policy: argmax over Q (or Q_hyb) + w_P * B_P, Q from the
+    network :func:`load_agent` put in ``agent.network`` (the online or the target one).
 
     Wraps the networks of a checkpoint (and its transition model and arbitrator, which the
     model-based values need), without optimizer, replay or cue learner.
