@@ -221,6 +221,8 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     assert comparison["median_difference"] == -3.0
     markdown = (out / "summary.md").read_text()
     assert "| plain | 3 | 3 | 4 (2, 4, 6)" in markdown and "| biased | 3 | 1 | 6 (-, -, 6)" in markdown
+    assert summary["evaluation_policy"] == "online network, argmax"
+    assert "evaluations by the online network, argmax" in markdown
     assert plain["best_greedy_steps"] == [20.0, 20.0, 20.0] and biased["final_successful_runs"] == 1
     # The softmax policy's last training episodes: plain seed 2 succeeded in all 6 (50, 40, 30, 20,
     # 10, 10: mean 26.7); biased in the last 2 of 6 (50, 40).

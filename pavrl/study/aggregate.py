@@ -31,11 +31,11 @@ RUN_COLUMNS: tuple[str, ...] = (
     "seed",
     "episodes",  # training episodes of the run
     "env_steps",  # real env steps of the run (one env, one step)
-    "episodes_to_competence",  # first greedy evaluation with success >= competent_success (empty: never)
+    "episodes_to_competence",  # first evaluation with success >= competent_success (empty: never)
     "env_steps_to_competence",  # real env steps (one env, one step) at that evaluation
-    "final_success_rate",  # last greedy evaluation
-    "final_greedy_steps",  # mean greedy episode length at the last evaluation
-    "best_greedy_steps",  # fewest mean greedy steps of a competent evaluation (best.pt; empty: none)
+    "final_success_rate",  # last evaluation (of train.eval_network at train.eval_temperature)
+    "final_greedy_steps",  # mean evaluation episode length at the last evaluation (the argmax's by default)
+    "best_greedy_steps",  # fewest mean evaluation steps of a competent evaluation (best.pt; empty: none)
     "episodes_to_competence_no_bias",  # the same judged with w_P = 0 (empty: never, or w_P = 0 already)
     "final_greedy_steps_no_bias",
     "gps_denied_steps_per_episode",  # agent-steps in GPS-denied cells, mean over training episodes
@@ -152,10 +152,22 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
     records = [run_record(spec, run_dirs[spec.name], settings.competent_success) for spec in specs]
     _write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
     summary = summarize(settings, records)
+    summary["evaluation_policy"] = evaluation_policy(specs)
     summary.update(references(specs, out / ORACLE_CACHE))
     (out / "summary.json").write_text(json.dumps(summary, indent=2))
     (out / "summary.md").write_text(markdown(summary))
     return summary
+
+
+def evaluation_policy(specs: list[RunSpec]) -> str:
+    """The policies the runs' evaluations measured (``train.eval_network`` at
+    ``train.eval_temperature``), e.g. "online network, argmax"."""
+    policies = {
+        f"{s.config.train.eval_network} network, "
+        + (f"softmax at {s.config.train.eval_temperature:g}" if s.config.train.eval_temperature else "argmax")
+        for s in specs
+    }
+    return "; ".join(sorted(policies))
 
 
 def summarize(settings: StudySettings, records: list[dict]) -> dict:
@@ -249,12 +261,13 @@ def _fmt(value, digits: int = 0) -> str:
 def markdown(summary: dict) -> str:
     """The summary as Markdown tables."""
     lines = [
-        f"Seeds {summary['seeds']}; competent = first greedy evaluation with success >= "
-        f"{summary['competent_success']:.0%}.",
+        f"Seeds {summary['seeds']}; competent = first evaluation with success >= "
+        f"{summary['competent_success']:.0%}; evaluations by the {summary['evaluation_policy']}.",
         "",
         "| condition | runs | competent | median episodes to competence (per seed) | "
-        "median real env-steps to competence | final greedy steps, mean [bootstrap 95% CI] (per seed) | "
-        "competent at the end | best competent greedy steps (per seed) | GPS-denied agent-steps / episode | "
+        "median real env-steps to competence | final evaluation steps, mean [bootstrap 95% CI] (per seed) "
+        "| competent at the end | best competent evaluation steps (per seed) | GPS-denied agent-steps / "
+        "episode | "
         f"collisions / episode | training success, last {TRAINING_TAIL} episodes (per seed) | "
         "their steps to mission (per seed) | first training success, episode (per seed) | "
         "oracle bound | wall-clock per run (s) |",
