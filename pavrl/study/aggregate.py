@@ -24,6 +24,7 @@ import numpy as np
 from pavrl.envs.oracle import oracle_record, paper_trajectories
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
+from pavrl.training.evaluate import policy_name
 
 #: Columns of runs.csv.
 RUN_COLUMNS: tuple[str, ...] = (
@@ -162,11 +163,7 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
 def evaluation_policy(specs: list[RunSpec]) -> str:
     """The policies the runs' evaluations measured (``train.eval_network`` at
     ``train.eval_temperature``), e.g. "online network, argmax"."""
-    policies = {
-        f"{s.config.train.eval_network} network, "
-        + (f"softmax at {s.config.train.eval_temperature:g}" if s.config.train.eval_temperature else "argmax")
-        for s in specs
-    }
+    policies = {policy_name(s.config.train.eval_network, s.config.train.eval_temperature) for s in specs}
     return "; ".join(sorted(policies))
 
 

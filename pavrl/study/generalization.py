@@ -30,7 +30,7 @@ import numpy as np
 from pavrl.envs.maps import expand_map_specs, map_from_spec
 from pavrl.envs.oracle import oracle_record
 from pavrl.training.checkpoint import CheckpointError
-from pavrl.training.evaluate import evaluate_greedy, load_agent
+from pavrl.training.evaluate import POLICY_NETWORKS, evaluate_greedy, load_agent, policy_name
 
 
 def evaluate_groups(
@@ -46,11 +46,17 @@ def evaluate_groups(
     """Every run on every map of every group: the per-map rows and the per-group summary.
     The oracle bounds are kept in ``oracle_cache`` (:func:`pavrl.envs.oracle.oracle_record`).
     ``network`` and ``temperature`` (0: the argmax) override each run's ``train.eval_network``
-    and ``train.eval_temperature``."""
-    agents = {}
+    and ``train.eval_temperature``; the result's ``policy`` names the policies evaluated."""
+    agents, policies = {}, {}
     for run_dir in run_dirs:
         path = run_dir / "checkpoints" / checkpoint
-        agents[str(run_dir)] = load_agent(path, network=network)
+        agent = load_agent(path, network=network)
+        agents[str(run_dir)] = agent
+        train = agent.config.train
+        policies[str(run_dir)] = (
+            network or train.eval_network,
+            train.eval_temperature if temperature is None else temperature,
+        )
     rows = []
     bounds: dict = {}  # (map, task) -> steps: runs of one study share their task
     for group, specs in groups.items():
@@ -60,8 +66,8 @@ def evaluate_groups(
                 task = agent.config.env.task
                 if (spec, task) not in bounds:
                     bounds[spec, task] = oracle_record(spec, task, oracle_cache)["steps"]
-                tau = agent.config.train.eval_temperature if temperature is None else temperature
-                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed, temperature=tau or None)
+                tau = policies[run][1] or None
+                report = evaluate_greedy(agent, grid_map, task, episodes, seed=seed, temperature=tau)
                 rows.append(
                     {
                         "group": group,
@@ -72,7 +78,11 @@ def evaluate_groups(
                         "oracle_steps": bounds[spec, task],
                     }
                 )
-    return {"rows": rows, "groups": {g: summarize([r for r in rows if r["group"] == g]) for g in groups}}
+    return {
+        "policy": "; ".join(sorted({policy_name(*policy) for policy in policies.values()})),
+        "rows": rows,
+        "groups": {g: summarize([r for r in rows if r["group"] == g]) for g in groups},
+    }
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -99,9 +109,9 @@ def summarize(rows: list[dict]) -> dict:
     }
 
 
-def markdown(result: dict, episodes: int, checkpoint: str, policy: str = "each run's own") -> str:
+def markdown(result: dict, episodes: int, checkpoint: str) -> str:
     lines = [
-        f"Evaluation ({policy} policy), {episodes} episodes per (run, map), checkpoint {checkpoint}.",
+        f"Evaluation ({result['policy']}), {episodes} episodes per (run, map), checkpoint {checkpoint}.",
         "",
         "| maps | runs | success rate | maps solved (any run) | steps to mission | / oracle |",
         "|---|---|---|---|---|---|",
@@ -128,7 +138,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, required=True)
     parser.add_argument(
         "--network",
-        choices=("online", "target"),
+        choices=tuple(POLICY_NETWORKS),
         help="acting network (default: each run's train.eval_network)",
     )
     parser.add_argument(
@@ -164,16 +174,10 @@ def main(argv: list[str] | None = None) -> int:
         network=args.network,
         temperature=args.temperature,
     )
-    network = f"{args.network} network" if args.network else "each run's train.eval_network"
-    if args.temperature is None:
-        policy = f"{network} at each run's train.eval_temperature"
-    else:
-        policy = f"{network}, " + (f"softmax at {args.temperature:g}" if args.temperature else "argmax")
-    result["policy"] = policy
     result["seconds"] = time.perf_counter() - started
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "generalization.json").write_text(json.dumps(result, indent=1) + "\n")
-    table = markdown(result, args.episodes, args.checkpoint, policy)
+    table = markdown(result, args.episodes, args.checkpoint)
     (args.out / "generalization.md").write_text(table)
     print(table)
     return 0

@@ -30,6 +30,12 @@ from pavrl.training.config import Config, ConfigError, config_from_dict
 POLICY_NETWORKS = {"online": "network", "target": "target_network"}
 
 
+def policy_name(network: str, temperature: float) -> str:
+    """How reports name an evaluation policy: "online network, argmax" (temperature 0) or,
+    e.g., "target network, softmax at 0.01"."""
+    return f"{network} network, " + (f"softmax at {temperature:g}" if temperature else "argmax")
+
+
 def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
     """``agent`` itself for ``network`` "online"; for "target", a copy of it whose acting
     network holds its target network's weights (for evaluating that policy)."""

@@ -498,8 +498,8 @@ def checkpoint_evaluation(
         report["success_rate_no_bias"] = plain["success_rate"]
         report["mean_steps_no_bias"] = plain["mean_steps"]
     if logger is not None:
-        row = {"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report}
-        logger.log_evaluation({**row, "network": train.eval_network})
+        report["network"] = train.eval_network
+        logger.log_evaluation({"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report})
     return report["success_rate"] - 1e-3 * report["mean_steps"]
 
 
