@@ -1,0 +1,28 @@
+# The 4x-replay recipe of configs/study_count_bonus_128_target_eval.yaml with the SNR
+# progress term weighted 10 instead of 1 (env.task.snr_progress_weight), evaluated by the
+# target network's argmax. Beyond 100 cells from the target the 3-step run's values carry
+# no direction (its argmax shortens the path as often as a uniform action, RESULTS.md),
+# and the reward has none there either: out of line of sight a step towards the beacon at
+# 150 m gains 35 log10(150 / 149) = 0.1 dB of SNR, 0.01 reward units at weight 1, beside a
+# step cost of 0.1 and bootstrapped targets of about -10. At weight 10 the step is worth
+# 0.1 at once, with no backing-up needed. The term is a difference of a potential (the SNR),
+# so it sums to (final - initial) SNR over an episode and pays nothing for lingering.
+#   python train.py --config configs/study_count_bonus_128_snr_shaping.yaml   # writes results/count_bonus_128_snr_shaping/
+study:
+  out_dir: results/count_bonus_128_snr_shaping
+  seeds: [0, 1]
+  episodes: 900
+  eval_every: 25
+  eval_episodes: 16
+  shard_runs: 1
+  launcher: processes
+  workers: 2
+  conditions:
+    - name: deep_fourier_bonus_05_decay_128_floor002_buffer_200k_snr10_target_argmax
+      config: count_bonus_128.yaml
+      overrides:
+        - train.buffer_size=200000
+        - env.task.snr_progress_weight=10
+        - train.eval_network=target
+        - train.eval_temperature=0
+        - train.keep_checkpoints=40
