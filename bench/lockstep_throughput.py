@@ -2,9 +2,11 @@
 
 Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--baseline-runs 3]
                                           [--device cpu] [--encoders auto] [--kernels]
+                                          [--config configs/paper_pavlovian.yaml]
 
-Every run is the paper's condition (ii) (configs/paper_pavlovian.yaml: paper map, 16 envs x
-4 agents, w_P = 0.5 with the successor evaluation, learned cue values), with a smaller
+Every run is the paper's condition (ii) by default (configs/paper_pavlovian.yaml: paper map,
+16 envs x 4 agents, w_P = 0.5 with the successor evaluation, learned cue values; ``--config``
+names another run config, e.g. configs/paper_instrumental.yaml, condition (i)), with a smaller
 replay (train.buffer_size, default 2000 team transitions, so that 240 runs' buffers fit in
 memory) and no greedy evaluations; each run trains for ``--steps`` batched env steps
 (updates from step 100 on, 0.5 per step). A run-step is one batched env step of one run
@@ -41,9 +43,15 @@ from pavrl.training.trainer import Trainer
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def config(seed: int, folder: Path, steps: int, buffer: int, device: str = "cpu", encoder: str = "auto"):
+DEFAULT_CONFIG = ROOT / "configs" / "paper_pavlovian.yaml"
+
+
+def config(
+    base: Path, seed: int, folder: Path, steps: int, buffer: int, device: str = "cpu", encoder: str = "auto"
+):
+    """The run config ``base`` for seed ``seed``, trained for ``steps`` batched env steps."""
     return load_config(
-        ROOT / "configs" / "paper_pavlovian.yaml",
+        base,
         [
             f"train.seed={seed}",
             f"train.name=seed{seed}",
@@ -66,12 +74,12 @@ def synchronize(device: str) -> None:
         torch.cuda.synchronize(device)
 
 
-def one_at_a_time(runs: int, steps: int, buffer: int, lockstep: bool, device: str) -> float:
+def one_at_a_time(base: Path, runs: int, steps: int, buffer: int, lockstep: bool, device: str) -> float:
     """Run-steps/s of ``runs`` runs trained one after the other."""
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         for seed in range(runs):
-            cfg = config(seed, Path(folder), steps, buffer, device)
+            cfg = config(base, seed, Path(folder), steps, buffer, device)
             if lockstep:
                 LockstepTrainer([LockstepRun(cfg, Path(folder) / f"seed{seed}")]).train()
             else:
@@ -90,23 +98,23 @@ KERNELS = (
 )
 
 
-def trainer_kernel_ms(steps: int, buffer: int) -> float:
+def trainer_kernel_ms(base: Path, steps: int, buffer: int) -> float:
     """Milliseconds per run-step the Trainer spends in :data:`KERNELS` (profiled run)."""
     from torch.profiler import ProfilerActivity, profile
 
     with tempfile.TemporaryDirectory() as folder:
-        trainer = Trainer(config(0, Path(folder), steps, buffer))
+        trainer = Trainer(config(base, 0, Path(folder), steps, buffer))
         with profile(activities=[ProfilerActivity.CPU]) as profiler:
             trainer.train()
     total_us = sum(e.self_cpu_time_total for e in profiler.key_averages() if e.key in KERNELS)
     return total_us / 1000.0 / steps
 
 
-def in_lockstep(slots: int, steps: int, buffer: int, device: str, encoder: str) -> float:
+def in_lockstep(base: Path, slots: int, steps: int, buffer: int, device: str, encoder: str) -> float:
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
         runs = [
-            LockstepRun(config(s, root, steps, buffer, device, encoder), root / f"seed{s}")
+            LockstepRun(config(base, s, root, steps, buffer, device, encoder), root / f"seed{s}")
             for s in range(slots)
         ]
         start = time.perf_counter()
@@ -131,30 +139,37 @@ def main() -> None:
         help="lockstep encoder evaluations to time (train.lockstep_encoder)",
     )
     parser.add_argument("--kernels", action="store_true", help="profile the Trainer's kernel time (CPU)")
+    parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="the run config of every run")
     args = parser.parse_args()
+    if not args.config.is_file():
+        parser.error(f"--config {args.config}: no such file")
     if args.kernels and torch.device(args.device).type != "cpu":
         parser.error("--kernels profiles CPU kernels; run it with --device cpu")
     if args.threads:
         torch.set_num_threads(args.threads)
     threads = torch.get_num_threads()
     print(
-        f"device {args.device}, torch threads {threads}, {args.steps} batched steps per run, "
-        f"buffer {args.buffer}"
+        f"{args.config.name}, device {args.device}, torch threads {threads}, {args.steps} batched steps "
+        f"per run, buffer {args.buffer}"
     )
-    plain = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=False, device=args.device)
-    single = one_at_a_time(args.baseline_runs, args.steps, args.buffer, lockstep=True, device=args.device)
+    plain = one_at_a_time(
+        args.config, args.baseline_runs, args.steps, args.buffer, lockstep=False, device=args.device
+    )
+    single = one_at_a_time(
+        args.config, args.baseline_runs, args.steps, args.buffer, lockstep=True, device=args.device
+    )
     print(f"one at a time, Trainer:            {plain:8.1f} run-steps/s")
     print(f"one at a time, lockstep 1 slot:    {single:8.1f} run-steps/s ({single / plain:.2f}x)")
     for encoder in args.encoders:
         for slots in args.slots:
-            rate = in_lockstep(slots, args.steps, args.buffer, args.device, encoder)
+            rate = in_lockstep(args.config, slots, args.steps, args.buffer, args.device, encoder)
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
             print(
                 f"lockstep K = {slots:4d}, encoder {encoder:7s}: {rate:8.1f} run-steps/s "
                 f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
             )
     if args.kernels:  # last: the profiler's memory would count in the peaks above
-        kernels = trainer_kernel_ms(args.steps, args.buffer)
+        kernels = trainer_kernel_ms(args.config, args.steps, args.buffer)
         wall = 1000.0 / plain
         print(
             f"Trainer: {wall:.2f} ms per run-step, {kernels:.2f} ms of it in convolution and matmul "
