@@ -7,10 +7,15 @@
 # step cost of 0.1 and bootstrapped targets of about -10. At weight 10 the step is worth
 # 0.1 at once, with no backing-up needed. The term is a difference of a potential (the SNR),
 # so it sums to (final - initial) SNR over an episode and pays nothing for lingering.
+# tabular_128_snr10 is the paper's tabular agent on the same map with the same reward and
+# budget, its temperature and learning rate on the deep agent's schedule (decay 0.995 per
+# episode, temperature floor 0.02); it has no count bonus (it explores by its untried
+# actions' initial value 0, above what a step costs) and no target network (evaluated at
+# its argmax).
 #   python train.py --config configs/study_count_bonus_128_snr_shaping.yaml   # writes results/count_bonus_128_snr_shaping/
 study:
   out_dir: results/count_bonus_128_snr_shaping
-  seeds: [0, 1]
+  seeds: [0, 1, 2]
   episodes: 900
   eval_every: 25
   eval_episodes: 16
@@ -26,3 +31,8 @@ study:
         - train.eval_network=target
         - train.eval_temperature=0
         - train.keep_checkpoints=40
+    - name: tabular_128_snr10
+      config: paper_tabular.yaml
+      overrides: [env.map=generated:128x128:0, env.task.max_steps=2048, env.task.step_penalty=0.1,
+                  env.task.snr_progress_weight=10, agent.exploration.decay=0.995,
+                  agent.exploration.floor=0.02, agent.tabular.lr_decay=0.995]
