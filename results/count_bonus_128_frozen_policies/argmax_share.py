@@ -8,8 +8,8 @@ temperature and prints: the share of live agent-steps whose sampled action is th
 of the same values, the median gap between the best and the second-best action value
 (reward units), and the success rate; then the same by the agent's path distance to the
 target (cells): the median gap, and the share of agent-steps whose argmax is a move that
-shortens that distance, against a uniformly drawn action's. Near ties (a gap well under the temperature) are
-where the argmax can loop and the softmax steps off.
+shortens that distance, against a uniformly drawn action's. Near ties (a gap well under
+the temperature) are where the argmax can loop and the softmax steps off.
 """
 
 import argparse
