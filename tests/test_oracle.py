@@ -76,6 +76,9 @@ def test_undominated_keeps_exactly_the_psd_maximal_rows():
     # [2,0,0] beats [1,0,0]; [1,0,1] beats [0,0,1]; its copy goes; [.5,.6,.8] is incomparable
     # with [1,0,1] and with [2,0,0] (the differences are indefinite).
     assert undominated(rows).tolist() == [1, 3, 5]
+    # Zero rows are dominated by any nonzero one; of equal rows (all zero here) the first stays.
+    assert undominated(torch.cat([torch.zeros(2, 3, dtype=torch.float64), rows])).tolist() == [3, 5, 7]
+    assert undominated(torch.zeros(4, 3, dtype=torch.float64)).tolist() == [0]
 
 
 def test_paper_map_bound_is_tight_and_below_the_papers_trajectories(paper_map):
@@ -84,12 +87,39 @@ def test_paper_map_bound_is_tight_and_below_the_papers_trajectories(paper_map):
     assert bound.steps < 34  # the paper's final trajectories take 34 steps each
 
 
-def test_a_search_too_large_gives_up_with_a_clear_error(paper_map, monkeypatch):
+def test_a_search_past_its_time_limit_stops_with_the_steps_it_proved(paper_map, monkeypatch):
     from pavrl.envs import oracle
 
-    monkeypatch.setattr(oracle, "MAX_PARTIAL_TEAMS", 100)
-    with pytest.raises(oracle.OracleSearchTooLarge, match="more than 100 partial teams"):
-        oracle.oracle_bound(paper_map)
+    probes = []
+    real = oracle.best_configuration
+
+    def slow_after_probes(candidates, *args, **kwargs):
+        probes.append(max(len(c) for c in candidates))
+        if len(probes) > 5:  # as if the search were slow from the sixth probe on
+            raise oracle.OracleTimeLimit
+        return real(candidates, *args, **kwargs)
+
+    monkeypatch.setattr(oracle, "best_configuration", slow_after_probes)
+    with pytest.raises(oracle.OracleTimeLimit, match="more than 60 s") as stopped:
+        oracle.oracle_bound(paper_map, time_limit_s=60)
+    # Probes at steps 1, 2, 3, 4 and 5 found nothing: the bound is at least 6, and below 22.
+    assert stopped.value.at_least == 6
+    assert "fewer than 6 steps" in str(stopped.value)
+
+
+def test_the_step_search_finds_what_a_scan_over_every_step_finds(paper_map):
+    """Growing the steps by a quarter and bisecting gives the linear scan's answer."""
+    from pavrl.envs import oracle
+
+    config = LocalizationConfig()
+    fisher = torch.from_numpy(cell_tables(paper_map, config.radio).fisher.reshape(-1, 3))
+    distances = [torch.from_numpy(distance_field(paper_map.free, [s]).ravel()) for s in paper_map.starts]
+    found = []
+    for steps in (21, 22):
+        reachable = [((d >= 0) & (d <= steps)).nonzero().squeeze(-1) for d in distances]
+        found.append(oracle.best_configuration(reachable, fisher, config.peb_threshold_m))
+    assert found[0] is None and found[1] is not None
+    assert oracle.oracle_bound(paper_map).steps == 22
 
 
 def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch):
@@ -116,6 +146,16 @@ def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch
     with pytest.raises(AssertionError, match="searched again"):  # a damaged cache is not trusted
         oracle.oracle_record("generated:16x16:3", task, cache)
     monkeypatch.undo()
-    monkeypatch.setattr(oracle, "MAX_PARTIAL_TEAMS", 100)
-    too_large = oracle.oracle_record("paper", LocalizationConfig(), tmp_path / "other.json")
-    assert too_large["steps"] is None and "more than 100 partial teams" in too_large["note"]
+
+    def stopped(*args, **kwargs):
+        raise oracle.OracleTimeLimit("the exact search took more than 1 s", at_least=7)
+
+    monkeypatch.setattr(oracle, "oracle_bound", stopped)
+    other = tmp_path / "other.json"
+    too_long = oracle.oracle_record("paper", LocalizationConfig(), other, time_limit_s=1)
+    assert too_long["steps"] is None and too_long["at_least"] == 7
+    assert "not computed: the exact search took more than 1 s" in too_long["note"]
+    assert oracle.oracle_record("paper", LocalizationConfig(), other, time_limit_s=1) == too_long
+    monkeypatch.setattr(oracle, "oracle_bound", no_search)
+    with pytest.raises(AssertionError, match="searched again"):  # a longer limit searches again
+        oracle.oracle_record("paper", LocalizationConfig(), other, time_limit_s=2)

@@ -228,17 +228,20 @@ def summarize(settings: StudySettings, records: list[dict]) -> dict:
 
 def references(specs: list[RunSpec], cache_file: Path | None = None) -> dict:
     """The oracle bound of every condition's map (``oracle_steps``: condition -> steps, None
-    where the exact search is too large); where every run shares one map and task, that
+    where the exact search ran past its time limit, and then ``oracle_at_least``: condition
+    -> the steps it had proven); where every run shares one map and task, that
     bound in full (``oracle``) and, on the paper map, the paper's final trajectories' steps.
     Bounds are cached in ``cache_file`` (:func:`pavrl.envs.oracle.oracle_record`)."""
     bounds: dict = {}
-    per_condition = {}
+    per_condition, at_least = {}, {}
     for spec in specs:
         key = (spec.config.env.map, spec.config.env.task)
         if key not in bounds:
             bounds[key] = oracle_record(*key, cache_file=cache_file)
         per_condition[spec.condition] = bounds[key]["steps"]
-    found: dict = {"oracle_steps": per_condition}
+        if bounds[key].get("at_least") is not None:
+            at_least[spec.condition] = bounds[key]["at_least"]
+    found: dict = {"oracle_steps": per_condition, "oracle_at_least": at_least}
     if len(bounds) != 1:
         return found
     (oracle,) = bounds.values()
@@ -271,6 +274,13 @@ def markdown(summary: dict) -> str:
         "|---|---:|---:|---|---:|---|---:|---|---:|---:|---|---|---|---:|---:|",
     ]
     oracle_steps = summary.get("oracle_steps", {})
+    at_least = summary.get("oracle_at_least", {})
+
+    def oracle_cell(condition: str) -> str:
+        if oracle_steps.get(condition) is None and condition in at_least:
+            return f">= {at_least[condition]} (search stopped)"
+        return _fmt(oracle_steps.get(condition))
+
     for c in summary["conditions"]:
         per_seed = ", ".join(_fmt(e) for e in c["episodes_to_competence"])
         low, high = c["final_greedy_steps_ci95"]
@@ -286,7 +296,7 @@ def markdown(summary: dict) -> str:
             f"{', '.join(_fmt(v, 2) for v in c['training_success_tail'])} | "
             f"{', '.join(_fmt(v) for v in c['training_steps_to_mission_tail'])} | "
             f"{', '.join(_fmt(v) for v in c['first_training_success'])} | "
-            f"{_fmt(oracle_steps.get(c['condition']))} | {c['wall_clock_s_mean']:.0f} |"
+            f"{oracle_cell(c['condition'])} | {c['wall_clock_s_mean']:.0f} |"
         )
     oracle = summary.get("oracle")
     if oracle and oracle["steps"] is not None:
@@ -300,6 +310,8 @@ def markdown(summary: dict) -> str:
             f"Oracle bound on {oracle['map']}: no team can localize the target in fewer than "
             f"{oracle['steps']} steps ({proof}).",
         ]
+    elif oracle and oracle.get("at_least") is not None:
+        lines += ["", f"Oracle bound on {oracle['map']}: {oracle['note']}."]
     if summary.get("paper_final_steps"):
         shown = ", ".join(f"{k} {v}" for k, v in summary["paper_final_steps"].items())
         lines.append(f"The paper's final greedy trajectories take {shown} steps.")
