@@ -5,15 +5,17 @@
 # most 4096 steps (16 x the side). With the paper's reward neither agent came within radio
 # range of the target there in 300 episodes (configs/study_map_sizes_256.yaml).
 #   python train.py --config configs/study_count_bonus_256_snr_shaping.yaml   # writes results/count_bonus_256_snr_shaping/
+# Seed 0 only: seed 1 was started beside it and stopped at episode 432 (no episode within
+# radio range by then) to give its core to another study; `seeds: [0, 1]` with
+# `launcher: processes` and `workers: 2` runs both.
 study:
   out_dir: results/count_bonus_256_snr_shaping
-  seeds: [0, 1]
+  seeds: [0]
   episodes: 900
   eval_every: 25
   eval_episodes: 16
   shard_runs: 1
-  launcher: processes
-  workers: 2
+  workers: 1
   conditions:
     - name: deep_fourier_bonus_05_decay_256_floor002_buffer_200k_snr10_target_argmax
       config: count_bonus_128.yaml

@@ -2,7 +2,6 @@ study:
   out_dir: results/count_bonus_256_snr_shaping
   seeds:
   - 0
-  - 1
   conditions:
   - name: deep_fourier_bonus_05_decay_256_floor002_buffer_200k_snr10_target_argmax
     config: count_bonus_128.yaml
@@ -20,7 +19,7 @@ study:
   competent_success: 0.9
   threads: 1
   launcher: processes
-  workers: 2
+  workers: 1
   ray_address: ''
   ray_retries: 2
   lockstep: true
