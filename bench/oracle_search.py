@@ -1,7 +1,7 @@
 """Wall-clock of the oracle bound's exact search by map, against its ablations in the same run.
 
 Usage: python bench/oracle_search.py [--maps paper generated:64x64:0 ...] [--time-limit 600]
-           [--baseline FILE]
+           [--baseline FILE] [--searches search one_anchor step_scan baseline]
 
 Per map, three searches that must agree on the steps (pavrl.envs.oracle):
   search       the oracle as shipped: tangent bounds at 3 Frank-Wolfe anchors, steps grown
@@ -97,28 +97,41 @@ def timed(search, *args) -> tuple[int | None, float]:
 MAPS = ["paper", "generated:32x32:0", "generated:64x64:0", "generated:128x128:0", "generated:256x256:0"]
 
 
+#: Column titles of the searches, by --searches name.
+TITLES = {"search": "search", "one_anchor": "one anchor", "step_scan": "step scan", "baseline": "baseline"}
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--maps", nargs="+", default=MAPS)
     parser.add_argument("--time-limit", type=float, default=600.0, help="seconds per search")
     parser.add_argument("--baseline", type=Path, help="an earlier pavrl/envs/oracle.py to time too")
+    parser.add_argument(
+        "--searches",
+        nargs="+",
+        choices=list(TITLES),
+        help="which to time (default: all; baseline: --baseline)",
+    )
     args = parser.parse_args()
+    names = args.searches or [n for n in TITLES if n != "baseline" or args.baseline]
+    if "baseline" in names and not args.baseline:
+        parser.error("--searches baseline needs --baseline FILE")
     torch.set_num_threads(1)
     config = LocalizationConfig(max_steps=100_000)
     limit = args.time_limit
-    baseline = baseline_search(args.baseline) if args.baseline else None
-    header = "| map | steps | search (s) | one anchor (s) | step scan (s) |"
-    print(header + (" baseline (s) |" if baseline else ""))
-    print("|---|---:|---:|---:|---:|" + ("---:|" if baseline else ""))
+    searches = {
+        "search": lambda grid_map: shipped(grid_map, config, limit, oracle._TANGENT_ANCHORS),
+        "one_anchor": lambda grid_map: shipped(grid_map, config, limit, 1),
+        "step_scan": lambda grid_map: step_scan(grid_map, config, limit),
+    }
+    if args.baseline:
+        baseline = baseline_search(args.baseline)
+        searches["baseline"] = lambda grid_map: baseline(grid_map, config, limit)
+    print("| map | steps | " + " | ".join(f"{TITLES[n]} (s)" for n in names) + " |")
+    print("|---|---:|" + "---:|" * len(names))
     for spec in args.maps:
         grid_map = map_from_spec(spec)
-        results = [
-            timed(shipped, grid_map, config, limit, oracle._TANGENT_ANCHORS),
-            timed(shipped, grid_map, config, limit, 1),
-            timed(step_scan, grid_map, config, limit),
-        ]
-        if baseline:
-            results.append(timed(baseline, grid_map, config, limit))
+        results = [timed(searches[name], grid_map) for name in names]
         answers = {steps for steps, _ in results if steps not in (-1, GAVE_UP)}
         if len(answers) > 1:
             raise SystemExit(f"{spec}: the searches disagree: {results}")
