@@ -237,6 +237,32 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     assert set(summary["oracle_steps"]) == {"plain", "biased"}
 
 
+def test_an_oracle_search_that_ran_out_of_time_is_reported_with_the_steps_it_proved(tmp_path, monkeypatch):
+    from pavrl.study import aggregate as aggregation
+
+    settings, specs = load_study(write_study(tmp_path, seeds=[0], episodes=6, eval_every=2))
+    out = Path(settings.out_dir)
+    run_dirs = {}
+    for spec in specs:
+        run_dirs[spec.name] = out / "runs" / spec.name
+        _fake_run(run_dirs[spec.name], [30, 20, 10, 10, 10, 10], 2, 10.0)
+    stopped = {
+        "map": "paper",
+        "steps": None,
+        "at_least": 7,
+        "time_limit_s": 1.0,
+        "note": "not computed: the exact search took more than 1 s; it proved that no team "
+        "localizes the target in fewer than 7 steps",
+    }
+    monkeypatch.setattr(aggregation, "oracle_record", lambda *args, **kwargs: stopped)
+    summary = aggregate(settings, specs, run_dirs)
+    assert summary["oracle_steps"] == {"plain": None, "biased": None}
+    assert summary["oracle_at_least"] == {"plain": 7, "biased": 7}
+    markdown = (out / "summary.md").read_text()
+    assert markdown.count("| >= 7 (search stopped) |") == 2
+    assert "Oracle bound on paper: not computed: the exact search took more than 1 s" in markdown
+
+
 def test_statistics():
     values = np.array([[1.0, 10.0], [2.0, 10.0], [3.0, 10.0], [4.0, 10.0]])
     mean, low, high = mean_confidence_interval(values)
