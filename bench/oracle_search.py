@@ -3,7 +3,7 @@
 Usage: python bench/oracle_search.py [--maps paper generated:64x64:0 ...] [--time-limit 600]
            [--baseline FILE] [--searches search one_anchor step_scan baseline]
 
-Per map, three searches that must agree on the steps (pavrl.envs.oracle):
+Per map, searches that must all agree on the steps (pavrl.envs.oracle):
   search       the oracle as shipped: tangent bounds at 3 Frank-Wolfe anchors, steps grown
                by a quarter then bisected;
   one anchor   the same with the tangent taken at the isotropic anchor alone (the bound
@@ -28,21 +28,13 @@ import torch
 
 from pavrl.envs import oracle
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.geometry import distance_field
 from pavrl.envs.maps import map_from_spec
-from pavrl.envs.radio import cell_tables
 
 
 def step_scan(grid_map, config: LocalizationConfig, time_limit_s: float) -> int | None:
     """The fewest steps by trying every step from 1 up (the oracle's bounds, no bisection)."""
-    deadline = time.monotonic() + time_limit_s
-    fisher = torch.from_numpy(cell_tables(grid_map, config.radio).fisher.reshape(-1, 3))
-    distances = [torch.from_numpy(distance_field(grid_map.free, [s]).ravel()) for s in grid_map.starts]
-    for steps in range(1, config.max_steps + 1):
-        reachable = [((d >= 0) & (d <= steps)).nonzero().squeeze(-1) for d in distances]
-        if oracle.best_configuration(reachable, fisher, config.peb_threshold_m, True, deadline):
-            return steps
-    return None
+    probe = oracle.step_probe(grid_map, config, first=True, deadline=time.monotonic() + time_limit_s)
+    return next((steps for steps in range(1, config.max_steps + 1) if probe(steps)), None)
 
 
 def shipped(grid_map, config: LocalizationConfig, time_limit_s: float, anchors: int) -> int | None:

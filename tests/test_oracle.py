@@ -111,14 +111,8 @@ def test_the_step_search_finds_what_a_scan_over_every_step_finds(paper_map):
     """Growing the steps by a quarter and bisecting gives the linear scan's answer."""
     from pavrl.envs import oracle
 
-    config = LocalizationConfig()
-    fisher = torch.from_numpy(cell_tables(paper_map, config.radio).fisher.reshape(-1, 3))
-    distances = [torch.from_numpy(distance_field(paper_map.free, [s]).ravel()) for s in paper_map.starts]
-    found = []
-    for steps in (21, 22):
-        reachable = [((d >= 0) & (d <= steps)).nonzero().squeeze(-1) for d in distances]
-        found.append(oracle.best_configuration(reachable, fisher, config.peb_threshold_m))
-    assert found[0] is None and found[1] is not None
+    least_peb = oracle.step_probe(paper_map, LocalizationConfig(), first=False)
+    assert least_peb(21) is None and least_peb(22) is not None
     assert oracle.oracle_bound(paper_map).steps == 22
 
 

@@ -14,8 +14,8 @@ an exhaustive branch and bound over the agents' reachable cells:
   range along the bearing), so J_i <= tr(J_i) I and the team's J <= J + (sum of the others'
   largest traces) I, whose PEB bounds every completion from below; and since tr(J^-1) is
   convex, so does its tangent plane at any anchor, taken at a few Frank-Wolfe anchors that
-  move towards the best completion. On 64 x 64 maps these tangents cut the search from
-  minutes to seconds;
+  move towards the best completion (on the generated 32 x 32 map they are what lets the
+  search finish: bench/oracle_search.py);
 * the search is depth first over blocks of partial teams, so its memory is bounded on any
   map, and over the steps it grows them by a quarter and then bisects (feasibility only
   grows with the steps).
@@ -35,6 +35,7 @@ import json
 import math
 import os
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -48,7 +49,8 @@ from pavrl.envs.radio import cell_tables
 #: Dominance tests are done in chunks of this many candidates (memory: chunk x n x 3 doubles).
 _CHUNK = 2048
 #: Seconds :func:`oracle_record` gives the exact search by default before it reports the
-#: bound as not computed (with the steps it proved): on 256 x 256 maps it can take hours.
+#: bound as not computed (with the steps it proved): its time grows steeply with the map
+#: (20 s on 256 x 256, 8 minutes on 512 x 512 here).
 ORACLE_TIME_LIMIT_S = 1800.0
 
 
@@ -241,6 +243,21 @@ def best_configuration(
     return math.sqrt(incumbent["limit"]), incumbent["chosen"]
 
 
+def step_probe(
+    grid_map: GridMap, config: LocalizationConfig, first: bool = True, deadline: float = math.inf
+) -> Callable[[int], tuple[float, torch.Tensor] | None]:
+    """A function of the steps t: :func:`best_configuration` over the cells each agent can
+    reach from its start within t steps (None: no team localizes the target within t)."""
+    fisher = torch.from_numpy(cell_tables(grid_map, config.radio).fisher.reshape(-1, 3))
+    distances = [torch.from_numpy(distance_field(grid_map.free, [s]).ravel()) for s in grid_map.starts]
+
+    def probe(steps: int) -> tuple[float, torch.Tensor] | None:
+        reachable = [((d >= 0) & (d <= steps)).nonzero().squeeze(-1) for d in distances]
+        return best_configuration(reachable, fisher, config.peb_threshold_m, first=first, deadline=deadline)
+
+    return probe
+
+
 def oracle_bound(
     grid_map: GridMap,
     config: LocalizationConfig | None = None,
@@ -262,15 +279,8 @@ def oracle_bound(
 
     config = config or LocalizationConfig()
     max_steps = config.max_steps if max_steps is None else max_steps
-    deadline = time.monotonic() + time_limit_s
-    fisher = torch.from_numpy(cell_tables(grid_map, config.radio).fisher.reshape(-1, 3))
-    distances = [torch.from_numpy(distance_field(grid_map.free, [s]).ravel()) for s in grid_map.starts]
+    configuration = step_probe(grid_map, config, first=True, deadline=time.monotonic() + time_limit_s)
     width = grid_map.width
-
-    def configuration(steps: int):
-        reachable = [((d >= 0) & (d <= steps)).nonzero().squeeze(-1) for d in distances]
-        return best_configuration(reachable, fisher, config.peb_threshold_m, first=True, deadline=deadline)
-
     infeasible, feasible = 0, None  # largest steps proven infeasible; smallest found feasible
     try:
         probe = 1
