@@ -59,7 +59,10 @@ def build_dataclass(
             kwargs[key] = build_dataclass(hint, value, where, prefix=f"{path}.")
             continue
         kwargs[key] = _coerce(value, hint, where, path)
-    return cls(**kwargs)
+    try:
+        return cls(**kwargs)
+    except ValueError as error:  # a check of the section's own (__post_init__): say where
+        raise ValueError(f"{where}: {prefix.rstrip('.') or 'config'}: {error}") from None
 
 
 def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:

@@ -52,8 +52,12 @@ def assert_same_curve(alone, together):
 
 @pytest.mark.parametrize(
     "extra",
-    [[], ["agent.exploration.count_bonus=0.5", "agent.exploration.count_bonus_decay=0.9"]],
-    ids=["plain", "count bonus"],
+    [
+        [],
+        ["agent.exploration.count_bonus=0.5", "agent.exploration.count_bonus_decay=0.9"],
+        ["env.task.observe_visits=true", "env.task.new_cell_reward=0.1"],
+    ],
+    ids=["plain", "count bonus", "visit memory"],
 )
 def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)
@@ -70,7 +74,7 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
     # batched kernels' last-bit rounding decides a few Adam steps: measured 1.7e-5 (of 0.05)
     # against 5e-7 without; a tenth of one Adam step (lr 5e-4) bounds it. The visit counts,
     # which the bonus comes from, must agree exactly.
-    parameter_atol = 5e-5 if extra else 1e-5
+    parameter_atol = 5e-5 if "count_bonus" in str(extra) else 1e-5
     for seed, (weight, slot) in watched.items():
         name = f"seed{seed}_w{weight}"
         assert_same_curve(tmp_path / "alone" / name, tmp_path / "shard" / name)
@@ -79,7 +83,7 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
             b = load_agent(tmp_path / "shard" / name / "checkpoints" / file).network.state_dict()
             for key in a:
                 torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=parameter_atol)
-        if extra:
+        if alone[seed].visits is not None:
             assert alone[seed].visits.table(0).sum() > 0
             assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
     # The runs really differ from each other (seeds and w_P reach the results).

@@ -181,7 +181,15 @@ def test_version_1_checkpoints_load_with_their_parameters_renamed(tmp_path, monk
     )
 
 
-@pytest.mark.parametrize("extra", [[], ["agent.exploration.count_bonus=0.5"]], ids=["plain", "count bonus"])
+@pytest.mark.parametrize(
+    "extra",
+    [
+        [],
+        ["agent.exploration.count_bonus=0.5"],
+        ["env.task.observe_visits=true", "env.task.new_cell_reward=0.1"],
+    ],
+    ids=["plain", "count bonus", "visit memory"],
+)
 def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
     config = smoke_config(
         tmp_path, "train.episodes=8", "train.save_buffer=true", "train.eval_episodes=0", *extra
@@ -212,8 +220,11 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
         )
     )
     straight.train()
-    if extra:  # the visit counts came back with the checkpoint
+    if straight.visits is not None:  # the visit counts came back with the checkpoint
         assert torch.equal(straight.visits.counts, resumed.visits.counts)
+    if straight.engine.visited is not None:  # and the episodes' visited cells
+        assert torch.equal(straight.engine.visited, resumed.engine.visited)
+        assert straight.engine.visited.sum() > 0
     for (name, a), b in zip(
         straight.agent.network.state_dict().items(), resumed.agent.network.state_dict().values(), strict=True
     ):

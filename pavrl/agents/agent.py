@@ -28,6 +28,7 @@ from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator
 from pavrl.agents.planning import model_based_q, model_based_q_taken, model_successors
+from pavrl.envs.engine import PATCH_CHANNELS
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
@@ -59,6 +60,8 @@ class PavlovianAgent(nn.Module):
     Args:
         num_agents, patch_size, num_vector_features: observation layout of the engine.
         config: the agent's options.
+        for_inference: build no optimizer.
+        patch_channels: the patch's channel count (``engine.num_patch_channels``).
     """
 
     def __init__(
@@ -68,6 +71,7 @@ class PavlovianAgent(nn.Module):
         num_vector_features: int,
         config: AgentConfig,
         for_inference: bool = False,
+        patch_channels: int = len(PATCH_CHANNELS),
     ) -> None:
         super().__init__()
         self.config = config
@@ -78,6 +82,7 @@ class PavlovianAgent(nn.Module):
             NUM_ACTIONS,
             config.network,
             detach_pavlovian=config.pavlovian.detach_encoder,
+            patch_channels=patch_channels,
         )
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
         pavlovian = list(self.network.pavlovian.parameters())
@@ -90,7 +95,11 @@ class PavlovianAgent(nn.Module):
         self.model: TransitionEnsemble | None = None
         if config.model.enabled:
             self.model = TransitionEnsemble(
-                config.network.latent, num_vector_features, config.model.hidden, config.model.members
+                config.network.latent,
+                num_vector_features,
+                config.model.hidden,
+                config.model.members,
+                patch_channels=patch_channels,
             )
             groups.append({"params": list(self.model.parameters()), "lr": config.model.lr})
         self.arbitrator: Arbitrator | None = None

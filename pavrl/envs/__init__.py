@@ -4,7 +4,14 @@
 """
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.engine import CUE_EVENTS, PATCH_CHANNELS, VECTOR_FEATURES, BatchedLocalization
+from pavrl.envs.engine import (
+    CUE_EVENTS,
+    PATCH_CHANNELS,
+    VECTOR_FEATURES,
+    BatchedLocalization,
+    patch_channels,
+    vector_features,
+)
 from pavrl.envs.gym_env import UAVLocalizationEnv
 from pavrl.envs.maps import GridMap, generate_map, load_map, parse_map
 from pavrl.envs.pettingzoo_env import LocalizationParallelEnv, parallel_env
@@ -25,7 +32,9 @@ __all__ = [
     "load_map",
     "parallel_env",
     "parse_map",
+    "patch_channels",
     "team_peb",
+    "vector_features",
 ]
 
 

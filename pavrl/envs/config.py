@@ -19,6 +19,7 @@ class LocalizationConfig:
       + contribution_weight * (c_i(t+1) - c_i(t))
       + success_bonus * [team PEB(t+1) <= peb_threshold_m]
       - collision_penalty * [agent i collided] - step_penalty
+      + new_cell_reward * [agent i entered a cell its team had not visited this episode]
 
     with c_i = clip(log PEB_without_i - log PEB, 0, contribution_clip), agent i's share of
     the team's localization. Both progress terms are differences of a potential, so they
@@ -62,6 +63,15 @@ class LocalizationConfig:
     battery_hover_drain: float = 0.5
     #: Side of the egocentric observation patch, cells (odd).
     patch_size: int = 11
+    #: Add a fifth patch channel, the cells any agent of the team has stood on this
+    #: episode: an episodic memory for a policy that has none, so that it can tell cells it
+    #: has been to from new ones. Costs one byte per cell per env (64 MiB for 1024 envs on a
+    #: 256 x 256 map).
+    observe_visits: bool = False
+    #: Reward to an agent for entering a cell that no agent of its team has stood on this
+    #: episode (an episodic exploration bonus; 0 in the paper). Needs ``observe_visits``,
+    #: which makes the bonus a function of what the agent observes.
+    new_cell_reward: float = 0.0
     #: SNR is observed divided by this, dB.
     snr_norm_db: float = 60.0
     #: The radio link budget and localization model.
@@ -74,6 +84,11 @@ class LocalizationConfig:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
         if self.battery_capacity < 0 or self.battery_hover_drain < 0:
             raise ValueError("battery_capacity and battery_hover_drain must be >= 0")
+        if self.new_cell_reward != 0 and not self.observe_visits:
+            raise ValueError(
+                f"new_cell_reward = {self.new_cell_reward} needs observe_visits: true (the visited "
+                "cells are what the bonus is paid for, and the agent must see them)"
+            )
         if not self.peb_threshold_m > 0:
             raise ValueError(f"peb_threshold_m must be > 0, got {self.peb_threshold_m}")
 

@@ -7,9 +7,10 @@ The PettingZoo, Gymnasium and torchrl front ends all drive this one engine.
 
 Layout of what :meth:`BatchedLocalization.step` returns (a TensorDict, batch [num_envs]):
 
-* ``("next", "observation", "patch")``: uint8 [E, A, 4, P, P], the egocentric patch after
-  the move, channels (obstacle or off-map, GPS-denied, gate, other agent); row 0 is the
-  top (+y) edge, column 0 the left (-x) edge, the agent at the centre.
+* ``("next", "observation", "patch")``: uint8 [E, A, C, P, P], the egocentric patch after
+  the move, channels (obstacle or off-map, GPS-denied, gate, other agent, and with
+  ``observe_visits`` visited this episode; :func:`patch_channels`); row 0 is the top (+y)
+  edge, column 0 the left (-x) edge, the agent at the centre.
 * ``("next", "observation", "vector")``: float32 [E, A, F], see :data:`VECTOR_FEATURES`.
 * ``("next", "reward", "instrumental")`` and ``("next", "reward", "cue")``: float32 [E, A].
 * ``("next", "terminated" | "truncated" | "done")``: bool [E], for the whole team.
@@ -58,6 +59,13 @@ def vector_features(config: LocalizationConfig) -> tuple[str, ...]:
 
 #: Channels of the observation patch, in order.
 PATCH_CHANNELS: tuple[str, ...] = ("obstacle", "gps_denied", "gate", "agent")
+
+
+def patch_channels(config: LocalizationConfig) -> tuple[str, ...]:
+    """Names of the patch's channels under ``config`` (``observe_visits`` adds one)."""
+    return PATCH_CHANNELS + (("visited",) if config.observe_visits else ())
+
+
 #: Cue events, in the order of ``cue_events`` and of the cue values.
 CUE_EVENTS: tuple[str, ...] = ("entered_gate", "entered_gps_denied", "nlos")
 
@@ -137,6 +145,7 @@ class BatchedLocalization:
         self.auto_reset = auto_reset
         self.patch_size = self.config.patch_size
         self.num_vector_features = len(vector_features(self.config))
+        self.num_patch_channels = len(patch_channels(self.config))
         self.has_battery = self.config.battery_capacity > 0
         self._build_static_tables()
         self.generator = torch.Generator(device=self.device)
@@ -154,6 +163,14 @@ class BatchedLocalization:
         self._contribution = torch.zeros(shape, device=self.device)
         self.battery = torch.ones(shape, device=self.device)  # level, 1 full .. 0 empty
         self.env_map = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+        #: With ``observe_visits``: uint8 [E, visit grid], 1 where an agent of the env's team
+        #: has stood this episode, over the map padded like the patch source (see
+        #: ``_visit_cell``); None without.
+        self.visited = (
+            torch.zeros(self.num_envs, self._visit_grid_size, dtype=torch.uint8, device=self.device)
+            if self.config.observe_visits
+            else None
+        )
         # State only: drawing no noise here makes (seed, reset) reproduce what
         # constructing with that seed and resetting gives.
         self._reset_state(torch.ones(self.num_envs, dtype=torch.bool, device=self.device))
@@ -225,6 +242,13 @@ class BatchedLocalization:
         local = cells % num_cells
         block = cells // num_cells
         self._patch_top_left = ((block * hp + m.height - 1 - local // m.width) * wp + local % m.width).to(dev)
+        # The visit grid of an env has the layout of one map's patch source (every map of
+        # the engine shares it): a cell's patch window starts at its patch's top-left offset
+        # within its map, and the cell itself lies r rows and r columns further on.
+        self._visit_grid_size = hp * wp
+        self._visit_top_left = self._patch_top_left - (block * hp * wp).to(dev)
+        self._visit_cell = self._visit_top_left + r * wp + r
+        self._visit_window = (torch.arange(p)[:, None] * wp + torch.arange(p)[None, :]).reshape(-1).to(dev)
         # Where it fits, copy every cell's patch into one contiguous table: gathering
         # contiguous rows is ~10x faster than gathering from the strided view.
         table_bytes = cells.numel() * 4 * p * p
@@ -310,7 +334,13 @@ class BatchedLocalization:
         if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
             raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
         t = self._transition(
-            self.cell, self._features, self._contribution, self.steps, self.battery, actions.long()
+            self.cell,
+            self._features,
+            self._contribution,
+            self.steps,
+            self.battery,
+            actions.long(),
+            visited=self.visited,
         )
         self.cell, self._features, self._contribution = t["cell"], t["features"], t["contribution"]
         self.steps, self.battery = t["steps"], t["battery"]
@@ -342,6 +372,12 @@ class BatchedLocalization:
         return result
 
     @property
+    def observation_shapes(self) -> dict[str, list[int]]:
+        """One env's observation shapes: ``patch`` [A, C, P, P] and ``vector`` [A, F]."""
+        a, p = self.num_agents, self.patch_size
+        return {"patch": [a, self.num_patch_channels, p, p], "vector": [a, self.num_vector_features]}
+
+    @property
     def successor_table(self) -> torch.Tensor:
         """LongTensor [cells, 5]: the cell each action leads to from each cell, ignoring other
         agents (a wall or the map edge: the cell itself)."""
@@ -349,10 +385,12 @@ class BatchedLocalization:
 
     def state(self) -> TensorDict:
         """The envs' true state, TensorDict [E]: ``cell`` [E, A] (flat index y * width + x),
-        ``steps`` [E] and ``battery`` [E, A]; what :meth:`simulate` starts from."""
-        return _tensordict(
-            {"cell": self.cell, "steps": self.steps, "battery": self.battery}, self.num_envs, self.device
-        )
+        ``steps`` [E], ``battery`` [E, A] and, with ``observe_visits``, ``visited`` [E, G]
+        (the visit grid); what :meth:`simulate` starts from."""
+        state = {"cell": self.cell, "steps": self.steps, "battery": self.battery}
+        if self.visited is not None:
+            state["visited"] = self.visited
+        return _tensordict(state, self.num_envs, self.device)
 
     def observe(self, state: TensorDict) -> TensorDict:
         """Noise-free observations [N] of arbitrary states [N] (see :meth:`state`), as right
@@ -362,7 +400,15 @@ class BatchedLocalization:
         peb = self._peb_and_contribution(cell)[0]
         collided, events = self._no_events(cell.shape[0])
         return self._observe(
-            cell, features, collided, events, peb, state["steps"], noise=False, battery=state["battery"]
+            cell,
+            features,
+            collided,
+            events,
+            peb,
+            state["steps"],
+            noise=False,
+            battery=state["battery"],
+            visited=state.get("visited") if self.visited is not None else None,
         )
 
     def simulate(
@@ -381,17 +427,21 @@ class BatchedLocalization:
         contribution = self._peb_and_contribution(cell)[1]
         if generator is None:
             generator = torch.Generator(device=self.device)
-        t = self._transition(cell, features, contribution, steps, battery, actions.long(), generator)
+        visited = state["visited"].clone() if self.visited is not None else None
+        t = self._transition(
+            cell, features, contribution, steps, battery, actions.long(), generator, visited=visited
+        )
         dev = self.device
+        next_state = {"cell": t["cell"], "steps": t["steps"], "battery": t["battery"]}
+        if visited is not None:
+            next_state["visited"] = visited
         return _tensordict(
             {
                 "observation": t["observation"],
                 "reward": _tensordict({"instrumental": t["instrumental"], "cue": t["cue"]}, n, dev),
                 "terminated": t["terminated"],
                 "truncated": t["truncated"],
-                "state": _tensordict(
-                    {"cell": t["cell"], "steps": t["steps"], "battery": t["battery"]}, n, dev
-                ),
+                "state": _tensordict(next_state, n, dev),
             },
             n,
             dev,
@@ -444,11 +494,17 @@ class BatchedLocalization:
             steps,
             noise=False,
             battery=battery,
+            visited=self.visited,
+            visit_rows=torch.arange(e, device=self.device).repeat_interleave(n * a),
         )
         picked = {
             key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
             for key, value in observation.items()
         }
+        if self.visited is not None:
+            # The arrival: the mover's own cell, the patch centre, is visited once it is there.
+            r = self.patch_size // 2
+            picked["patch"][..., -1, r, r] = 1
         return TensorDict(picked, batch_size=[e, n, a], device=self.device)
 
     def state_dict(self) -> dict:
@@ -460,6 +516,7 @@ class BatchedLocalization:
             "contribution": self._contribution,
             "battery": self.battery,
             "env_map": self.env_map,
+            **({"visited": self.visited} if self.visited is not None else {}),
             "generator": self.generator.get_state(),
             **({"noise_streams": self.noise_streams.state_dict()} if self.noise_streams else {}),
         }
@@ -471,6 +528,13 @@ class BatchedLocalization:
         self._contribution = state["contribution"].to(self.device)
         self.battery = state["battery"].to(self.device)
         self.env_map = state.get("env_map", torch.zeros_like(self.env_map)).to(self.device)
+        if self.visited is not None:
+            if "visited" not in state:
+                raise ValueError(
+                    "the saved env state has no visited cells: it was saved without "
+                    "env.task.observe_visits, which this engine has"
+                )
+            self.visited = state["visited"].to(self.device)
         self.generator.set_state(state["generator"])
         if self.noise_streams is not None:
             self.noise_streams.load_state_dict(state["noise_streams"])
@@ -498,6 +562,11 @@ class BatchedLocalization:
         self._features = self._gather_rows(self._cell_features, self.cell)
         contribution = self._peb_and_contribution(self.cell)[1]
         self._contribution = torch.where(env_mask[:, None], contribution, self._contribution)
+        if self.visited is not None:
+            # Forget the finished episodes' visits; the start cells are visited.
+            rows = env_mask.nonzero().squeeze(-1)
+            self.visited[rows] = 0
+            self.visited[rows[:, None], self._visit_cell[self.cell[rows]]] = 1
 
     def _no_events(self, num_envs: int) -> tuple[torch.Tensor, torch.Tensor]:
         events = torch.zeros(num_envs, self.num_agents, 3, dtype=torch.bool, device=self.device)
@@ -515,6 +584,8 @@ class BatchedLocalization:
             self.steps[rows],
             battery=self.battery[rows],
             rows=rows,
+            visited=self.visited,
+            visit_rows=rows,
         )
         return observation, peb
 
@@ -528,9 +599,11 @@ class BatchedLocalization:
         battery: torch.Tensor,
         actions: torch.Tensor,
         generator: torch.Generator | None = None,
+        visited: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """One step of N envs from the given state (no env state is read or written):
-        moves, battery, cue events, rewards, termination and the next observation."""
+        """One step of N envs from the given state (no env state is read or written, except
+        ``visited``, the N envs' visit grids, which are updated in place): moves, battery,
+        cue events, rewards, termination and the next observation."""
         cfg = self.config
         if self.has_battery:
             # An empty battery only allows hovering; every step drains it.
@@ -540,6 +613,12 @@ class BatchedLocalization:
         cell, collided = self._move(cell, actions)
         features = self._gather_rows(self._cell_features, cell)  # [N, A, 9]
         steps = steps + 1
+        new_cell = None
+        if visited is not None:
+            # Agents stand in distinct cells, so no two of a team enter one cell at once.
+            where = self._visit_cell[cell]  # [N, A]
+            new_cell = visited.gather(1, where) == 0
+            visited.scatter_(1, where, 1)
 
         # Flags are 0/1, so "entered" is new > old.
         entered = features[..., _GATE : _GPS_DENIED + 1] > prev_features[..., _GATE : _GPS_DENIED + 1]
@@ -554,10 +633,20 @@ class BatchedLocalization:
             - cfg.collision_penalty * collided.float()
             + (cfg.success_bonus * success.float() - cfg.step_penalty)[:, None]
         )
+        if new_cell is not None and cfg.new_cell_reward:
+            instrumental = instrumental + cfg.new_cell_reward * new_cell.float()
         terminated = success
         truncated = (steps >= cfg.max_steps) & ~terminated
         observation = self._observe(
-            cell, features, collided, events, peb, steps, battery=battery, generator=generator
+            cell,
+            features,
+            collided,
+            events,
+            peb,
+            steps,
+            battery=battery,
+            generator=generator,
+            visited=visited,
         )
         return {
             "cell": cell,
@@ -630,9 +719,12 @@ class BatchedLocalization:
         battery: torch.Tensor | None = None,
         generator: torch.Generator | None = None,
         rows: torch.Tensor | None = None,
+        visited: torch.Tensor | None = None,
+        visit_rows: torch.Tensor | None = None,
     ) -> TensorDict:
         """Observations of N envs; ``rows``: which of the engine's envs they are (all if None),
-        for per-env noise streams."""
+        for per-env noise streams; ``visited``: visit grids [V, G] (with ``observe_visits``),
+        the N envs' own or, where ``visit_rows`` [N] is given, row ``visit_rows[n]`` of them."""
         num_envs, num_agents = cell.shape
         p = self.patch_size
         flat = cell.reshape(-1)
@@ -653,6 +745,14 @@ class BatchedLocalization:
         where = centres - offset[..., 1] * p + offset[..., 0]
         patch.view(-1)[where[seen]] = 1
         patch = patch.view(num_envs, num_agents, 4, p, p)
+        if visited is not None:
+            window = self._visit_top_left[cell][..., None] + self._visit_window  # [N, A, P*P]
+            if visit_rows is not None:
+                window = window + (visit_rows * visited.shape[1])[:, None, None]
+                seen_cells = visited.reshape(-1)[window]
+            else:
+                seen_cells = visited.gather(1, window.view(num_envs, -1))
+            patch = torch.cat([patch, seen_cells.view(num_envs, num_agents, 1, p, p)], dim=2)
 
         position = features[..., _X : _Y + 1]
         if noise:

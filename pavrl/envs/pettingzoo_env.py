@@ -10,7 +10,7 @@ import torch
 from pettingzoo import ParallelEnv
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.engine import BatchedLocalization, vector_features
+from pavrl.envs.engine import BatchedLocalization, patch_channels, vector_features
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap, load_map
 from pavrl.envs.render import RENDER_MODES, EpisodeRenderer
@@ -21,7 +21,7 @@ def agent_observation_space(config: LocalizationConfig) -> gymnasium.spaces.Dict
     p = config.patch_size
     return gymnasium.spaces.Dict(
         {
-            "patch": gymnasium.spaces.Box(0, 1, shape=(4, p, p), dtype=np.uint8),
+            "patch": gymnasium.spaces.Box(0, 1, shape=(len(patch_channels(config)), p, p), dtype=np.uint8),
             "vector": gymnasium.spaces.Box(
                 -np.inf, np.inf, shape=(len(vector_features(config)),), dtype=np.float32
             ),

@@ -10,7 +10,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.engine import BatchedLocalization, vector_features
+from pavrl.envs.engine import BatchedLocalization, patch_channels, vector_features
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.envs.maps import GridMap, load_map
 
@@ -66,7 +66,13 @@ class TorchRLLocalization(EnvBase):
                     {
                         "observation": Composite(
                             {
-                                "patch": Bounded(0, 1, shape=(e, a, 4, p, p), dtype=torch.uint8, device=dev),
+                                "patch": Bounded(
+                                    0,
+                                    1,
+                                    shape=(e, a, len(patch_channels(self.config)), p, p),
+                                    dtype=torch.uint8,
+                                    device=dev,
+                                ),
                                 "vector": Unbounded(
                                     shape=(e, a, len(vector_features(self.config))), device=dev
                                 ),

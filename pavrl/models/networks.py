@@ -18,7 +18,7 @@ import torch
 from torch import nn
 from torchrl.modules import MLP, ConvNet, MultiAgentConvNet, MultiAgentMLP
 
-from pavrl.envs.engine import VECTOR_FEATURES
+from pavrl.envs.engine import PATCH_CHANNELS, VECTOR_FEATURES
 from pavrl.training.config import NetworkConfig
 
 #: Columns of the observation vector that hold the position estimate (x / width, y / height).
@@ -37,10 +37,11 @@ def position_fourier_features(vector: torch.Tensor, octaves: int) -> torch.Tenso
     return torch.cat([torch.sin(angles), torch.cos(angles)], dim=-1)
 
 
-def conv_layers(config: NetworkConfig) -> dict:
-    """The encoder's two 3 x 3 convolutions (the second of stride 2), as torchrl ConvNet arguments."""
+def conv_layers(config: NetworkConfig, patch_channels: int = len(PATCH_CHANNELS)) -> dict:
+    """The encoder's two 3 x 3 convolutions (the second of stride 2) over a patch of
+    ``patch_channels`` channels, as torchrl ConvNet arguments."""
     return dict(
-        in_features=4,
+        in_features=patch_channels,
         num_cells=list(config.conv_channels),
         kernel_sizes=3,
         strides=[1, 2],
@@ -70,17 +71,24 @@ def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig)
 
 class ObservationEncoder(nn.Module):
     """CNN over the local patch plus an MLP over [CNN features, vector, Fourier features of
-    the position (``config.position_octaves``)]: one latent per agent."""
+    the position (``config.position_octaves``)]: one latent per agent. ``patch_channels``:
+    the patch's channel count (:func:`pavrl.envs.patch_channels`)."""
 
     def __init__(
-        self, num_agents: int, patch_size: int, num_vector_features: int, config: NetworkConfig
+        self,
+        num_agents: int,
+        patch_size: int,
+        num_vector_features: int,
+        config: NetworkConfig,
+        patch_channels: int = len(PATCH_CHANNELS),
     ) -> None:
         super().__init__()
+        layers = conv_layers(config, patch_channels)
         if config.share_parameters:
-            self.conv = ConvNet(**conv_layers(config))
+            self.conv = ConvNet(**layers)
         else:
             self.conv = MultiAgentConvNet(
-                n_agents=num_agents, centralized=False, share_params=False, **conv_layers(config)
+                n_agents=num_agents, centralized=False, share_params=False, **layers
             )
         side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
         self.position_octaves = config.position_octaves
@@ -113,9 +121,10 @@ class AgentNetwork(nn.Module):
         num_actions: int,
         config: NetworkConfig,
         detach_pavlovian: bool = True,
+        patch_channels: int = len(PATCH_CHANNELS),
     ) -> None:
         super().__init__()
-        self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config)
+        self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config, patch_channels)
 
         self.value = agent_mlp(config.latent, 1, num_agents, config)
         self.advantage = agent_mlp(config.latent, num_actions, num_agents, config)

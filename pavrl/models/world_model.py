@@ -23,6 +23,7 @@ import math
 import torch
 from torch import nn
 
+from pavrl.envs.engine import PATCH_CHANNELS
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 
 #: Column of the "collided" flag in the observation vector.
@@ -50,7 +51,8 @@ def displacement_class(action: torch.Tensor, next_vector: torch.Tensor) -> torch
 
 
 def model_inputs(latent: torch.Tensor, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
-    """Per-agent model input [..., latent + 36 + F]: detached latent, patch centre, vector."""
+    """Per-agent model input [..., latent + 9 C + F]: detached latent, the 3 x 3 centre of the
+    patch's C channels, vector."""
     r = patch.shape[-1] // 2
     centre = patch[..., r - 1 : r + 2, r - 1 : r + 2].flatten(-3).float()
     return torch.cat([latent.detach(), centre, vector], dim=-1)
@@ -59,11 +61,18 @@ def model_inputs(latent: torch.Tensor, patch: torch.Tensor, vector: torch.Tensor
 class TransitionEnsemble(nn.Module):
     """Ensemble transition model over per-agent inputs (see :func:`model_inputs`) and actions."""
 
-    def __init__(self, latent: int, num_vector_features: int, hidden: int, members: int) -> None:
+    def __init__(
+        self,
+        latent: int,
+        num_vector_features: int,
+        hidden: int,
+        members: int,
+        patch_channels: int = len(PATCH_CHANNELS),
+    ) -> None:
         super().__init__()
         self.members = members
         self.num_vector_features = num_vector_features
-        inputs = latent + 36 + num_vector_features + NUM_ACTIONS
+        inputs = latent + 9 * patch_channels + num_vector_features + NUM_ACTIONS
         self.outputs = NUM_ACTIONS + 2 + 3 + 1 + num_vector_features
         self.layers = nn.ModuleList(
             [

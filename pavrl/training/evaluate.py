@@ -99,13 +99,20 @@ def load_agent(
     if network != "online" and config.agent.kind == "tabular":
         raise CheckpointError(f"{state['path']}: a tabular agent has no {network} network")
     shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
-    num_agents, _, patch_size, _ = shapes["patch"]
+    num_agents, channels, patch_size, _ = shapes["patch"]
     if config.agent.kind == "tabular":
         tables = state["agent"]["tables"]
         agent = TabularAgent(num_agents, tables["successor"].shape[0], tables["successor"], config.agent)
         agent.load_training_state(state["agent"])
         return InferenceAgent(agent.to(device), config, shapes)
-    agent = PavlovianAgent(num_agents, patch_size, shapes["vector"][-1], config.agent, for_inference=True)
+    agent = PavlovianAgent(
+        num_agents,
+        patch_size,
+        shapes["vector"][-1],
+        config.agent,
+        for_inference=True,
+        patch_channels=channels,
+    )
     try:
         agent.network.load_state_dict(state["agent"][POLICY_NETWORKS[network]])
         agent.target_network.load_state_dict(state["agent"]["target_network"])
@@ -120,10 +127,7 @@ def load_agent(
 
 def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:
     """Raise CheckpointError when the agent's observation shapes do not fit ``engine``'s."""
-    want = {
-        "patch": [engine.num_agents, 4, engine.patch_size, engine.patch_size],
-        "vector": [engine.num_agents, engine.num_vector_features],
-    }
+    want = engine.observation_shapes
     tabular = getattr(agent.agent, "successor", None)
     if tabular is not None and not torch.equal(tabular.cpu(), engine.successor_table.cpu()):
         raise CheckpointError(

@@ -270,10 +270,7 @@ class LockstepTrainer:
             config=base.env.task,
             noise_streams=self.noise,
         )
-        self.observation_shapes = {
-            "patch": [self.engine.num_agents, 4, self.engine.patch_size, self.engine.patch_size],
-            "vector": [self.engine.num_agents, self.engine.num_vector_features],
-        }
+        self.observation_shapes = self.engine.observation_shapes
         self.action_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
         self.replay_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
         dqn, pav = base.agent.dqn, base.agent.pavlovian
@@ -310,7 +307,12 @@ class LockstepTrainer:
         torch.manual_seed(config.train.seed)
         engine = self.engine
         return PavlovianAgent(
-            engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent, for_inference=True
+            engine.num_agents,
+            engine.patch_size,
+            engine.num_vector_features,
+            config.agent,
+            for_inference=True,
+            patch_channels=engine.num_patch_channels,
         ).to(self.device)
 
     # ------------------------------------------------------------------ slots

@@ -87,8 +87,13 @@ class Trainer:
     def _build_learner(self) -> None:
         """The deep agent, its replay, n-step window and Dyna planner."""
         config, train = self.config, self.config.train
+        engine = self.engine
         self.agent = PavlovianAgent(
-            self.engine.num_agents, self.engine.patch_size, self.engine.num_vector_features, config.agent
+            engine.num_agents,
+            engine.patch_size,
+            engine.num_vector_features,
+            config.agent,
+            patch_channels=engine.num_patch_channels,
         ).to(self.device)
         self.replay = make_replay(config, self.device)
         dqn, pav = config.agent.dqn, config.agent.pavlovian
@@ -308,10 +313,7 @@ class Trainer:
         )
         payload = {
             "config": to_dict(self.config),
-            "observation_shapes": {
-                "patch": list(self.observation["patch"].shape[1:]),
-                "vector": list(self.observation["vector"].shape[1:]),
-            },
+            "observation_shapes": self.engine.observation_shapes,
             "agent": self.agent.training_state(),
             "cues": self.cues.state_dict(),
             "counters": {
