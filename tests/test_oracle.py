@@ -130,12 +130,25 @@ def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch
 
     monkeypatch.setattr(oracle, "oracle_bound", no_search)
     assert oracle.oracle_record("generated:16x16:3", task, cache) == first  # read back
+    # Rewards and observations do not change a bound: the record serves those tasks too.
+    same_bound = LocalizationConfig(max_steps=200, snr_progress_weight=10, observe_visits=True)
+    assert oracle.oracle_record("generated:16x16:3", same_bound, cache) == first
     with pytest.raises(AssertionError, match="searched again"):  # another task: another bound
         oracle.oracle_record(
             "generated:16x16:3", LocalizationConfig(max_steps=200, peb_threshold_m=2.0), cache
         )
     with pytest.raises(AssertionError, match="searched again"):  # another map
         oracle.oracle_record("generated:16x16:4", task, cache)
+    # A cache written before keys named only the bound's options (the whole task) still serves.
+    import hashlib
+    import json
+
+    text = oracle.map_from_spec("generated:16x16:3").to_text() + repr(task)
+    legacy = tmp_path / "legacy.json"
+    legacy.write_text(
+        json.dumps({f"generated:16x16:3 {hashlib.sha1(text.encode()).hexdigest()[:16]}": first})
+    )
+    assert oracle.oracle_record("generated:16x16:3", task, legacy) == first
     cache.write_text("{not json")
     with pytest.raises(AssertionError, match="searched again"):  # a damaged cache is not trusted
         oracle.oracle_record("generated:16x16:3", task, cache)

@@ -322,6 +322,15 @@ def oracle_bound(
     return OracleBound(feasible, tuple(goals), peb, achieved)
 
 
+#: The task options a bound and its play depend on; rewards and observations change neither.
+BOUND_OPTIONS = ("radio", "peb_threshold_m", "max_steps", "battery_capacity", "battery_hover_drain")
+
+
+def bound_options(config: LocalizationConfig) -> dict:
+    """The options of ``config`` that :func:`oracle_bound` reads (:data:`BOUND_OPTIONS`)."""
+    return {name: getattr(config, name) for name in BOUND_OPTIONS}
+
+
 def oracle_record(
     map_spec: str,
     config: LocalizationConfig,
@@ -334,20 +343,23 @@ def oracle_record(
     (the steps it had proven: no team localizes the target in fewer).
 
     With ``cache_file`` the answer is read from that JSON file when it holds one for this
-    map's layout and this task (and, for a search that was stopped, a time limit at least
-    as long), and added to it otherwise: studies ask for the same bounds at every
-    aggregation.
+    map's layout and this task's :func:`bound_options` (and, for a search that was
+    stopped, a time limit at least as long), and added to it otherwise: studies ask for
+    the same bounds at every aggregation.
     """
     grid_map = map_from_spec(map_spec)
-    digest = hashlib.sha1((grid_map.to_text() + repr(config)).encode()).hexdigest()[:16]
-    key = f"{map_spec} {digest}"
+    key, earlier_key = (
+        f"{map_spec} {hashlib.sha1((grid_map.to_text() + task).encode()).hexdigest()[:16]}"
+        for task in (repr(bound_options(config)), repr(config))
+    )
     cache: dict = {}
     if cache_file is not None and Path(cache_file).is_file():
         try:
             cache = json.loads(Path(cache_file).read_text())
         except json.JSONDecodeError:
             cache = {}  # a damaged cache is recomputed, never trusted
-        cached = cache.get(key)
+        # Caches written before 2026-12-17 are keyed by the whole task.
+        cached = cache.get(key, cache.get(earlier_key))
         if cached is not None and (
             cached["steps"] is not None or cached.get("time_limit_s", 0) >= time_limit_s
         ):
