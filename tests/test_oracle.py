@@ -143,7 +143,9 @@ def test_oracle_records_are_cached_per_map_layout_and_task(tmp_path, monkeypatch
     import hashlib
     import json
 
-    text = oracle.map_from_spec("generated:16x16:3").to_text() + repr(task)
+    earlier_repr = repr(task).replace(", observe_visits=False, new_cell_reward=0.0", "")
+    assert "observe_visits" not in earlier_repr
+    text = oracle.map_from_spec("generated:16x16:3").to_text() + earlier_repr
     legacy = tmp_path / "legacy.json"
     legacy.write_text(
         json.dumps({f"generated:16x16:3 {hashlib.sha1(text.encode()).hexdigest()[:16]}": first})

@@ -348,9 +348,12 @@ def oracle_record(
     the same bounds at every aggregation.
     """
     grid_map = map_from_spec(map_spec)
+    # Caches written before 2026-12-17 are keyed by the whole task, as its repr read before
+    # the visit options existed.
+    earlier_task = repr(config).replace(", observe_visits=False, new_cell_reward=0.0", "")
     key, earlier_key = (
         f"{map_spec} {hashlib.sha1((grid_map.to_text() + task).encode()).hexdigest()[:16]}"
-        for task in (repr(bound_options(config)), repr(config))
+        for task in (repr(bound_options(config)), earlier_task)
     )
     cache: dict = {}
     if cache_file is not None and Path(cache_file).is_file():
@@ -358,7 +361,6 @@ def oracle_record(
             cache = json.loads(Path(cache_file).read_text())
         except json.JSONDecodeError:
             cache = {}  # a damaged cache is recomputed, never trusted
-        # Caches written before 2026-12-17 are keyed by the whole task.
         cached = cache.get(key, cache.get(earlier_key))
         if cached is not None and (
             cached["steps"] is not None or cached.get("time_limit_s", 0) >= time_limit_s
