@@ -1,13 +1,14 @@
 """Throughput of the batched engine against the PettingZoo front end, and big-map memory.
 
 Usage: python bench/env_throughput.py [--steps 200] [--envs 1 64 1024 4096] [--threads N]
-                                     [--maps generated:256x256:0 generated:512x512:0]
+                                     [--maps generated:256x256:0 generated:512x512:0] [--visits]
 
 Prints agent-steps/s (one agent moving one step, observations included) of
 BatchedLocalization on the paper map at each number of envs, of the PettingZoo front end
 (one env, dict actions), their ratio, the same engine rate on each of ``--maps`` as a ratio
 to the paper map's in the same run, and the peak resident memory of a process running 64
-envs of a generated 1024 x 1024 map.
+envs of a generated 1024 x 1024 map. ``--visits`` also times every setting with the
+episodic visit memory (``env.task.observe_visits``), as a ratio to the same setting without.
 """
 
 from __future__ import annotations
@@ -20,12 +21,15 @@ import time
 
 import torch
 
-from pavrl.envs import BatchedLocalization, parallel_env
+from pavrl.envs import BatchedLocalization, LocalizationConfig, parallel_env
 from pavrl.envs.maps import map_from_spec
 
 
-def engine_rate(num_envs: int, steps: int, device: str, grid_map="paper") -> float:
-    engine = BatchedLocalization(grid_map, num_envs=num_envs, device=device, seed=0)
+def engine_rate(
+    num_envs: int, steps: int, device: str, grid_map="paper", config: LocalizationConfig | None = None
+) -> float:
+    """Agent-steps/s of ``num_envs`` envs of ``grid_map`` stepped ``steps`` times, random actions."""
+    engine = BatchedLocalization(grid_map, num_envs=num_envs, device=device, seed=0, config=config)
     generator = torch.Generator().manual_seed(0)
     actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
     for t in range(min(20, steps)):  # warm-up
@@ -81,6 +85,7 @@ def main() -> None:
     parser.add_argument("--device", default="cpu")
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
     parser.add_argument("--maps", nargs="*", default=[], help="bigger maps to compare with the paper map")
+    parser.add_argument("--visits", action="store_true", help="also time the episodic visit memory")
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -94,14 +99,24 @@ def main() -> None:
             f"BatchedLocalization {num_envs:>5} envs:   {rate:>12,.0f} agent-steps/s  "
             f"({rate / pz:,.1f}x PettingZoo)"
         )
+    plain = {("paper", n): rate for n, rate in paper.items()}
     for spec in args.maps:
         grid_map = map_from_spec(spec)
         for num_envs in args.envs:
-            rate = engine_rate(num_envs, args.steps, args.device, grid_map)
+            rate = plain[spec, num_envs] = engine_rate(num_envs, args.steps, args.device, grid_map)
             print(
                 f"{spec} {num_envs:>5} envs: {rate:>12,.0f} agent-steps/s  "
                 f"({rate / paper[num_envs]:.2f}x the paper map)"
             )
+    if args.visits:
+        visits = LocalizationConfig(observe_visits=True)
+        for spec in ["paper", *args.maps]:
+            for num_envs in args.envs:
+                rate = engine_rate(num_envs, args.steps, args.device, map_from_spec(spec), visits)
+                print(
+                    f"{spec} {num_envs:>5} envs, visit memory: {rate:>12,.0f} agent-steps/s  "
+                    f"({rate / plain[spec, num_envs]:.2f}x without)"
+                )
     probe = subprocess.run(
         [sys.executable, "-c", _MEMORY_PROBE.format(device=args.device)],
         capture_output=True,

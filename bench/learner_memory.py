@@ -2,6 +2,7 @@
 networks and replay.
 
 Usage: python bench/learner_memory.py [--sides 128 256 512 1024] [--config configs/big_128.yaml]
+                                     [dotted.key=value ...]
 
 Tabular: Q, model and V tables for 4 agents over every cell (pavrl.agents.tabular.table_bytes),
 against agent.tabular.max_table_bytes (default 1 GiB; over it a run is refused before any
@@ -40,11 +41,18 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--sides", type=int, nargs="+", default=[128, 256, 512, 1024])
     parser.add_argument("--config", type=Path, default=ROOT / "configs" / "big_128.yaml")
+    parser.add_argument("overrides", nargs="*", help="config overrides, e.g. env.task.observe_visits=true")
     args = parser.parse_args()
-    config = load_config(args.config)
+    config = load_config(args.config, args.overrides)
     limit = config.agent.tabular.max_table_bytes
     engine = BatchedLocalization("paper", num_envs=1, config=config.env.task)
-    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent)
+    agent = PavlovianAgent(
+        engine.num_agents,
+        engine.patch_size,
+        engine.num_vector_features,
+        config.agent,
+        patch_channels=engine.num_patch_channels,
+    )
     parameters = sum(p.numel() * p.element_size() for p in agent.parameters()) + sum(
         b.numel() * b.element_size() for b in agent.buffers()
     )
