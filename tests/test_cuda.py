@@ -30,8 +30,13 @@ SETTINGS = [
 
 @pytest.mark.parametrize(
     "extra",
-    [[], ["agent.exploration.count_bonus=0.5"], ["agent.model.enabled=true", "agent.dyna.enabled=true"]],
-    ids=["pavlovian", "count bonus", "dyna"],
+    [
+        [],
+        ["agent.exploration.count_bonus=0.5"],
+        ["agent.model.enabled=true", "agent.dyna.enabled=true"],
+        ["env.task.observe_visits=true", "env.task.new_cell_reward=0.1"],
+    ],
+    ids=["pavlovian", "count bonus", "dyna", "visit memory"],
 )
 def test_a_run_trains_on_cuda_and_its_checkpoint_loads_on_the_cpu(tmp_path, extra):
     config = load_config("configs/smoke.yaml", [*SETTINGS, f"train.runs_dir={tmp_path}", *extra])

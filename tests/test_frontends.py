@@ -22,9 +22,12 @@ INFO_KEYS = {
 }
 
 
-def test_pettingzoo_api_and_seed_tests():
-    parallel_api_test(parallel_env("paper"), num_cycles=300)
-    parallel_seed_test(lambda: parallel_env("paper"), num_cycles=200)
+@pytest.mark.parametrize(
+    "options", [{}, {"observe_visits": True, "new_cell_reward": 0.1}], ids=["plain", "visits"]
+)
+def test_pettingzoo_api_and_seed_tests(options):
+    parallel_api_test(parallel_env("paper", **options), num_cycles=300)
+    parallel_seed_test(lambda: parallel_env("paper", **options), num_cycles=200)
 
 
 def test_pettingzoo_infos_from_reset_on():
@@ -67,6 +70,9 @@ def test_bad_options_are_named():
 def test_gymnasium_env_passes_checker():
     env = gymnasium.make("pavrl/UAVLocalization-v0")
     check_env(env.unwrapped, skip_render_check=False)
+    env = gymnasium.make("pavrl/UAVLocalization-v0", observe_visits=True)
+    check_env(env.unwrapped)
+    assert env.observation_space["patch"].shape == (5, 11, 11)
     env = gymnasium.make("pavrl/UAVLocalization-v0", teammates="hover", agent_index=2, render_mode="ansi")
     check_env(env.unwrapped)
 
@@ -84,10 +90,13 @@ def test_gymnasium_teammates_walk_shortest_paths(paper_map):
     assert terminated and info["success"] and t < 35
 
 
-def test_torchrl_env_passes_check_env_specs():
+@pytest.mark.parametrize(
+    "options", [{}, {"observe_visits": True, "new_cell_reward": 0.1}], ids=["plain", "visits"]
+)
+def test_torchrl_env_passes_check_env_specs(options):
     from torchrl.envs.utils import check_env_specs
 
-    env = TorchRLLocalization("paper", num_envs=3, seed=0)
+    env = TorchRLLocalization("paper", num_envs=3, seed=0, **options)
     check_env_specs(env)
     rollout = env.rollout(20)
     assert rollout["next", "uav", "reward"].shape == (3, 20, 4, 1)
