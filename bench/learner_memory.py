@@ -46,13 +46,7 @@ def main() -> None:
     config = load_config(args.config, args.overrides)
     limit = config.agent.tabular.max_table_bytes
     engine = BatchedLocalization("paper", num_envs=1, config=config.env.task)
-    agent = PavlovianAgent(
-        engine.num_agents,
-        engine.patch_size,
-        engine.num_vector_features,
-        config.agent,
-        patch_channels=engine.num_patch_channels,
-    )
+    agent = PavlovianAgent.for_engine(engine, config.agent)
     parameters = sum(p.numel() * p.element_size() for p in agent.parameters()) + sum(
         b.numel() * b.element_size() for b in agent.buffers()
     )

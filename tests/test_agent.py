@@ -154,12 +154,7 @@ def test_pavlovian_bias_is_zero_for_hover_and_blocked_and_moves_probabilities(pa
     # Agent 2 steps left to (1, 16), next to the west wall: its "left" is blocked.
     obs = engine.step(torch.tensor([[4, 2, 4, 4], [4, 2, 4, 4]]))["observation"]
     successors = engine.successor_observations()
-    agent = PavlovianAgent(
-        engine.num_agents,
-        engine.patch_size,
-        engine.num_vector_features,
-        AgentConfig(pavlovian=PavlovianConfig(weight=1.0)),
-    )
+    agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
     q, bias = agent.action_preferences(obs, successors)
     assert torch.equal(bias[..., 4], torch.zeros_like(bias[..., 4]))
     blocked = engine._blocked.view(-1, 5)[engine.cell]  # [E, A, 5]

@@ -286,7 +286,7 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
 
     task = LocalizationConfig()
     engine = BatchedLocalization(paper_map, num_envs=1, config=task)
-    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, AgentConfig())
+    agent = PavlovianAgent.for_engine(engine, AgentConfig())
     values = pavlovian_values(agent, paper_map, task)
     assert values.shape == (4, paper_map.height, paper_map.width)
     assert np.isnan(values[:, paper_map.obstacles]).all() and not np.isnan(values[:, paper_map.free]).any()

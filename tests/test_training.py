@@ -370,7 +370,7 @@ def test_evaluation_samples_the_softmax_policy_at_a_temperature(paper_map):
     config = load_config(SMOKE)
     engine = BatchedLocalization(paper_map, num_envs=1, config=config.env.task)
     torch.manual_seed(0)
-    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent)
+    agent = PavlovianAgent.for_engine(engine, config.agent)
 
     def trajectories(**options):
         report = evaluate_greedy(agent, paper_map, config.env.task, episodes=3, record=True, **options)
@@ -397,7 +397,7 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     config = load_config(SMOKE, ["env.task.max_steps=100"])
     engine = BatchedLocalization(paper_map, num_envs=1, config=config.env.task)
     torch.manual_seed(0)
-    agent = PavlovianAgent(engine.num_agents, engine.patch_size, engine.num_vector_features, config.agent)
+    agent = PavlovianAgent.for_engine(engine, config.agent)
 
     class Hovering(torch.nn.Module):  # the agent's interface, always hovering
         def __init__(self):

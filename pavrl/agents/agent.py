@@ -28,7 +28,7 @@ from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator
 from pavrl.agents.planning import model_based_q, model_based_q_taken, model_successors
-from pavrl.envs.engine import PATCH_CHANNELS
+from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
@@ -110,6 +110,20 @@ class PavlovianAgent(nn.Module):
         self.optimizer = None if for_inference else torch.optim.Adam(groups)
         self._base_lrs = [group["lr"] for group in groups]
         self.updates = 0
+
+    @classmethod
+    def for_engine(
+        cls, engine: BatchedLocalization, config: AgentConfig, for_inference: bool = False
+    ) -> PavlovianAgent:
+        """The agent of ``engine``'s observation layout (agents, patch, vector)."""
+        return cls(
+            engine.num_agents,
+            engine.patch_size,
+            engine.num_vector_features,
+            config,
+            for_inference=for_inference,
+            patch_channels=engine.num_patch_channels,
+        )
 
     # ------------------------------------------------------------------ acting
     @torch.no_grad()

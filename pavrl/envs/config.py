@@ -65,8 +65,8 @@ class LocalizationConfig:
     patch_size: int = 11
     #: Add a fifth patch channel, the cells any agent of the team has stood on this
     #: episode: an episodic memory for a policy that has none, so that it can tell cells it
-    #: has been to from new ones. Costs one byte per cell per env (64 MiB for 1024 envs on a
-    #: 256 x 256 map).
+    #: has been to from new ones. Costs one byte per cell per env (about 70 MiB for 1024
+    #: envs on a 256 x 256 map).
     observe_visits: bool = False
     #: Reward to an agent for entering a cell that no agent of its team has stood on this
     #: episode (an episodic exploration bonus; 0 in the paper). Needs ``observe_visits``,

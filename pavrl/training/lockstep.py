@@ -305,15 +305,7 @@ class LockstepTrainer:
     def fresh_agent(self, config: Config) -> PavlovianAgent:
         """A run's initial networks (seeded by its train.seed), without optimizer."""
         torch.manual_seed(config.train.seed)
-        engine = self.engine
-        return PavlovianAgent(
-            engine.num_agents,
-            engine.patch_size,
-            engine.num_vector_features,
-            config.agent,
-            for_inference=True,
-            patch_channels=engine.num_patch_channels,
-        ).to(self.device)
+        return PavlovianAgent.for_engine(self.engine, config.agent, for_inference=True).to(self.device)
 
     # ------------------------------------------------------------------ slots
     def _env_rows(self, slot: int) -> torch.Tensor:

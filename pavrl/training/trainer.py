@@ -87,14 +87,7 @@ class Trainer:
     def _build_learner(self) -> None:
         """The deep agent, its replay, n-step window and Dyna planner."""
         config, train = self.config, self.config.train
-        engine = self.engine
-        self.agent = PavlovianAgent(
-            engine.num_agents,
-            engine.patch_size,
-            engine.num_vector_features,
-            config.agent,
-            patch_channels=engine.num_patch_channels,
-        ).to(self.device)
+        self.agent = PavlovianAgent.for_engine(self.engine, config.agent).to(self.device)
         self.replay = make_replay(config, self.device)
         dqn, pav = config.agent.dqn, config.agent.pavlovian
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
