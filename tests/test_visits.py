@@ -99,3 +99,22 @@ def test_engine_state_round_trips_the_visits():
 def test_a_new_cell_reward_without_the_visits_is_refused_before_training():
     with pytest.raises(ConfigError, match=r"run.yaml: env.task: new_cell_reward = 0.1 needs observe_visits"):
         config_from_dict({"env": {"task": {"new_cell_reward": 0.1}}}, "run.yaml")
+
+
+def test_a_state_without_visits_is_observed_as_a_fresh_episode_there():
+    engine = visit_engine(num_envs=2)
+    first = engine.reset()["observation", "patch"]
+    state = engine.state().exclude("visited")
+    assert torch.equal(engine.observe(state)["patch"], first)
+    assert torch.equal(engine.observe(engine.state())["patch"], first)
+
+
+def test_the_pavlovian_value_map_renders_with_the_visit_memory():
+    from pavrl.agents.agent import PavlovianAgent
+    from pavrl.training.config import AgentConfig
+    from pavrl.training.evaluate import pavlovian_values
+
+    engine = visit_engine(num_envs=1)
+    agent = PavlovianAgent.for_engine(engine, AgentConfig())
+    values = pavlovian_values(agent, map_from_spec("paper"), engine.config)
+    assert values.shape[0] == engine.num_agents and (values == values).any()

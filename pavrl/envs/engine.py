@@ -394,11 +394,21 @@ class BatchedLocalization:
 
     def observe(self, state: TensorDict) -> TensorDict:
         """Noise-free observations [N] of arbitrary states [N] (see :meth:`state`), as right
-        after a reset there (no cue events, no collision); the envs are not touched."""
+        after a reset there (no cue events, no collision; with ``observe_visits`` and no
+        ``visited`` in ``state``, only the agents' own cells visited, N x G bytes); the envs
+        are not touched."""
         cell = state["cell"]
         features = self._gather_rows(self._cell_features, cell)
         peb = self._peb_and_contribution(cell)[0]
         collided, events = self._no_events(cell.shape[0])
+        visited = None
+        if self.visited is not None:
+            visited = state.get("visited")
+            if visited is None:
+                visited = torch.zeros(
+                    cell.shape[0], self._visit_grid_size, dtype=torch.uint8, device=self.device
+                )
+                visited.scatter_(1, self._visit_cell[cell], 1)
         return self._observe(
             cell,
             features,
@@ -408,7 +418,7 @@ class BatchedLocalization:
             state["steps"],
             noise=False,
             battery=state["battery"],
-            visited=state.get("visited") if self.visited is not None else None,
+            visited=visited,
         )
 
     def simulate(
