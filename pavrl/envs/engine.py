@@ -395,21 +395,14 @@ class BatchedLocalization:
     def observe(self, state: TensorDict) -> TensorDict:
         """Noise-free observations [N] of arbitrary states [N] (see :meth:`state`), as right
         after a reset there (no cue events, no collision; with ``observe_visits`` and no
-        ``visited`` in ``state``, only the agents' own cells visited, N x G bytes); the envs
-        are not touched."""
+        ``visited`` in ``state``, only the agents' own cells visited); the envs are not
+        touched."""
         cell = state["cell"]
         features = self._gather_rows(self._cell_features, cell)
         peb = self._peb_and_contribution(cell)[0]
         collided, events = self._no_events(cell.shape[0])
-        visited = None
-        if self.visited is not None:
-            visited = state.get("visited")
-            if visited is None:
-                visited = torch.zeros(
-                    cell.shape[0], self._visit_grid_size, dtype=torch.uint8, device=self.device
-                )
-                visited.scatter_(1, self._visit_cell[cell], 1)
-        return self._observe(
+        visited = state.get("visited") if self.visited is not None else None
+        observation = self._observe(
             cell,
             features,
             collided,
@@ -420,6 +413,14 @@ class BatchedLocalization:
             battery=state["battery"],
             visited=visited,
         )
+        if self.visited is not None and visited is None:
+            # As right after a reset there: the visited cells are the agents' own, which is
+            # the agent channel (the others) with the centre (the agent itself).
+            patch, r = observation["patch"], self.patch_size // 2
+            fresh = patch[:, :, 3:4].clone()
+            fresh[..., r, r] = 1
+            observation["patch"] = torch.cat([patch, fresh], dim=2)
+        return observation
 
     def simulate(
         self, state: TensorDict, actions: torch.Tensor, generator: torch.Generator | None = None
@@ -505,7 +506,9 @@ class BatchedLocalization:
             noise=False,
             battery=battery,
             visited=self.visited,
-            visit_rows=torch.arange(e, device=self.device).repeat_interleave(n * a),
+            visit_rows=None
+            if self.visited is None
+            else torch.arange(e, device=self.device).repeat_interleave(n * a),
         )
         picked = {
             key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
