@@ -2,6 +2,7 @@
 
 Usage: python bench/env_throughput.py [--steps 200] [--envs 1 64 1024 4096] [--threads N]
                                      [--maps generated:256x256:0 generated:512x512:0] [--visits]
+                                     [--successors]
 
 Prints agent-steps/s (one agent moving one step, observations included) of
 BatchedLocalization on the paper map at each number of envs, of the PettingZoo front end
@@ -9,6 +10,9 @@ BatchedLocalization on the paper map at each number of envs, of the PettingZoo f
 to the paper map's in the same run, and the peak resident memory of a process running 64
 envs of a generated 1024 x 1024 map. ``--visits`` also times every setting with the
 episodic visit memory (``env.task.observe_visits``), as a ratio to the same setting without.
+``--successors`` times ``successor_observations()`` (each agent's observation after each of
+its 5 actions, what the Pavlovian bias evaluates V_P at every acting step) on the paper map,
+with and without the memory, in ms per call and as a multiple of one step's time.
 """
 
 from __future__ import annotations
@@ -42,6 +46,29 @@ def engine_rate(
     if device.startswith("cuda"):
         torch.cuda.synchronize()
     return steps * num_envs * engine.num_agents / (time.perf_counter() - start)
+
+
+def successor_cost(
+    num_envs: int, steps: int, device: str, config: LocalizationConfig | None = None
+) -> tuple[float, float]:
+    """Seconds per call of ``successor_observations()`` and of ``step`` on ``num_envs`` paper-map
+    envs, each timed over ``steps`` calls along one random-action trajectory."""
+    engine = BatchedLocalization("paper", num_envs=num_envs, device=device, seed=0, config=config)
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
+    step_s = successor_s = 0.0
+    for t in range(steps):
+        start = time.perf_counter()
+        engine.successor_observations()
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        middle = time.perf_counter()
+        engine.step(actions[t])
+        if device.startswith("cuda"):
+            torch.cuda.synchronize()
+        successor_s += middle - start
+        step_s += time.perf_counter() - middle
+    return successor_s / steps, step_s / steps
 
 
 def pettingzoo_rate(steps: int) -> float:
@@ -86,6 +113,9 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=None, help="torch intra-op threads")
     parser.add_argument("--maps", nargs="*", default=[], help="bigger maps to compare with the paper map")
     parser.add_argument("--visits", action="store_true", help="also time the episodic visit memory")
+    parser.add_argument(
+        "--successors", action="store_true", help="also time the successor observations (paper map)"
+    )
     args = parser.parse_args()
     if args.threads:
         torch.set_num_threads(args.threads)
@@ -116,6 +146,16 @@ def main() -> None:
                 print(
                     f"{spec} {num_envs:>5} envs, visit memory: {rate:>12,.0f} agent-steps/s  "
                     f"({rate / plain[spec, num_envs]:.2f}x without)"
+                )
+    if args.successors:
+        for observe_visits in (False, True):
+            config = LocalizationConfig(observe_visits=observe_visits)
+            for num_envs in args.envs:
+                successor_cost(num_envs, 10, args.device, config)  # warm-up
+                per_call, per_step = successor_cost(num_envs, args.steps, args.device, config)
+                print(
+                    f"successor observations {num_envs:>5} envs{', visit memory' if observe_visits else ''}: "
+                    f"{per_call * 1e3:8.3f} ms per call ({per_call / per_step:.2f}x a step)"
                 )
     probe = subprocess.run(
         [sys.executable, "-c", _MEMORY_PROBE.format(device=args.device)],

@@ -276,14 +276,17 @@ class BatchedLocalization:
         pairs = [(i, j) for i in range(a) for j in range(a) if i != j]
         self._pair_i = torch.tensor([i for i, _ in pairs], dtype=torch.long, device=dev)
         self._pair_j = torch.tensor([j for _, j in pairs], dtype=torch.long, device=dev)
-        self._pair_patch_centre = self._patch_centres(self.num_envs)
+        # Every agent observes: [1, A]; with its agent channel's centre in a batch of the
+        # engine's E envs' patches, [E, A, 1] (flat index ((e * A + i) * 4 + 3) * P^2 + r * P + r).
+        self._every_agent = torch.arange(a, device=dev)[None, :]
+        self._every_agent_centres = self._channel_centres(self.num_envs, a)
 
-    def _patch_centres(self, rows: int) -> torch.Tensor:
-        """Flat index, in a batch of ``rows`` envs' patches, of the centre of agent i's
-        agent channel for each pair (i, j) and env row e: ((e * A + i) * 4 + 3) * P^2 + r * P + r."""
-        p, r, a = self.patch_size, self.patch_size // 2, self.num_agents
-        env_rows = torch.arange(rows, device=self.device)[None, :]
-        return ((env_rows * a + self._pair_i[:, None]) * 4 + 3) * (p * p) + r * p + r
+    def _channel_centres(self, rows: int, observers: int) -> torch.Tensor:
+        """Flat index, in a batch of ``rows`` x ``observers`` patches, of each patch's agent
+        channel centre: [rows, observers, 1]."""
+        p, r = self.patch_size, self.patch_size // 2
+        patches = torch.arange(rows * observers, device=self.device).view(rows, observers, 1)
+        return patches * (4 * p * p) + (3 * p * p + r * p + r)
 
     # ------------------------------------------------------------------ public API
     def seed(self, seed: int | None) -> None:
@@ -489,31 +492,25 @@ class BatchedLocalization:
         now = self._features[:, None, :, :]
         entered = own[..., _GATE : _GPS_DENIED + 1] > now[..., _GATE : _GPS_DENIED + 1]
         events = torch.cat([entered, own[..., _LOS : _LOS + 1] < 0.5], dim=-1)  # [E, 5, A, 3]
-        world_events = torch.zeros(e, n, a, a, 3, dtype=torch.bool, device=self.device)
-        world_events[:, :, mover, mover] = events
-        # A blocked move leaves the agent where hovering does, with the same observation.
-        no_collision = torch.zeros(e * n * a, a, dtype=torch.bool, device=self.device)
-        peb = self._peb_and_contribution(flat)[0]
-        steps = (self.steps + 1)[:, None, None].expand(e, n, a).reshape(-1)
-        battery = self.battery[:, None, None, :].expand(e, n, a, a).reshape(-1, a)
+        # Only the mover observes its world; a blocked move leaves it where hovering does,
+        # with the same observation.
+        observer = mover.repeat(e * n)[:, None]  # [E*5*A, 1]
         observation = self._observe(
             flat,
             features,
-            no_collision,
-            world_events.view(-1, a, 3),
-            peb,
-            steps,
+            torch.zeros(e * n * a, 1, dtype=torch.bool, device=self.device),
+            events.view(-1, 1, 3),
+            self._peb_and_contribution(flat)[0],
+            (self.steps + 1).repeat_interleave(n * a),
             noise=False,
-            battery=battery,
+            battery=self.battery[:, None, :].expand(e, n, a).reshape(-1, 1),
             visited=self.visited,
             visit_rows=None
             if self.visited is None
             else torch.arange(e, device=self.device).repeat_interleave(n * a),
+            observer=observer,
         )
-        picked = {
-            key: value.view(e, n, a, a, *value.shape[2:])[:, :, mover, mover]
-            for key, value in observation.items()
-        }
+        picked = {key: value.view(e, n, a, *value.shape[2:]) for key, value in observation.items()}
         if self.visited is not None:
             # The arrival: the mover's own cell, the patch centre, is visited once it is there.
             r = self.patch_size // 2
@@ -734,58 +731,72 @@ class BatchedLocalization:
         rows: torch.Tensor | None = None,
         visited: torch.Tensor | None = None,
         visit_rows: torch.Tensor | None = None,
+        observer: torch.Tensor | None = None,
     ) -> TensorDict:
-        """Observations of N envs; ``rows``: which of the engine's envs they are (all if None),
-        for per-env noise streams; ``visited``: visit grids [V, G] (with ``observe_visits``),
-        the N envs' own or, where ``visit_rows`` [N] is given, row ``visit_rows[n]`` of them."""
-        num_envs, num_agents = cell.shape
-        p = self.patch_size
-        flat = cell.reshape(-1)
+        """Observations of N envs whose agents stand in ``cell`` [N, A] (``features`` [N, A, 9]).
+
+        ``observer`` [N, O] (long): which agents of each env observe (all if None, O = A);
+        ``collided`` [N, O], ``events`` [N, O, 3] and ``battery`` [N, O] are theirs, and the
+        result is [N, O]. ``rows``: which of the engine's envs they are (all if None), for
+        per-env noise streams; ``visited``: visit grids [V, G] (with ``observe_visits``), the N
+        envs' own or, where ``visit_rows`` [N] is given, row ``visit_rows[n]`` of them."""
+        num_envs = cell.shape[0]
+        p, r = self.patch_size, self.patch_size // 2
+        every_agent = observer is None
+        if every_agent:
+            observer, own_cell, own = self._every_agent, cell, features
+            one_hot = self._agent_one_hot
+        else:
+            own_cell = cell.gather(1, observer)
+            own = features.gather(1, observer[..., None].expand(-1, -1, features.shape[-1]))
+            one_hot = self._agent_one_hot[observer]
+        num_observers = own_cell.shape[1]
+        flat = own_cell.reshape(-1)
         if self._patch_table is not None:
-            patch = torch.index_select(self._patch_table, 0, flat)  # [E*A, 4, P, P]
+            patch = torch.index_select(self._patch_table, 0, flat)  # [N*O, 4, P, P]
         else:
             patch = torch.index_select(self._patch_view, 0, self._patch_top_left[flat])
-        # Other agents: agent j at offset (dx, dy) from agent i is a one in i's agent
+        # Other agents: agent j at offset (dx, dy) from observer o is a one in o's agent
         # channel (patch row r - dy, column r + dx); agents stand in distinct cells, so
-        # plain assignment is exact.
-        xy = features[..., _X : _Y + 1].long()  # [E, A, 2]
-        xy_t = xy.transpose(0, 1).contiguous()  # [A, E, 2]
-        offset = xy_t.index_select(0, self._pair_j) - xy_t.index_select(0, self._pair_i)
-        seen = offset.abs().amax(dim=-1) <= p // 2  # [A*(A-1), E]
-        centres = (self._pair_patch_centre if num_envs <= self.num_envs else self._patch_centres(num_envs))[
-            :, :num_envs
-        ]
+        # plain assignment is exact. Offsets [N, O, A, 2].
+        offset = features[:, None, :, _X : _Y + 1].long() - own[:, :, None, _X : _Y + 1].long()
+        others = observer[..., None] != self._every_agent  # [N or 1, O, A]
+        seen = (offset.abs().amax(dim=-1) <= r) & others
+        if every_agent and num_envs <= self.num_envs:
+            centres = self._every_agent_centres[:num_envs]
+        else:
+            centres = self._channel_centres(num_envs, num_observers)
         where = centres - offset[..., 1] * p + offset[..., 0]
         patch.view(-1)[where[seen]] = 1
-        patch = patch.view(num_envs, num_agents, 4, p, p)
+        patch = patch.view(num_envs, num_observers, 4, p, p)
         if visited is not None:
-            window = self._visit_top_left[cell][..., None] + self._visit_window  # [N, A, P*P]
+            window = self._visit_top_left[own_cell][..., None] + self._visit_window  # [N, O, P*P]
             if visit_rows is not None:
                 window = window + (visit_rows * visited.shape[1])[:, None, None]
                 seen_cells = visited.reshape(-1)[window]
             else:
                 seen_cells = visited.gather(1, window.view(num_envs, -1))
-            patch = torch.cat([patch, seen_cells.view(num_envs, num_agents, 1, p, p)], dim=2)
+            patch = torch.cat([patch, seen_cells.view(num_envs, num_observers, 1, p, p)], dim=2)
 
-        position = features[..., _X : _Y + 1]
+        position = own[..., _X : _Y + 1]
         if noise:
             if generator is None and self.noise_streams is not None:
-                draw = self.noise_streams.normal((num_agents, 2), rows)
+                draw = self.noise_streams.normal((num_observers, 2), rows)
             else:
                 draw = torch.randn(
-                    num_envs, num_agents, 2, generator=generator or self.generator, device=self.device
+                    num_envs, num_observers, 2, generator=generator or self.generator, device=self.device
                 )
-            position = position + draw * features[..., _POSITION_STD, None]
+            position = position + draw * own[..., _POSITION_STD, None]
         # Written column block by column block into one buffer (cheaper than a cat).
-        vector = torch.empty(num_envs, num_agents, self.num_vector_features, device=self.device)
-        size = self._map_size if self._map_size.dim() == 1 else self._map_size[cell // self.cells_per_map]
+        vector = torch.empty(num_envs, num_observers, self.num_vector_features, device=self.device)
+        size = self._map_size if self._map_size.dim() == 1 else self._map_size[own_cell // self.cells_per_map]
         torch.div(position, size, out=vector[..., 0:2])
-        vector[..., 2:5] = features[..., : _GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
+        vector[..., 2:5] = own[..., : _GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
         vector[..., 5:8] = events
         vector[..., 8] = collided
         vector[..., 9] = (torch.log10(peb) / 3.0)[:, None]
         vector[..., 10] = (steps.float() / self.config.max_steps)[:, None]
-        vector[..., 11 : 11 + MAX_AGENTS] = self._agent_one_hot
+        vector[..., 11 : 11 + MAX_AGENTS] = one_hot
         if self.has_battery:
             vector[..., 11 + MAX_AGENTS] = battery
         return _tensordict({"patch": patch, "vector": vector}, num_envs, self.device)
