@@ -53,7 +53,9 @@ def _parser() -> argparse.ArgumentParser:
         default=None,
         help="evaluate with this w_P instead of the trained one (0: instrumental values only)",
     )
-    parser.add_argument("--out", help="where to write eval.json (default: beside the checkpoint's run)")
+    parser.add_argument(
+        "--out", help="the report file, or a folder to write eval.json into (default: the checkpoint's run)"
+    )
     parser.add_argument("overrides", nargs="*", metavar="dotted.key=value", help="config overrides")
     return parser
 
@@ -123,6 +125,8 @@ def _evaluate(args: argparse.Namespace) -> int:
     for option, path in (("--render", args.render), ("--out", args.out)):
         if path and not Path(path).resolve().parent.is_dir():
             raise ValueError(f"{option}: folder {Path(path).parent} does not exist")
+    if args.render and Path(args.render).is_dir():
+        raise ValueError(f"--render: {args.render} is a folder; give the PNG file to write")
     agent = load_agent(args.evaluate, network=args.network)
     tree = to_dict(agent.config)
     for text in args.overrides:
@@ -151,7 +155,10 @@ def _evaluate(args: argparse.Namespace) -> int:
     report["network"] = args.network or config.train.eval_network
     report["map"] = config.env.map
     source = Path(args.evaluate)
-    out = Path(args.out) if args.out else (source if source.is_dir() else source.parent.parent) / "eval.json"
+    if args.out:
+        out = Path(args.out) / "eval.json" if Path(args.out).is_dir() else Path(args.out)
+    else:
+        out = (source if source.is_dir() else source.parent.parent) / "eval.json"
     write_report(report, out)
     if args.render:
         trail = list(report["trajectories"][0])

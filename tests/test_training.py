@@ -255,6 +255,11 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
     assert result.returncode == 0, result.stderr
     report = json.loads((tmp_path / "target.json").read_text())
     assert report["network"] == "target" and report["temperature"] is None  # 0: the argmax
+    folder = tmp_path / "reports"
+    folder.mkdir()
+    result = run_cli("--evaluate", checkpoint, "--episodes", 1, "--out", folder)  # a folder: eval.json in it
+    assert result.returncode == 0, result.stderr
+    assert json.loads((folder / "eval.json").read_text())["episodes"] == 1
 
 
 @pytest.mark.parametrize(
@@ -272,6 +277,7 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--evaluate", "runs/any", "--network", "average"], "invalid choice: 'average'"),
         (["--evaluate", "runs/any", "--out", "nowhere/eval.json"], "--out: folder nowhere does"),
         (["--evaluate", "runs/any", "--render", "nowhere/x.png"], "--render: folder nowhere does"),
+        (["--evaluate", "runs/any", "--render", "configs"], "--render: configs is a folder"),
     ],
 )
 def test_cli_bad_input_exits_2_without_traceback(args, message):
