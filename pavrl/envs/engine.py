@@ -770,12 +770,13 @@ class BatchedLocalization:
         patch.view(-1)[where[seen]] = 1
         patch = patch.view(num_envs, num_observers, 4, p, p)
         if visited is not None:
-            window = self._visit_top_left[own_cell][..., None] + self._visit_window  # [N, O, P*P]
-            if visit_rows is not None:
-                window = window + (visit_rows * visited.shape[1])[:, None, None]
-                seen_cells = visited.reshape(-1)[window]
-            else:
-                seen_cells = visited.gather(1, window.view(num_envs, -1))
+            if visit_rows is None:
+                visit_rows = torch.arange(num_envs, device=self.device)
+            corner = self._visit_top_left[own_cell] + (visit_rows * visited.shape[1])[:, None]  # [N, O]
+            # The window operand first, and index_select rather than advanced indexing: on the
+            # CPU each is about 10x faster for these shapes (bench/env_throughput.py --successors).
+            window = self._visit_window + corner[..., None]  # [N, O, P*P], flat in visited
+            seen_cells = torch.index_select(visited.reshape(-1), 0, window.view(-1))
             patch = torch.cat([patch, seen_cells.view(num_envs, num_observers, 1, p, p)], dim=2)
 
         position = own[..., _X : _Y + 1]
