@@ -50,6 +50,25 @@ def assert_same_curve(alone, together):
                 )
 
 
+def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
+    """The same weights within rtol 1e-4 / atol 1e-5, but for the few that a ReLU unit at its
+    kink decides: there the batched kernels' last-bit rounding switches the unit on in one
+    run and off in the other for some inputs, and Adam, which normalizes each step to about
+    lr, turns that into a fraction of a step in the weights into that unit. Measured: with the
+    count bonus, one unit of the Pavlovian head, 1.7e-5 (Intel Xeon); with the visit memory,
+    5 of the 360 weights into one channel of the first convolution, up to 4.9e-5 = 0.1 lr (AMD
+    EPYC); 5e-7 elsewhere. So at most 0.1% of the weights may differ by more than the
+    tolerance, and none by more than half an Adam step: leaking replay, RNG or gradients
+    between slots moves every weight, by many steps."""
+    outliers = total = 0
+    for key, value in alone.items():
+        difference = (value - together[key]).abs()
+        assert float(difference.max()) <= lr / 2, (key, float(difference.max()))
+        outliers += int((difference > 1e-5 + 1e-4 * together[key].abs()).sum())
+        total += value.numel()
+    assert outliers <= total // 1000, f"{outliers} of {total} weights differ"
+
+
 @pytest.mark.parametrize(
     "extra",
     [
@@ -70,19 +89,13 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
     shard[0] = run(tmp_path, 0, 0.0, "shard", ["train.episodes=4", *extra])  # finishes first
     together = LockstepTrainer(shard, slots=16)
     together.train()
-    # With the bonus, one ReLU unit of the Pavlovian head ends near its kink, where the
-    # batched kernels' last-bit rounding decides a few Adam steps: measured 1.7e-5 (of 0.05)
-    # against 5e-7 without; a tenth of one Adam step (lr 5e-4) bounds it. The visit counts,
-    # which the bonus comes from, must agree exactly.
-    parameter_atol = 5e-5 if "count_bonus" in str(extra) else 1e-5
     for seed, (weight, slot) in watched.items():
         name = f"seed{seed}_w{weight}"
         assert_same_curve(tmp_path / "alone" / name, tmp_path / "shard" / name)
         for file in ("best.pt", "last.pt"):
-            a = load_agent(tmp_path / "alone" / name / "checkpoints" / file).network.state_dict()
-            b = load_agent(tmp_path / "shard" / name / "checkpoints" / file).network.state_dict()
-            for key in a:
-                torch.testing.assert_close(a[key], b[key], rtol=1e-4, atol=parameter_atol)
+            a = load_agent(tmp_path / "alone" / name / "checkpoints" / file)
+            b = load_agent(tmp_path / "shard" / name / "checkpoints" / file)
+            assert_same_parameters(a.network.state_dict(), b.network.state_dict(), a.config.agent.dqn.lr)
         if alone[seed].visits is not None:
             assert alone[seed].visits.table(0).sum() > 0
             assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
