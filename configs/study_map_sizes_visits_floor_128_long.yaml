@@ -3,7 +3,7 @@
 # (i) with Fourier position features, a cost of 0.1 per step, 2 seeds) for 600 episodes instead
 # of 300: at 300 its greedy evaluations had just come within radio range (final PEB 76 and
 # 13 m) and its softmax succeeded in 30% and 46% of the last 50 episodes. Is the argmax
-# competent with twice the budget? One lockstep shard:
+# competent with twice the budget? One run per shard, the two side by side:
 #   python train.py --config configs/study_map_sizes_visits_floor_128_long.yaml   # writes results/map_sizes_visits_floor_128_long/
 study:
   out_dir: results/map_sizes_visits_floor_128_long
@@ -12,8 +12,8 @@ study:
   eval_every: 25
   eval_episodes: 4
   launcher: processes
-  workers: 1
-  shard_runs: 2
+  workers: 2
+  shard_runs: 1
   conditions:
     - name: deep_fourier_visits_floor_128_long
       config: paper_instrumental.yaml
