@@ -29,22 +29,33 @@ from pavrl.envs import BatchedLocalization, LocalizationConfig, parallel_env
 from pavrl.envs.maps import map_from_spec
 
 
+def _engine_and_actions(
+    num_envs: int, steps: int, device: str, grid_map="paper", config: LocalizationConfig | None = None
+) -> tuple[BatchedLocalization, torch.Tensor]:
+    """An engine of ``num_envs`` envs of ``grid_map`` and ``steps`` batches of random actions."""
+    engine = BatchedLocalization(grid_map, num_envs=num_envs, device=device, seed=0, config=config)
+    generator = torch.Generator().manual_seed(0)
+    actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
+    return engine, actions
+
+
+def _synchronize(device: str) -> None:
+    if device.startswith("cuda"):
+        torch.cuda.synchronize()
+
+
 def engine_rate(
     num_envs: int, steps: int, device: str, grid_map="paper", config: LocalizationConfig | None = None
 ) -> float:
     """Agent-steps/s of ``num_envs`` envs of ``grid_map`` stepped ``steps`` times, random actions."""
-    engine = BatchedLocalization(grid_map, num_envs=num_envs, device=device, seed=0, config=config)
-    generator = torch.Generator().manual_seed(0)
-    actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
+    engine, actions = _engine_and_actions(num_envs, steps, device, grid_map, config)
     for t in range(min(20, steps)):  # warm-up
         engine.step(actions[t])
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
+    _synchronize(device)
     start = time.perf_counter()
     for t in range(steps):
         engine.step(actions[t])
-    if device.startswith("cuda"):
-        torch.cuda.synchronize()
+    _synchronize(device)
     return steps * num_envs * engine.num_agents / (time.perf_counter() - start)
 
 
@@ -53,19 +64,15 @@ def successor_cost(
 ) -> tuple[float, float]:
     """Seconds per call of ``successor_observations()`` and of ``step`` on ``num_envs`` paper-map
     envs, each timed over ``steps`` calls along one random-action trajectory."""
-    engine = BatchedLocalization("paper", num_envs=num_envs, device=device, seed=0, config=config)
-    generator = torch.Generator().manual_seed(0)
-    actions = torch.randint(0, 5, (steps, num_envs, engine.num_agents), generator=generator).to(device)
+    engine, actions = _engine_and_actions(num_envs, steps, device, "paper", config)
     step_s = successor_s = 0.0
     for t in range(steps):
         start = time.perf_counter()
         engine.successor_observations()
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
+        _synchronize(device)
         middle = time.perf_counter()
         engine.step(actions[t])
-        if device.startswith("cuda"):
-            torch.cuda.synchronize()
+        _synchronize(device)
         successor_s += middle - start
         step_s += time.perf_counter() - middle
     return successor_s / steps, step_s / steps

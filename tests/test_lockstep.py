@@ -96,7 +96,7 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
             a = load_agent(tmp_path / "alone" / name / "checkpoints" / file)
             b = load_agent(tmp_path / "shard" / name / "checkpoints" / file)
             assert_same_parameters(a.network.state_dict(), b.network.state_dict(), a.config.agent.dqn.lr)
-        if alone[seed].visits is not None:
+        if alone[seed].visits is not None:  # the counts the bonus comes from agree exactly
             assert alone[seed].visits.table(0).sum() > 0
             assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
     # The runs really differ from each other (seeds and w_P reach the results).
