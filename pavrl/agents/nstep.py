@@ -110,16 +110,18 @@ class NStepWindow:
         self._count += 1
         if self._count < self.n:
             return None
-        oldest = self._count % self.n
-        order = (torch.arange(self.n, device=action.device) + oldest) % self.n
-        window = self._window[order]  # [n, E], oldest first
-        return self._transitions(window)
+        return self._transitions(oldest=self._count % self.n)
 
-    def _transitions(self, window: TensorDict) -> TensorDict:
-        n, num_envs = window.batch_size
-        device = window.device
-        done = window["done"]  # [n, E]
-        terminated = window["terminated"]
+    def _transitions(self, oldest: int) -> TensorDict:
+        """The transitions that start at ring slot ``oldest``. Only the per-step flags, rewards
+        and cue events are put in time order; the observations are read in place, since
+        reordering the whole window copied n steps of patches every step."""
+        ring = self._window
+        n, num_envs = ring.batch_size
+        device = ring.device
+        order = (torch.arange(n, device=device) + oldest) % n  # time order: oldest first
+        done = ring["done"][order]  # [n, E]
+        terminated = ring["terminated"][order]
         # alive[k]: no episode end strictly before step k.
         ended_before = torch.cumsum(done.long(), dim=0) - done.long()
         alive = ended_before == 0
@@ -130,20 +132,20 @@ class NStepWindow:
         envs = torch.arange(num_envs, device=device)
         k = torch.arange(n, device=device, dtype=torch.float32)[:, None]
         discounts = (self.gamma**k) * alive  # [n, E]
-        reward = (window["reward"] * discounts[..., None]).sum(dim=0)  # [E, A]
+        reward = (ring["reward"][order] * discounts[..., None]).sum(dim=0)  # [E, A]
         final_terminated = terminated[last, envs]
         steps = horizon.float()
         bootstrap = torch.where(final_terminated, torch.zeros_like(steps), self.gamma**steps)
         # Cue counts of the observations o_t .. o_(t+K-1), and of o_(t+K) if terminal.
-        cues = window["observation", "vector"][..., CUE_COLUMNS]  # [n, E, A, 3]
+        cues = ring["observation", "vector"][..., CUE_COLUMNS][order]  # [n, E, A, 3]
         p_discounts = (self.pavlovian_gamma**k) * alive
         cue_counts = (cues * p_discounts[..., None, None]).sum(dim=0)
-        next_observation = window["next_observation"][last, envs]
+        next_observation = ring["next_observation"][(oldest + last) % n, envs]
         terminal_cues = next_observation["vector"][..., CUE_COLUMNS]
         p_tail = self.pavlovian_gamma**steps
         cue_counts = cue_counts + (final_terminated.float() * p_tail)[:, None, None] * terminal_cues
         pavlovian_discount = torch.where(final_terminated, torch.zeros_like(steps), p_tail)
-        first = window[0]
+        first = ring[oldest]  # views into the ring, copied below: the next push overwrites them
         transitions = TensorDict(
             {
                 "observation": first["observation"],
@@ -152,14 +154,19 @@ class NStepWindow:
                 "step_reward": first["reward"],
                 "step_next_vector": first["next_observation", "vector"],
                 "step_terminated": first["terminated"],
-                "reward": reward,
-                "next_observation": next_observation,
-                "bootstrap_discount": bootstrap,
-                "cue_counts": cue_counts,
-                "pavlovian_discount": pavlovian_discount,
             },
             batch_size=[num_envs],
         )
         if "state" in first.keys():
             transitions["state"] = first["state"]
+        transitions = transitions.clone()
+        transitions.update(
+            {
+                "reward": reward,
+                "next_observation": next_observation,
+                "bootstrap_discount": bootstrap,
+                "cue_counts": cue_counts,
+                "pavlovian_discount": pavlovian_discount,
+            }
+        )
         return transitions
