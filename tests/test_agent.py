@@ -221,9 +221,16 @@ def test_nstep_window_returns_by_hand():
     expected = torch.tensor([0, 0, 1]) + 0.25 * torch.tensor([1, 0, 0]) + 0.25**3 * torch.tensor([0, 1, 1])
     assert torch.allclose(first["cue_counts"][0, 0], expected.float())
     assert float(first["pavlovian_discount"][0]) == 0.0
+    # Its first step's own data, unchanged by the push that reused its slot of the window.
+    assert float(first["observation", "vector"][0, 0, 0]) == 0
+    assert float(first["step_next_vector"][0, 0, 0]) == 1
+    assert float(first["step_reward"][0, 0]) == 1.0
     second = out[3]  # starts at step 1: cut at the episode end after two steps
     assert float(second["reward"][0, 0]) == pytest.approx(2 + 0.5 * 4)
     assert float(second["bootstrap_discount"][0]) == 0.0
+    assert float(second["observation", "vector"][0, 0, 0]) == 1
+    assert float(second["next_observation", "vector"][0, 0, 0]) == 3  # the episode's terminal one
+    assert float(second["step_next_vector"][0, 0, 0]) == 2
 
 
 def test_nstep_window_bootstraps_when_not_terminal():
