@@ -5,11 +5,12 @@
 # the argmax was competent at one evaluation per seed, then lost it. A round of 16 failed
 # episodes of 2048 steps writes 32,768 team transitions, so the default replay holds 1.5 rounds;
 # with the count bonus on this map 4x the replay kept the successes in one seed of three.
-# Does it keep them with the memory? One run per shard, the two side by side:
+# Does it keep them with the memory? One run per shard, two side by side (seeds 0 and 1 first,
+# then 2 and 3: the runner skips finished runs):
 #   python train.py --config configs/study_map_sizes_visits_floor_128_buffer.yaml   # writes results/map_sizes_visits_floor_128_buffer/
 study:
   out_dir: results/map_sizes_visits_floor_128_buffer
-  seeds: [0, 1]
+  seeds: [0, 1, 2, 3]
   episodes: 600
   eval_every: 25
   eval_episodes: 4
