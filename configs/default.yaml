@@ -141,6 +141,12 @@ agent:
     tau: 0.005
     # Updates between hard target copies.
     target_period: 1000
+    # Advantage learning's alpha (Bellemare et al. 2016, "Increasing the action gap"): the target of
+    # Q(s, a) loses alpha * (max_b Qbar(s, b) - Qbar(s, a)), which leaves the greedy action's value as
+    # it is and widens each other action's gap to it by up to 1 / (1 - alpha), so that an argmax
+    # policy is less at the mercy of approximation error where the true gaps are small. 0: Double
+    # DQN's own target; 0.9 in the paper's Atari runs.
+    advantage_learning: 0.0
   # The Pavlovian value network V_P and its bias on action selection.
   pavlovian:
     # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.

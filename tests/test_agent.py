@@ -1,3 +1,4 @@
+import dataclasses
 import math
 
 import pytest
@@ -132,6 +133,26 @@ def test_double_dqn_and_pavlovian_targets_by_hand():
     q_target, _ = agent.target_network(nxt["patch"], nxt["vector"])
     greedy_target = batch["reward"] + batch["bootstrap_discount"][:, None] * q_target.max(-1).values
     assert (greedy_target >= target - 1e-6).all()
+
+
+def test_advantage_learning_target_by_hand():
+    """alpha widens the gaps: the target of a non-greedy action (under the target network at s)
+    loses alpha times its gap to the greedy one, and the greedy action's target is Double DQN's."""
+    plain = PavlovianAgent(A, P, F, AgentConfig())
+    config = AgentConfig(dqn=dataclasses.replace(AgentConfig().dqn, advantage_learning=0.9))
+    gapped = PavlovianAgent(A, P, F, config)
+    gapped.load_state_dict(plain.state_dict())
+    batch = batch_of(6)
+    double_dqn, _ = plain.q_targets(batch)
+    target, _ = gapped.q_targets(batch)
+    obs = batch["observation"]
+    q_now, _ = plain.target_network(obs["patch"], obs["vector"])
+    taken = q_now.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
+    gap = q_now.amax(-1) - taken
+    assert torch.allclose(target, double_dqn - 0.9 * gap, atol=1e-6)
+    greedy = batch["action"] == q_now.argmax(-1)
+    assert bool(greedy.any()) and bool((~greedy).any())
+    assert torch.equal(target[greedy], double_dqn[greedy]) and bool((gap[~greedy] > 0).all())
 
 
 def test_update_changes_parameters_and_soft_target():

@@ -13,7 +13,7 @@ Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`):
 
 * instrumental: Huber(Q(s, a) - y), y = R + gamma^K * Qbar(s', argmax_a' Q(s', a'))
   (Double DQN with a target network), optionally with potential-based shaping
-  gamma^K V_P(s') - V_P(s);
+  gamma^K V_P(s') - V_P(s) and advantage learning's - alpha (max_b Qbar(s, b) - Qbar(s, a));
 * Pavlovian: Huber(V_P(s) - y_P), y_P = counts . v + gamma_P^K * Vbar_P(s'), with v the
   cue values (learned or fixed), by TD on the cue reward.
 """
@@ -193,19 +193,26 @@ class PavlovianAgent(nn.Module):
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
     def q_targets(self, batch: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
-        """Double DQN targets y [B, A]: R + gamma^K Qbar(s', argmax_a' Q(s', a')) (+ shaping),
-        and Vbar_P(s') [B, A] from the same target-network pass."""
+        """Double DQN targets y [B, A]: R + gamma^K Qbar(s', argmax_a' Q(s', a')) (+ shaping, and
+        - alpha (max_b Qbar(s, b) - Qbar(s, a)) with advantage learning), and Vbar_P(s') [B, A]
+        from the same target-network pass."""
         obs, nxt = batch["observation"], batch["next_observation"]
         q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
         q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
         best = q_next_online.argmax(dim=-1, keepdim=True)  # chosen online, valued by the target
         bootstrap = batch["bootstrap_discount"][:, None]
-        reward = batch["reward"]
+        target = batch["reward"] + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
+        alpha = self.config.dqn.advantage_learning
+        if self.config.pavlovian.shaping or alpha:
+            q_now_target, v_now_target = self.target_network(obs["patch"], obs["vector"])
         if self.config.pavlovian.shaping:
-            _, v_now_target = self.target_network(obs["patch"], obs["vector"])
             # Potential-based shaping; Phi(terminal) = 0 since the bootstrap discount is 0 there.
-            reward = reward + bootstrap * v_next_target - v_now_target
-        return reward + bootstrap * q_next_target.gather(-1, best).squeeze(-1), v_next_target
+            target = target + bootstrap * v_next_target - v_now_target
+        if alpha:
+            # Advantage learning: the taken action's gap to the greedy one, under the target network.
+            taken = q_now_target.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
+            target = target - alpha * (q_now_target.amax(dim=-1) - taken)
+        return target, v_next_target
 
     @torch.no_grad()
     def targets(self, batch: TensorDict, cue_values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:

@@ -82,6 +82,12 @@ class DQNConfig:
     tau: float = 0.005
     #: Updates between hard target copies.
     target_period: int = 1000
+    #: Advantage learning's alpha (Bellemare et al. 2016, "Increasing the action gap"): the
+    #: target of Q(s, a) loses alpha * (max_b Qbar(s, b) - Qbar(s, a)), which leaves the
+    #: greedy action's value as it is and widens each other action's gap to it by up to
+    #: 1 / (1 - alpha), so that an argmax policy is less at the mercy of approximation error
+    #: where the true gaps are small. 0: Double DQN's own target; 0.9 in the paper's Atari runs.
+    advantage_learning: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -355,6 +361,8 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.dqn.huber_delta": (1e-6, 1e9),
     "agent.dqn.tau": (1e-6, 1.0),
     "agent.dqn.target_period": (1, 10**9),
+    # alpha = 1 would drop the Bellman backup's contraction (Bellemare et al. 2016 need alpha < 1).
+    "agent.dqn.advantage_learning": (0.0, 0.99),
     "agent.pavlovian.gamma": (0.0, 1.0),
     "agent.pavlovian.lr": (1e-8, 1.0),
     "agent.pavlovian.weight": (0.0, 1e6),
