@@ -409,12 +409,20 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
         def __init__(self):
             super().__init__()
             self.config = agent.config
+            self.calls = 0
 
-        def act(self, observation, successors, temperature, generator, pavlovian_weight):
-            return torch.full(observation["vector"].shape[:2], HOVER, dtype=torch.long)
+        def policy_preferences(self, observation, successors, pavlovian_weight):
+            # Hover ahead of the other actions by step / 100.
+            preference = torch.zeros(*observation["vector"].shape[:2], 5)
+            preference[..., HOVER] = self.calls / 100
+            self.calls += 1
+            return preference
 
     hover = evaluate_greedy(Hovering(), paper_map, config.env.task, 2, pavlovian_weight=0.0)
     assert hover["success_rate"] == 0.0 and hover["failed_cells_last_steps"] == 1.0
+    # Gaps 0, 0.01, .., 0.99 over the 100 steps; the last 64 are 0.36 .. 0.99 (lower medians).
+    assert hover["median_action_gap"] == pytest.approx(0.49)
+    assert hover["failed_action_gap_last_steps"] == pytest.approx(0.67)
     moving = evaluate_greedy(agent, paper_map, config.env.task, episodes=2, record=True, temperature=100.0)
     assert moving["success_rate"] == 0.0
     # The same count from the recorded trajectories: distinct cells of each agent's last 64 steps.

@@ -42,6 +42,20 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
     return max(floor, start * decay**episode)
 
 
+def select_actions(
+    preference: torch.Tensor, tau: float | torch.Tensor | None, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """Actions [...] from preferences [..., 5]: their argmax when ``tau`` is None, else a
+    draw from softmax(preference / tau) (``tau`` a number or one per leading index [E])."""
+    if tau is None:
+        return preference.argmax(dim=-1)
+    if isinstance(tau, torch.Tensor):
+        tau = tau.view(-1, *([1] * (preference.dim() - 1)))
+    probs = torch.softmax(preference / tau, dim=-1)
+    flat = probs.reshape(-1, NUM_ACTIONS)
+    return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
+
+
 def hybrid_q(q_mb: torch.Tensor, q_mf: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
     """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [A] per agent and Q [..., A, actions]."""
     w = w[:, None]
@@ -180,15 +194,20 @@ class PavlovianAgent(nn.Module):
         model_free: bool = False,
     ) -> torch.Tensor:
         """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
+        preference = self.policy_preferences(observation, successors, pavlovian_weight, model_free)
+        return select_actions(preference, tau, generator)
+
+    @torch.no_grad()
+    def policy_preferences(
+        self,
+        observation: TensorDict,
+        successors: TensorDict | None,
+        pavlovian_weight: float | None = None,
+        model_free: bool = False,
+    ) -> torch.Tensor:
+        """Q + w_P B_P [E, A, 5], what the policy's softmax or argmax ranks."""
         q, bias = self.action_preferences(observation, successors, pavlovian_weight, model_free)
-        preference = q + bias
-        if tau is None:
-            return preference.argmax(dim=-1)
-        if isinstance(tau, torch.Tensor):
-            tau = tau.view(-1, *([1] * (preference.dim() - 1)))
-        probs = torch.softmax(preference / tau, dim=-1)
-        flat = probs.reshape(-1, NUM_ACTIONS)
-        return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
+        return q + bias
 
     # ------------------------------------------------------------------ learning
     @torch.no_grad()

@@ -25,6 +25,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from pavrl.agents.agent import select_actions
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.training.config import AgentConfig
 
@@ -78,6 +79,19 @@ class TabularAgent(nn.Module):
     ) -> torch.Tensor:
         """Actions [E, A] at the cells ``successors["cell"]`` [E, A]: softmax of
         (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
+        preference = self.policy_preferences(observation, successors, pavlovian_weight, model_free)
+        return select_actions(preference, tau, generator)
+
+    @torch.no_grad()
+    def policy_preferences(
+        self,
+        observation: TensorDict | None,
+        successors: TensorDict,
+        pavlovian_weight: float | None = None,
+        model_free: bool = False,
+    ) -> torch.Tensor:
+        """Q + w_P B_P [E, A, 5] at the cells ``successors["cell"]`` [E, A] (the tables are
+        model-free; ``model_free`` is accepted for the deep agent's signature)."""
         cell = successors["cell"]
         weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
         agents = torch.arange(self.num_agents, device=cell.device)
@@ -85,10 +99,7 @@ class TabularAgent(nn.Module):
         if weight:
             after = self.v[agents[:, None], self.successor[cell]]  # V at each action's successor
             preference = preference + weight * (after - after[..., HOVER : HOVER + 1])
-        if tau is None:
-            return preference.argmax(dim=-1)
-        probs = torch.softmax(preference / tau, dim=-1).reshape(-1, NUM_ACTIONS)
-        return torch.multinomial(probs, 1, generator=generator).view(cell.shape)
+        return preference
 
     # ------------------------------------------------------------------ learning
     def _averaged_update(

@@ -18,7 +18,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.agent import PavlovianAgent, select_actions
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
@@ -173,6 +173,11 @@ def evaluate_greedy(
     ``failed_cells_last_steps`` is the mean number of distinct cells each agent occupied in
     the last :data:`LOOP_WINDOW` steps of the episodes that failed (None if none did): near
     1-2 the policy ended hovering or stepping back and forth; larger, it was still moving.
+    ``median_action_gap`` is the median, over every step each agent acted, of the gap
+    between its best and second-best action's preference (Q + w_P B_P, return units), and
+    ``failed_action_gap_last_steps`` the same over the failed episodes' last
+    :data:`LOOP_WINDOW` steps: gaps small against the network's error leave an argmax at
+    its mercy.
     """
     if temperature is not None and not temperature > 0:
         raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
@@ -193,12 +198,16 @@ def evaluate_greedy(
     trajectories = [engine.positions.cpu().numpy()] if record else None
     recent_cells = engine.cell.unsqueeze(0).repeat(LOOP_WINDOW, 1, 1)  # [L, E, A], a ring
     window_cells = torch.zeros(engine.cell.shape, device=device)
+    gaps = []  # [E, A] per step: best minus second-best preference
     step = 0
     generator = torch.Generator(device=device).manual_seed(seed + 1) if temperature is not None else None
     while not bool(finished.all()):
         needs_state = weight or getattr(learner, "needs_state", False)  # the tabular agent acts on cells
         successors = learner.successors(observation, engine) if needs_state else None
-        actions = learner.act(observation, successors, temperature, generator, pavlovian_weight=weight)
+        preference = learner.policy_preferences(observation, successors, pavlovian_weight=weight)
+        actions = select_actions(preference, temperature, generator)
+        top_two = preference.topk(2, dim=-1).values
+        gaps.append(torch.where(finished[:, None], torch.nan, top_two[..., 0] - top_two[..., 1]))
         out = engine.step(actions)["next"]
         recent_cells[step % LOOP_WINDOW] = engine.cell
         step += 1
@@ -217,6 +226,10 @@ def evaluate_greedy(
             trajectories.append(out["info", "position"].cpu().numpy())
         observation = out["observation"]
     learner.train(was_training)
+    gap = torch.stack(gaps)  # [T, E, A], NaN after an episode's end
+    # Each episode's last LOOP_WINDOW acting steps: its steps - LOOP_WINDOW .. steps - 1.
+    tail = torch.arange(len(gaps), device=device)[:, None] >= (steps - LOOP_WINDOW)[None]
+    failed_tail = gap[(tail & ~success[None])[..., None].expand_as(gap)]
     report: dict[str, Any] = {
         "episodes": episodes,
         "pavlovian_weight": weight,
@@ -228,6 +241,8 @@ def evaluate_greedy(
         "mean_collisions": float(collisions.mean()),
         "mean_gps_denied_steps": float(gps_denied.mean()),
         "failed_cells_last_steps": float(window_cells[~success].mean()) if not bool(success.all()) else None,
+        "median_action_gap": float(gap.nanmedian()),
+        "failed_action_gap_last_steps": None if bool(success.all()) else float(failed_tail.nanmedian()),
     }
     if record:
         stacked = np.stack(trajectories)  # [T + 1, E, A, 2]
