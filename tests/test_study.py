@@ -279,6 +279,8 @@ def test_statistics():
 
 
 def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
+    import torch
+
     from pavrl.agents.agent import PavlovianAgent
     from pavrl.envs import BatchedLocalization, LocalizationConfig
     from pavrl.training.config import AgentConfig
@@ -292,7 +294,8 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
     assert np.isnan(values[:, paper_map.obstacles]).all() and not np.isnan(values[:, paper_map.free]).any()
     # At its start cell, an agent's value is the network's on the (noise-free) first observation.
     observation = engine.observe(engine.state())
-    _, v = agent.network(observation["patch"], observation["vector"])
+    with torch.no_grad():
+        _, v = agent.network(observation["patch"], observation["vector"])
     for k, (x, y) in enumerate(paper_map.starts):
         assert values[k, y, x] == pytest.approx(float(v[0, k]), abs=1e-6)
 
