@@ -3,6 +3,8 @@ study:
   seeds:
   - 0
   - 1
+  - 2
+  - 3
   conditions:
   - name: deep_fourier_visits_cell005_floor0005_128_buffer_200k
     config: paper_instrumental.yaml
