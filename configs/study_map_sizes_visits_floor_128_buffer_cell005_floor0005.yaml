@@ -3,12 +3,12 @@
 # temperature's floor at 0.005 instead of 0.02. There the softmax at 0.02 kept the target while
 # the argmax looped inside action gaps of 0.013-0.025, which the softmax at 0.02 walks out of;
 # on 64 x 64, lowering the floor from 0.08 to 0.02 made the argmax competent. Does a training
-# policy closer to the argmax learn values that the argmax can follow? Seeds 0-3, one run
+# policy closer to the argmax learn values that the argmax can follow? Seeds 0-5, one run
 # per shard, two side by side:
 #   python train.py --config configs/study_map_sizes_visits_floor_128_buffer_cell005_floor0005.yaml   # writes results/map_sizes_visits_floor_128_buffer_cell005_floor0005/
 study:
   out_dir: results/map_sizes_visits_floor_128_buffer_cell005_floor0005
-  seeds: [0, 1, 2, 3]
+  seeds: [0, 1, 2, 3, 4, 5]
   episodes: 600
   eval_every: 25
   eval_episodes: 4
