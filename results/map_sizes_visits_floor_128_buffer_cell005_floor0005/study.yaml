@@ -5,6 +5,8 @@ study:
   - 1
   - 2
   - 3
+  - 4
+  - 5
   conditions:
   - name: deep_fourier_visits_cell005_floor0005_128_buffer_200k
     config: paper_instrumental.yaml
