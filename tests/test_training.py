@@ -394,10 +394,22 @@ def test_evaluation_samples_the_softmax_policy_at_a_temperature(paper_map):
         evaluate_greedy(agent, paper_map, config.env.task, episodes=1, temperature=0.0)
 
 
+# Agents 1 and 2 behind a wall, agent 3 in line of sight of the target.
+BEHIND_A_WALL = """\
+#########
+#1.#....#
+#..#..T.#
+#2.#.3..#
+#.......#
+#########
+"""
+
+
 def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     from pavrl.agents.agent import PavlovianAgent
     from pavrl.envs.engine import BatchedLocalization
     from pavrl.envs.geometry import HOVER
+    from pavrl.envs.maps import parse_map
     from pavrl.training.evaluate import LOOP_WINDOW
 
     config = load_config(SMOKE, ["env.task.max_steps=100"])
@@ -433,6 +445,15 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     ]
     assert moving["failed_cells_last_steps"] == pytest.approx(sum(expected) / len(expected))
     assert moving["failed_cells_last_steps"] > 2.0
+    # Agents in LOS of the target where the failed episodes ended, from the map's LOS table.
+    ends = [trail[-1].tolist() for trail in moving["trajectories"]]
+    in_los = [sum(bool(paper_map.los[y, x]) for x, y in end) for end in ends]
+    assert moving["failed_agents_in_los"] == pytest.approx(sum(in_los) / len(in_los))
+    # A team that hovers where one agent of three sees the target over the wall's end.
+    few = parse_map(BEHIND_A_WALL)
+    assert [bool(few.los[y, x]) for x, y in few.starts] == [False, False, True]
+    hover_few = evaluate_greedy(Hovering(), few, config.env.task, 2, pavlovian_weight=0.0)
+    assert hover_few["success_rate"] == 0.0 and hover_few["failed_agents_in_los"] == 1.0
 
 
 def test_evaluations_use_the_configured_network_and_temperature(tmp_path):

@@ -177,7 +177,9 @@ def evaluate_greedy(
     between its best and second-best action's preference (Q + w_P B_P, return units), and
     ``failed_action_gap_last_steps`` the same over the failed episodes' last
     :data:`LOOP_WINDOW` steps: gaps small against the network's error leave an argmax at
-    its mercy.
+    its mercy. ``failed_agents_in_los`` is the mean number of agents in line of sight of
+    the target at the end of the failed episodes: a PEB of 1 m needs several agents' LOS
+    ranges (a team with one agent in LOS fails however well that agent does).
     """
     if temperature is not None and not temperature > 0:
         raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
@@ -195,6 +197,7 @@ def evaluate_greedy(
     final_peb = torch.zeros(episodes, device=device)
     collisions = torch.zeros(episodes, device=device)
     gps_denied = torch.zeros(episodes, device=device)
+    final_los = torch.zeros(episodes, device=device)  # agents in LOS of the target at the end
     trajectories = [engine.positions.cpu().numpy()] if record else None
     recent_cells = engine.cell.unsqueeze(0).repeat(LOOP_WINDOW, 1, 1)  # [L, E, A], a ring
     window_cells = torch.zeros(engine.cell.shape, device=device)
@@ -218,6 +221,7 @@ def evaluate_greedy(
         steps = torch.where(ended, out["info", "steps"], steps)
         success |= ended & out["terminated"]
         final_peb = torch.where(ended, out["info", "peb"], final_peb)
+        final_los = torch.where(ended, out["info", "los"].sum(-1).float(), final_los)
         if bool(ended.any()):
             counted = distinct_per_column(recent_cells).float()
             window_cells = torch.where(ended[:, None], counted, window_cells)
@@ -243,6 +247,7 @@ def evaluate_greedy(
         "failed_cells_last_steps": float(window_cells[~success].mean()) if not bool(success.all()) else None,
         "median_action_gap": float(gap.nanmedian()),
         "failed_action_gap_last_steps": None if bool(success.all()) else float(failed_tail.nanmedian()),
+        "failed_agents_in_los": None if bool(success.all()) else float(final_los[~success].mean()),
     }
     if record:
         stacked = np.stack(trajectories)  # [T + 1, E, A, 2]
