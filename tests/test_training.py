@@ -449,7 +449,7 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     ends = [trail[-1].tolist() for trail in moving["trajectories"]]
     in_los = [sum(bool(paper_map.los[y, x]) for x, y in end) for end in ends]
     assert moving["failed_agents_in_los"] == pytest.approx(sum(in_los) / len(in_los))
-    # A team that hovers where one agent of three sees the target over the wall's end.
+    # A team that hovers where one agent of three, on the target's side of the wall, sees it.
     few = parse_map(BEHIND_A_WALL)
     assert [bool(few.los[y, x]) for x, y in few.starts] == [False, False, True]
     hover_few = evaluate_greedy(Hovering(), few, config.env.task, 2, pavlovian_weight=0.0)

@@ -178,8 +178,8 @@ def evaluate_greedy(
     ``failed_action_gap_last_steps`` the same over the failed episodes' last
     :data:`LOOP_WINDOW` steps: gaps small against the network's error leave an argmax at
     its mercy. ``failed_agents_in_los`` is the mean number of agents in line of sight of
-    the target at the end of the failed episodes: a PEB of 1 m needs several agents' LOS
-    ranges (a team with one agent in LOS fails however well that agent does).
+    the target at the end of the failed episodes: the default 1 m PEB threshold needs
+    several agents' LOS ranges.
     """
     if temperature is not None and not temperature > 0:
         raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
