@@ -147,6 +147,10 @@ agent:
     # policy is less at the mercy of approximation error where the true gaps are small. 0: Double
     # DQN's own target; 0.9 in the paper's Atari runs.
     advantage_learning: 0.0
+    # Finished training episodes before advantage learning applies (0: from the first update); until
+    # then the targets are Double DQN's. Switched on once the softmax has found the target, the
+    # widening cannot lock the policy onto an untrained network's arbitrary gaps.
+    advantage_learning_start: 0
   # The Pavlovian value network V_P and its bias on action selection.
   pavlovian:
     # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.

@@ -153,6 +153,10 @@ def test_advantage_learning_target_by_hand():
     greedy = batch["action"] == q_now.argmax(-1)
     assert bool(greedy.any()) and bool((~greedy).any())
     assert torch.equal(target[greedy], double_dqn[greedy]) and bool((gap[~greedy] > 0).all())
+    # alpha given per call (advantage_learning_start's switch; a tensor per run under vmap).
+    assert torch.equal(gapped.q_targets(batch, 0.0)[0], double_dqn)
+    assert torch.equal(gapped.q_targets(batch, torch.tensor(0.0))[0], double_dqn)
+    assert torch.allclose(plain.q_targets(batch, 0.5)[0], double_dqn - 0.5 * gap, atol=1e-6)
 
 
 def test_update_changes_parameters_and_soft_target():

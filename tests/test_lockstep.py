@@ -157,3 +157,25 @@ def test_a_killed_shard_resumes_exactly(tmp_path):
         name = f"seed{seed}_w0.5"
         assert rows(tmp_path / "whole" / name) == rows(tmp_path / "killed" / name)
         assert (tmp_path / "killed" / name / "wall_clock.json").exists()
+
+
+@pytest.mark.parametrize("trainer", ["Trainer", "lockstep"])
+def test_advantage_learning_switches_on_at_its_start_episode(tmp_path, trainer):
+    """With ``advantage_learning_start`` = 4 (the 4 envs' first episodes), the first 4 rows are
+    those of plain Double DQN, bit for bit, and later ones are not; from episode 0 they differ
+    from the first rows on (updates start at step 30 of the first 60-step episodes)."""
+    torch.set_num_threads(1)
+
+    def train(tag, extra):
+        config = run(tmp_path, 0, 0.0, tag, ["train.eval_episodes=0", *extra]).config
+        if trainer == "Trainer":
+            return Trainer(config, tmp_path / tag).train()
+        only = LockstepRun(config, tmp_path / tag)
+        LockstepTrainer([only]).train()
+        return only.run_dir
+
+    plain = rows(train("plain", []))
+    late = rows(train("late", ["agent.dqn.advantage_learning=0.9", "agent.dqn.advantage_learning_start=4"]))
+    early = rows(train("early", ["agent.dqn.advantage_learning=0.9"]))
+    assert late[:4] == plain[:4] and late[4:] != plain[4:]
+    assert [r["loss_instrumental"] for r in early[:4]] != [r["loss_instrumental"] for r in plain[:4]]

@@ -65,6 +65,23 @@ def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_en
     assert stacked.updates.tolist() == [2, 1, 2] == [a.updates for a in alone]
 
 
+def test_stacked_updates_take_each_runs_own_advantage_learning_alpha():
+    template, alone = agents(AgentConfig(network=NetworkConfig(hidden=32, latent=16)))
+    stacked = StackedAgents(template, alone, per_run_encoder=True)
+    cue_values = torch.tensor([[5.0, -5.0, -2.0]]).expand(RUNS, 3)
+    alpha = torch.tensor([0.0, 0.9, 0.5])
+    batches = [batch_of(9, seed=k) for k in range(RUNS)]
+    # The alphas reach the losses: without its alpha run 1's loss is another.
+    plain = alone[1].losses(batches[1], cue_values[1], alpha=0.0)["instrumental"].detach()
+    losses = stacked.update(torch.stack(batches), cue_values, torch.ones(RUNS, dtype=torch.bool), alpha)
+    assert not torch.isclose(plain, losses["instrumental"][1], rtol=1e-3)
+    for k, agent in enumerate(alone):
+        own = agent.update(batches[k], cue_values[k], alpha=float(alpha[k]))
+        torch.testing.assert_close(
+            losses["instrumental"][k], own["instrumental"].detach(), rtol=1e-5, atol=1e-6
+        )
+
+
 def test_a_per_run_forward_outside_vmap_is_the_module_with_its_gradients():
     torch.manual_seed(0)
     plain = ObservationEncoder(A, P, F, NetworkConfig())

@@ -58,6 +58,7 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["train.eval_temperature=-0.1"], "train.eval_temperature = -0.1 is outside"),
         (["train.eval_network=average"], "must be one of ['online', 'target']"),
         (["agent.kind=tabular", "train.eval_network=target"], "the tabular agent has no target network"),
+        (["agent.dqn.advantage_learning_start=300"], "needs agent.dqn.advantage_learning > 0"),
     ],
 )
 def test_bad_configs_are_named(overrides, message):

@@ -42,6 +42,14 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
     return max(floor, start * decay**episode)
 
 
+def advantage_alpha(alpha: float, start: int, episode: int | torch.Tensor) -> float | torch.Tensor:
+    """Advantage learning's alpha after ``episode`` finished training episodes (a tensor of
+    episode counts gives one alpha per run): ``alpha`` from episode ``start`` on, else 0."""
+    if isinstance(episode, torch.Tensor):
+        return alpha * (episode >= start).float()
+    return alpha if episode >= start else 0.0
+
+
 def select_actions(
     preference: torch.Tensor, tau: float | torch.Tensor | None, generator: torch.Generator | None = None
 ) -> torch.Tensor:
@@ -211,32 +219,42 @@ class PavlovianAgent(nn.Module):
 
     # ------------------------------------------------------------------ learning
     @torch.no_grad()
-    def q_targets(self, batch: TensorDict) -> tuple[torch.Tensor, torch.Tensor]:
+    def q_targets(
+        self, batch: TensorDict, alpha: float | torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Double DQN targets y [B, A]: R + gamma^K Qbar(s', argmax_a' Q(s', a')) (+ shaping, and
         - alpha (max_b Qbar(s, b) - Qbar(s, a)) with advantage learning), and Vbar_P(s') [B, A]
-        from the same target-network pass."""
+        from the same target-network pass. ``alpha``: advantage learning's alpha now (see
+        :func:`advantage_alpha`; a tensor under vmap); None: ``dqn.advantage_learning``."""
         obs, nxt = batch["observation"], batch["next_observation"]
         q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
         q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
         best = q_next_online.argmax(dim=-1, keepdim=True)  # chosen online, valued by the target
         bootstrap = batch["bootstrap_discount"][:, None]
         target = batch["reward"] + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
-        alpha = self.config.dqn.advantage_learning
-        if self.config.pavlovian.shaping or alpha:
+        if alpha is None:
+            alpha = self.config.dqn.advantage_learning
+        # A tensor alpha (one per run under vmap) cannot be branched on: the term is computed,
+        # and alpha = 0 leaves the target exact.
+        gapped = isinstance(alpha, torch.Tensor) or alpha > 0
+        if self.config.pavlovian.shaping or gapped:
             q_now_target, v_now_target = self.target_network(obs["patch"], obs["vector"])
         if self.config.pavlovian.shaping:
             # Potential-based shaping; Phi(terminal) = 0 since the bootstrap discount is 0 there.
             target = target + bootstrap * v_next_target - v_now_target
-        if alpha:
+        if gapped:
             # Advantage learning: the taken action's gap to the greedy one, under the target network.
             taken = q_now_target.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
             target = target - alpha * (q_now_target.amax(dim=-1) - taken)
         return target, v_next_target
 
     @torch.no_grad()
-    def targets(self, batch: TensorDict, cue_values: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Double DQN targets y and Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
-        target, v_next_target = self.q_targets(batch)
+    def targets(
+        self, batch: TensorDict, cue_values: torch.Tensor, alpha: float | torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Double DQN targets y (advantage learning at ``alpha``, as in :meth:`q_targets`) and
+        Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
+        target, v_next_target = self.q_targets(batch, alpha)
         pavlovian = batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * v_next_target
         return target, pavlovian
 
@@ -249,20 +267,25 @@ class PavlovianAgent(nn.Module):
         return loss.mean(-1), (q_taken - target).detach().abs()
 
     def losses(
-        self, batch: TensorDict, cue_values: torch.Tensor, imagined: TensorDict | None = None
+        self,
+        batch: TensorDict,
+        cue_values: torch.Tensor,
+        imagined: TensorDict | None = None,
+        alpha: float | torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Losses of a batch of real n-step team transitions [B] (and imagined ones for Q)."""
+        """Losses of a batch of real n-step team transitions [B] (and imagined ones for Q), with
+        advantage learning at ``alpha`` (None: ``dqn.advantage_learning``)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
         q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
-        target, pavlovian_target = self.targets(batch, cue_values)
+        target, pavlovian_target = self.targets(batch, cue_values, alpha)
         instrumental, td_error = self._q_loss(q, batch, target)
         weights = batch.get("_weight", None)  # importance weights of prioritized replay
         if weights is not None:
             instrumental = instrumental * weights
         if imagined is not None:
             q_imagined, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
-            imagined_target, _ = self.q_targets(imagined)
+            imagined_target, _ = self.q_targets(imagined, alpha)
             instrumental = torch.cat([instrumental, self._q_loss(q_imagined, imagined, imagined_target)[0]])
         pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=self.config.dqn.huber_delta)
         losses = {
@@ -300,10 +323,15 @@ class PavlovianAgent(nn.Module):
         return self.model.state_prediction_error(inputs, action, next_vector)
 
     def update(
-        self, batch: TensorDict, cue_values: torch.Tensor, imagined: TensorDict | None = None
+        self,
+        batch: TensorDict,
+        cue_values: torch.Tensor,
+        imagined: TensorDict | None = None,
+        alpha: float | None = None,
     ) -> dict[str, torch.Tensor]:
-        """One gradient step on every loss, then the target-network update."""
-        losses = self.losses(batch, cue_values, imagined)
+        """One gradient step on every loss (advantage learning at ``alpha``; None:
+        ``dqn.advantage_learning``), then the target-network update."""
+        losses = self.losses(batch, cue_values, imagined, alpha)
         total = (
             losses["instrumental"]
             + losses["pavlovian"]
@@ -324,12 +352,13 @@ class PavlovianAgent(nn.Module):
         self._gradient_step(total)
         return losses
 
-    def planning_update(self, imagined: TensorDict) -> torch.Tensor:
+    def planning_update(self, imagined: TensorDict, alpha: float | None = None) -> torch.Tensor:
         """One Dyna-Q planning backup: a gradient step on the Q loss of imagined transitions
-        alone (no Pavlovian or model loss: imagined data carry no cue counts), then the
-        target-network update. Returns the loss."""
+        alone (no Pavlovian or model loss: imagined data carry no cue counts; advantage
+        learning at ``alpha``, as in :meth:`update`), then the target-network update. Returns
+        the loss."""
         q, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
-        target, _ = self.q_targets(imagined)
+        target, _ = self.q_targets(imagined, alpha)
         loss = self._q_loss(q, imagined, target)[0].mean()
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite planning loss at update {self.updates}: {float(loss)}")

@@ -176,18 +176,24 @@ class StackedAgents:
         return vmap(self._pavlovian_values)(params, observation["patch"], observation["vector"])
 
     # ------------------------------------------------------------------ learning
-    def _losses(self, params, target, batch, cue_values):
+    def _losses(self, params, target, batch, cue_values, alpha=None):
         agent = self.template
         with params.to_module(agent.network), target.to_module(agent.target_network):
-            losses = agent.losses(batch, cue_values)
+            losses = agent.losses(batch, cue_values, alpha=alpha)
         return losses["instrumental"], losses["pavlovian"]
 
     def update(
-        self, batch: TensorDict, cue_values: torch.Tensor, active: torch.Tensor
+        self,
+        batch: TensorDict,
+        cue_values: torch.Tensor,
+        active: torch.Tensor,
+        alpha: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One gradient step of the runs in bool mask ``active`` [K] on their batches [K, B]
-        (cue values [K, 3]), then their target-network updates. Returns per-run losses [K]."""
-        instrumental, pavlovian = vmap(self._losses)(self.params, self.target, batch, cue_values)
+        (cue values [K, 3]; advantage learning's alpha [K], None: ``dqn.advantage_learning``
+        for all), then their target-network updates. Returns per-run losses [K]."""
+        inputs = (self.params, self.target, batch, cue_values) + (() if alpha is None else (alpha,))
+        instrumental, pavlovian = vmap(self._losses)(*inputs)
         total = instrumental + pavlovian
         bad = active & ~torch.isfinite(total)
         if bool(bad.any()):

@@ -88,6 +88,10 @@ class DQNConfig:
     #: 1 / (1 - alpha), so that an argmax policy is less at the mercy of approximation error
     #: where the true gaps are small. 0: Double DQN's own target; 0.9 in the paper's Atari runs.
     advantage_learning: float = 0.0
+    #: Finished training episodes before advantage learning applies (0: from the first update);
+    #: until then the targets are Double DQN's. Switched on once the softmax has found the
+    #: target, the widening cannot lock the policy onto an untrained network's arbitrary gaps.
+    advantage_learning_start: int = 0
 
 
 @dataclass(frozen=True)
@@ -363,6 +367,7 @@ _RANGES: dict[str, tuple[float, float]] = {
     "agent.dqn.target_period": (1, 10**9),
     # alpha = 1 would drop the Bellman backup's contraction (Bellemare et al. 2016 need alpha < 1).
     "agent.dqn.advantage_learning": (0.0, 0.99),
+    "agent.dqn.advantage_learning_start": (0, 10**9),
     "agent.pavlovian.gamma": (0.0, 1.0),
     "agent.pavlovian.lr": (1e-8, 1.0),
     "agent.pavlovian.weight": (0.0, 1e6),
@@ -459,6 +464,12 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: agent.arbitration.mode = {config.agent.arbitration.mode!r} needs "
             "agent.model.enabled = true (Q_MB looks ahead through the learned model)"
+        )
+    dqn = config.agent.dqn
+    if dqn.advantage_learning_start > 0 and not dqn.advantage_learning > 0:
+        raise ConfigError(
+            f"{where}: agent.dqn.advantage_learning_start = {dqn.advantage_learning_start} needs "
+            "agent.dqn.advantage_learning > 0 (it says when advantage learning's alpha applies)"
         )
     dyna = config.agent.dyna
     if dyna.planning_updates > 0 and not dyna.enabled:

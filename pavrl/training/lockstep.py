@@ -36,7 +36,7 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
+from pavrl.agents.agent import PavlovianAgent, advantage_alpha, pavlovian_bias, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
@@ -581,7 +581,14 @@ class LockstepTrainer:
         )
         uniform[due] = self.replay_streams.uniform((self.config.train.batch_size,), due)
         batch = self.replay.sample(uniform)
-        losses = self.stacked.update(batch, self.cues.values(), active)
+        dqn = self.config.agent.dqn
+        # Each run's alpha by its own episode count (runs of a shard start at different times).
+        alpha = (
+            advantage_alpha(dqn.advantage_learning, dqn.advantage_learning_start, self.episodes)
+            if dqn.advantage_learning > 0
+            else None
+        )
+        losses = self.stacked.update(batch, self.cues.values(), active, alpha)
         on = active.float()
         self.loss_sums["instrumental"] += losses["instrumental"] * on
         self.loss_sums["pavlovian"] += losses["pavlovian"] * on

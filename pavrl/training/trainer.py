@@ -16,7 +16,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
 
-from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.agent import PavlovianAgent, advantage_alpha, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.novelty import VisitCounts, make_visit_counts
 from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
@@ -184,7 +184,9 @@ class Trainer:
                         self.planning_credit += cfg.agent.dyna.planning_updates
                         while self.planning_credit >= 1.0:
                             self.planning_credit -= 1.0
-                            self.agent.planning_update(self.planner.buffer.sample(cfg.train.batch_size))
+                            self.agent.planning_update(
+                                self.planner.buffer.sample(cfg.train.batch_size), self._advantage_alpha()
+                            )
                 # 7. Checkpoint (and evaluate) every checkpoint_every episodes and at snapshots;
                 # print progress.
                 clock.tick(logger, tau)
@@ -215,6 +217,10 @@ class Trainer:
             and len(self.replay) >= self.config.train.batch_size
         )
 
+    def _advantage_alpha(self) -> float:
+        dqn = self.config.agent.dqn
+        return advantage_alpha(dqn.advantage_learning, dqn.advantage_learning_start, self.episodes)
+
     def _update(self) -> None:
         batch = self.replay.sample()
         imagined = None
@@ -224,7 +230,7 @@ class Trainer:
             and len(self.planner.buffer) >= self.imagined_batch
         ):
             imagined = self.planner.buffer.sample(self.imagined_batch)
-        losses = self.agent.update(batch, self.cues.values(), imagined)
+        losses = self.agent.update(batch, self.cues.values(), imagined, self._advantage_alpha())
         if "model_accuracy" in losses:
             self.model_accuracy += 0.05 * (losses["model_accuracy"].item() - self.model_accuracy)
         if self.config.train.prioritized:
