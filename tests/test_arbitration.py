@@ -162,7 +162,9 @@ def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
     trainer = Trainer(config)
     backups = []
     real_backup = trainer.agent.planning_update
-    trainer.agent.planning_update = lambda imagined: backups.append(len(imagined)) or real_backup(imagined)
+    trainer.agent.planning_update = lambda imagined, alpha=None: (
+        backups.append(len(imagined)) or real_backup(imagined, alpha)
+    )
     trainer.train()
     # Two planning backups per real step once the imagined buffer holds a batch.
     assert backups and set(backups) == {config.train.batch_size}
