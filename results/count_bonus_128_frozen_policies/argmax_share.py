@@ -33,7 +33,10 @@ config = agent.config
 grid_map = map_from_spec(config.env.map)
 distance = torch.as_tensor(grid_map.distance_to_target.astype(np.int64))
 engine = BatchedLocalization(
-    grid_map, num_envs=args.episodes, seed=config.train.seed, config=config.env.task,
+    grid_map,
+    num_envs=args.episodes,
+    seed=config.train.seed,
+    config=config.env.task,
     auto_reset=False,
 )
 generator = torch.Generator().manual_seed(config.train.seed + 1)
@@ -70,20 +73,27 @@ bands = []
 for low, high in ((0, 10), (10, 25), (25, 50), (50, 100), (100, 200), (200, 10**9)):
     band = (distances >= low) & (distances < high)
     if bool(band.any()):
-        bands.append({
-            "distance_cells": f"{low}-{high}" if high < 10**9 else f">={low}",
-            "agent_steps": int(band.sum()),
-            "median_value_gap": float(gap[band].median()),
-            "argmax_shortens_path": float(downhill[band].float().mean()),
-            "uniform_action_shortens_path": float(uniform[band].mean()),
-        })
-print(json.dumps({
-    "checkpoint": args.checkpoint,
-    "network": args.network or config.train.eval_network,
-    "temperature": args.temperature,
-    "success_rate": float(success.float().mean()),
-    "argmax_share": same / steps,
-    "median_value_gap": float(gap.median()),
-    "share_of_steps_with_gap_below_temperature": float((gap < args.temperature).float().mean()),
-    "by_distance": bands,
-}, indent=1))
+        bands.append(
+            {
+                "distance_cells": f"{low}-{high}" if high < 10**9 else f">={low}",
+                "agent_steps": int(band.sum()),
+                "median_value_gap": float(gap[band].median()),
+                "argmax_shortens_path": float(downhill[band].float().mean()),
+                "uniform_action_shortens_path": float(uniform[band].mean()),
+            }
+        )
+print(
+    json.dumps(
+        {
+            "checkpoint": args.checkpoint,
+            "network": args.network or config.train.eval_network,
+            "temperature": args.temperature,
+            "success_rate": float(success.float().mean()),
+            "argmax_share": same / steps,
+            "median_value_gap": float(gap.median()),
+            "share_of_steps_with_gap_below_temperature": float((gap < args.temperature).float().mean()),
+            "by_distance": bands,
+        },
+        indent=1,
+    )
+)
