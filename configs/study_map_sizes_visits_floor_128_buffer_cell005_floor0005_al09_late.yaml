@@ -1,12 +1,13 @@
 # More seeds of configs/study_map_sizes_visits_floor_128_buffer_cell005_floor0005_al_late.yaml's
 # first condition (128 x 128, the floor-0.005 recipe with advantage learning at alpha 0.9 from
-# episode 300): seeds 2 and 3 (4 and 5 to follow), so that with seeds 0 and 1 there its seeds
-# meet those of configs/study_map_sizes_visits_floor_128_buffer_cell005_floor0005.yaml, which
-# they follow exactly up to episode 300. One run per shard, two side by side:
+# episode 300): seeds 2 to 5, so that with seeds 0 and 1 there its seeds meet those of
+# configs/study_map_sizes_visits_floor_128_buffer_cell005_floor0005.yaml. Up to episode 300 a
+# run is that control's bit for bit on the same machine; these ran on another machine than the
+# control's (their paired control: ..._floor0005_rerun.yaml). One run per shard, two side by side:
 #   python train.py --config configs/study_map_sizes_visits_floor_128_buffer_cell005_floor0005_al09_late.yaml   # writes results/map_sizes_visits_floor_128_buffer_cell005_floor0005_al09_late/
 study:
   out_dir: results/map_sizes_visits_floor_128_buffer_cell005_floor0005_al09_late
-  seeds: [2, 3]
+  seeds: [2, 3, 4, 5]
   episodes: 600
   eval_every: 25
   eval_episodes: 4
