@@ -3,6 +3,8 @@ study:
   seeds:
   - 0
   - 1
+  - 2
+  - 3
   conditions:
   - name: deep_fourier_visits_snr10_cell005_256_buffer_200k
     config: paper_instrumental.yaml
