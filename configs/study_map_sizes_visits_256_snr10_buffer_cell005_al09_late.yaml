@@ -2,8 +2,9 @@
 # term x 10, 0.05 per new cell, floor 0.02, 4x replay, 600 episodes) with advantage learning at
 # alpha 0.9 from episode 300, as on 128 x 128 (..._128_buffer_cell005_floor0005_al09_late.yaml).
 # There the control's sampled policy succeeded (target network's softmax at 0.02: 13-15 of 16)
-# and its argmax did not (3 of 16). Up to episode 300 a run is that control's bit for bit on the
-# same machine. One run per shard, two side by side (seeds 0 and 1 first, 2 and 3 added after):
+# and its argmax did not (3 of 16). Until its first update after episode 300 a run is that
+# control's bit for bit on the same machine. One run per shard, two side by side (seeds 0 and 1
+# first, 2 and 3 added after):
 #   python train.py --config configs/study_map_sizes_visits_256_snr10_buffer_cell005_al09_late.yaml   # writes results/map_sizes_visits_256_snr10_buffer_cell005_al09_late/
 study:
   out_dir: results/map_sizes_visits_256_snr10_buffer_cell005_al09_late

@@ -2,7 +2,8 @@
 # configs/study_map_sizes_visits_256_snr10_buffer_cell005_al09_late.yaml: its paired control.
 # Another CPU's float kernels round differently, and runs part after their first successes
 # (the advantage-learning runs on this machine first differ from the control folder's at
-# episode 145); on one machine the two configs are the same runs through episode 300.
+# episode 145); on one machine the two configs are the same runs until the first update after
+# episode 300.
 # One run per shard, two side by side (seeds 0 and 1 first, 2 and 3 added after):
 #   python train.py --config configs/study_map_sizes_visits_256_snr10_buffer_cell005_rerun.yaml   # writes results/map_sizes_visits_256_snr10_buffer_cell005_rerun/
 study:
