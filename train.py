@@ -45,7 +45,7 @@ def _parser() -> argparse.ArgumentParser:
         "--network",
         choices=("online", "target"),
         help="the network whose policy acts: the online one or its Polyak-averaged target "
-        "(with --evaluate; default: the run's train.eval_network)",
+        "(with --evaluate; default: the one the checkpoint serves, its run's train.eval_network)",
     )
     parser.add_argument(
         "--pavlovian-weight",
@@ -152,7 +152,7 @@ def _evaluate(args: argparse.Namespace) -> int:
         temperature=temperature or None,
     )
     report["checkpoint"] = str(args.evaluate)
-    report["network"] = args.network or config.train.eval_network
+    report["network"] = agent.network_name
     report["map"] = config.env.map
     source = Path(args.evaluate)
     if args.out:

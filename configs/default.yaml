@@ -322,7 +322,9 @@ train:
   eval_temperature: 0.0
   # The network whose policy evaluations measure and ``load_agent`` serves: "online", the network
   # being trained, or "target", its Polyak average (agent.dqn.target_update soft), which moves slower
-  # than the online network's policy does between updates (deep agent only).
+  # than the online network's policy does between updates; "better": each checkpoint evaluates both
+  # and serves the one that scores higher (twice the evaluation episodes; which one acts better
+  # differs between maps, RESULTS.md). Deep agent only.
   eval_network: online
   # Print a progress line every this many seconds (0: never).
   progress_seconds: 5.0

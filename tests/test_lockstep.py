@@ -115,12 +115,17 @@ def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
 
 
 def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shard(tmp_path):
-    only = run(tmp_path, 0, 0.5, "one")
+    only = run(tmp_path, 0, 0.5, "one", ["train.eval_network=better"])
     LockstepTrainer([only]).train()
     folder = only.run_dir
     assert len(rows(folder)) >= 8
     assert (folder / "evaluations.csv").exists() and (folder / "config.yaml").exists()
-    load_agent(folder)  # inference without training machinery
+    with (folder / "evaluations.csv").open() as handle:
+        evaluations = list(csv.DictReader(handle))
+    assert [r["network"] for r in evaluations[:2]] == ["online", "target"]
+    served = [r["network"] for r in evaluations if r["served"] == "1"][-1]
+    agent = load_agent(folder)  # inference without training machinery
+    assert agent.network_name == served  # the network the last evaluation chose
     with pytest.raises(CheckpointError, match="lockstep"):
         Trainer.resume(folder)
 

@@ -56,7 +56,8 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
         (["agent.network.position_octaves=17"], "agent.network.position_octaves = 17 is outside"),
         (["train.eval_temperature=-0.1"], "train.eval_temperature = -0.1 is outside"),
-        (["train.eval_network=average"], "must be one of ['online', 'target']"),
+        (["train.eval_network=average"], "must be one of ['online', 'target', 'better']"),
+        (["train.eval_network=better", "train.eval_episodes=0"], "train.eval_episodes = 0 runs none"),
         (["agent.kind=tabular", "train.eval_network=target"], "the tabular agent has no target network"),
         (["agent.dqn.advantage_learning_start=300"], "needs agent.dqn.advantage_learning > 0"),
     ],
@@ -455,6 +456,52 @@ def test_evaluation_counts_the_cells_a_failing_policy_ends_in(paper_map):
     assert [bool(few.los[y, x]) for x, y in few.starts] == [False, False, True]
     hover_few = evaluate_greedy(Hovering(), few, config.env.task, 2, pavlovian_weight=0.0)
     assert hover_few["success_rate"] == 0.0 and hover_few["failed_agents_in_los"] == 1.0
+
+
+def test_better_network_evaluates_both_and_serves_the_higher_score(tmp_path):
+    config = smoke_config(tmp_path, "train.eval_network=better")
+    run_dir = Trainer(config).train()
+    # Evaluating the second network leaves training alone: the same episodes as "online"'s.
+    online_dir = Trainer(smoke_config(tmp_path / "online", "train.eval_network=online")).train()
+    assert (run_dir / "metrics.csv").read_text() == (online_dir / "metrics.csv").read_text()
+    with (run_dir / "evaluations.csv").open() as handle:
+        rows = list(csv.DictReader(handle))
+    by_episode: dict[str, list[dict]] = {}
+    for row in rows:
+        by_episode.setdefault(row["episode"], []).append(row)
+    assert len(by_episode) >= 2
+    for pair in by_episode.values():
+        assert [r["network"] for r in pair] == ["online", "target"]
+        assert sorted(r["served"] for r in pair) == ["0", "1"]
+        served = next(r for r in pair if r["served"] == "1")
+        other = next(r for r in pair if r["served"] == "0")
+        assert float(served["score"]) >= float(other["score"])
+        if float(served["score"]) == float(other["score"]):
+            assert served["network"] == "online"  # ties go to the network being trained
+        for row in pair:
+            expected = float(row["success_rate"]) - 1e-3 * float(row["mean_steps"])
+            assert float(row["score"]) == pytest.approx(expected)
+    # Each checkpoint serves its evaluation's choice; load_agent acts with those weights.
+    last_episode = max(by_episode, key=int)
+    chosen = next(r["network"] for r in by_episode[last_episode] if r["served"] == "1")
+    last = run_dir / "checkpoints" / "last.pt"
+    stored = torch.load(last, weights_only=True)
+    assert stored["served_network"] == chosen
+    agent = load_agent(last)
+    assert agent.network_name == chosen
+    entry = {"online": "network", "target": "target_network"}[chosen]
+    weights = agent.network.state_dict()
+    assert all(torch.equal(weights[k], stored["agent"][entry][k]) for k in weights)
+    assert load_agent(last, network="target").network_name == "target"
+    # The study's run record reads the served rows only.
+    from pavrl.study.aggregate import run_record
+    from pavrl.study.config import RunSpec
+
+    (run_dir / "wall_clock.json").write_text('{"seconds": 1.0}')
+    record = run_record(RunSpec("better", 0, config), run_dir, competent=0.5)
+    served_last = next(r for r in by_episode[last_episode] if r["served"] == "1")
+    assert record["final_success_rate"] == float(served_last["success_rate"])
+    assert record["final_greedy_steps"] == float(served_last["mean_steps"])
 
 
 def test_evaluations_use_the_configured_network_and_temperature(tmp_path):

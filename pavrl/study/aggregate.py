@@ -70,7 +70,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     """The per-run numbers of one finished run (a row of runs.csv)."""
     episodes = spec.config.train.episodes
     rows = read_csv(run_dir / "metrics.csv")[:episodes]
-    evaluations = read_csv(run_dir / "evaluations.csv")
+    # The evaluations of the networks the checkpoints served (runs before the served column: all).
+    evaluations = [e for e in read_csv(run_dir / "evaluations.csv") if e.get("served") != "0"]
 
     def first_competent(key: str, column: str = "episode") -> int | None:
         good = [int(e[column]) for e in evaluations if e.get(key) and float(e[key]) >= competent]

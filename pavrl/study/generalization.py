@@ -54,7 +54,7 @@ def evaluate_groups(
         agents[str(run_dir)] = agent
         train = agent.config.train
         policies[str(run_dir)] = (
-            network or train.eval_network,
+            agent.network_name,
             train.eval_temperature if temperature is None else temperature,
         )
     rows = []
@@ -139,7 +139,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--network",
         choices=tuple(POLICY_NETWORKS),
-        help="acting network (default: each run's train.eval_network)",
+        help="acting network (default: the one each run's checkpoint serves, its train.eval_network)",
     )
     parser.add_argument(
         "--temperature",

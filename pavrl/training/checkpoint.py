@@ -5,6 +5,9 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
 
 * ``format``, ``version``, ``library`` (versions of pavrl, torch, torchrl, tensordict);
 * ``config``: the resolved run config as plain data;
+* ``served_network``: the network whose policy :func:`~pavrl.training.evaluate.load_agent`
+  serves by default ("online" or "target": ``train.eval_network``, or for "better" the one
+  the checkpoint's evaluation scored higher);
 * ``agent``: networks, target networks, optimizer, update count;
 * ``cues``: the cue learner; ``counters``; ``rng`` (torch's global stream and the
   agent's sampling stream); ``engine`` and ``collector`` state (envs mid-episode, the

@@ -332,9 +332,11 @@ class TrainConfig:
     eval_temperature: float = 0.0
     #: The network whose policy evaluations measure and ``load_agent`` serves: "online", the
     #: network being trained, or "target", its Polyak average (agent.dqn.target_update soft),
-    #: which moves slower than the online network's policy does between updates (deep agent
-    #: only).
-    eval_network: Literal["online", "target"] = "online"
+    #: which moves slower than the online network's policy does between updates; "better":
+    #: each checkpoint evaluates both and serves the one that scores higher (twice the
+    #: evaluation episodes; which one acts better differs between maps, RESULTS.md). Deep
+    #: agent only.
+    eval_network: Literal["online", "target", "better"] = "online"
     #: Print a progress line every this many seconds (0: never).
     progress_seconds: float = 5.0
     #: Torch intra-op threads (0: torch's default).
@@ -503,6 +505,11 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: train.eval_network = {config.train.eval_network!r} needs the deep agent "
             "(the tabular agent has no target network)"
+        )
+    if config.train.eval_network == "better" and not config.train.eval_episodes:
+        raise ConfigError(
+            f"{where}: train.eval_network = 'better' chooses by the checkpoint evaluations; "
+            "train.eval_episodes = 0 runs none"
         )
     if any(e < 1 for e in config.train.snapshot_episodes):
         raise ConfigError(

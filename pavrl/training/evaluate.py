@@ -32,8 +32,10 @@ POLICY_NETWORKS = {"online": "network", "target": "target_network"}
 
 def policy_name(network: str, temperature: float) -> str:
     """How reports name an evaluation policy: "online network, argmax" (temperature 0) or,
-    e.g., "target network, softmax at 0.01"."""
-    return f"{network} network, " + (f"softmax at {temperature:g}" if temperature else "argmax")
+    e.g., "target network, softmax at 0.01"; ``network`` "better" (``train.eval_network``):
+    "better of online and target network, argmax"."""
+    acting = "better of online and target network" if network == "better" else f"{network} network"
+    return f"{acting}, " + (f"softmax at {temperature:g}" if temperature else "argmax")
 
 
 def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
@@ -57,9 +59,15 @@ class InferenceAgent:
     """
 
     def __init__(
-        self, agent: PavlovianAgent, config: Config | None = None, observation_shapes: dict | None = None
+        self,
+        agent: PavlovianAgent,
+        config: Config | None = None,
+        observation_shapes: dict | None = None,
+        network_name: str = "online",
     ) -> None:
         self.agent = agent.eval()
+        #: Whose weights act: "online" or "target" (see :func:`load_agent`).
+        self.network_name = network_name
         self.network = getattr(agent, "network", None)  # the tabular agent has tables instead
         self.config = config
         self.observation_shapes = observation_shapes
@@ -86,14 +94,21 @@ def load_agent(
     """The policy of a checkpoint file (or of a run folder's last checkpoint).
 
     ``network``: whose weights act, "online" or "target" (the deep agent's Polyak-averaged
-    target network); default: the run's ``train.eval_network``.
+    target network); default: the one the checkpoint serves, its run's
+    ``train.eval_network`` (for "better", the one its evaluation chose).
     """
     state = load_checkpoint(path, map_location=device)
     try:
         config = config_from_dict(state["config"], f"{state['path']} (stored config)")
     except ConfigError as error:
         raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
-    network = config.train.eval_network if network is None else network
+    if network is None:
+        network = state.get("served_network", config.train.eval_network)
+        if network not in POLICY_NETWORKS:
+            raise CheckpointError(
+                f"{state['path']}: train.eval_network = {network!r} but the checkpoint records "
+                "no evaluated network; pass network='online' or 'target'"
+            )
     if network not in POLICY_NETWORKS:
         raise ValueError(f"network must be one of {tuple(POLICY_NETWORKS)}, got {network!r}")
     if network != "online" and config.agent.kind == "tabular":
@@ -104,7 +119,7 @@ def load_agent(
         tables = state["agent"]["tables"]
         agent = TabularAgent(num_agents, tables["successor"].shape[0], tables["successor"], config.agent)
         agent.load_training_state(state["agent"])
-        return InferenceAgent(agent.to(device), config, shapes)
+        return InferenceAgent(agent.to(device), config, shapes, network)
     agent = PavlovianAgent(
         num_agents,
         patch_size,
@@ -122,7 +137,7 @@ def load_agent(
             agent.arbitrator.load_state_dict(state["agent"]["arbitrator"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
-    return InferenceAgent(agent.to(device), config, shapes)
+    return InferenceAgent(agent.to(device), config, shapes, network)
 
 
 def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:

@@ -201,11 +201,12 @@ class _SlotRun:
     def save(self, logger: MetricsLogger | None = None) -> Path:
         shard = self.shard
         shard.stacked.export(self.slot, self.agent)
-        score = checkpoint_evaluation(
+        score, served_network = checkpoint_evaluation(
             self.agent, self.config, shard.grid_map, self.episodes, self.env_steps, shard.device, logger
         )
         payload = {
             "config": to_dict(self.config),
+            "served_network": served_network,
             "observation_shapes": shard.observation_shapes,
             "agent": {
                 "network": self.agent.network.state_dict(),

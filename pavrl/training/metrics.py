@@ -54,6 +54,10 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     "mean_steps_no_bias",
     "temperature",  # the evaluation policy's softmax temperature (empty: the argmax)
     "network",  # the network whose policy was evaluated: online or target
+    "score",  # success_rate - 0.001 mean_steps: best.pt is the checkpoint whose served row's is highest
+    # 1: the checkpoint serves this row's network (train.eval_network; "better" evaluates both
+    # and serves the higher score's); 0: the other network's row
+    "served",
 )
 
 
@@ -96,7 +100,7 @@ class MetricsLogger:
     def log_evaluation(self, row: dict) -> None:
         self._eval_writer.writerow({k: row.get(k, "") for k in EVALUATION_COLUMNS})
         self._eval_file.flush()
-        if self._tensorboard is not None:
+        if self._tensorboard is not None and row.get("served", 1):
             self._tensorboard.add_scalar("eval/success_rate", row["success_rate"], row["episode"])
             self._tensorboard.add_scalar("eval/mean_steps", row["mean_steps"], row["episode"])
 

@@ -307,11 +307,12 @@ class Trainer:
     # ------------------------------------------------------------------ checkpoints
     def save(self, logger: MetricsLogger | None = None) -> Path:
         """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv)."""
-        score = checkpoint_evaluation(
+        score, served_network = checkpoint_evaluation(
             self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
         )
         payload = {
             "config": to_dict(self.config),
+            "served_network": served_network,
             "observation_shapes": self.engine.observation_shapes,
             "agent": self.agent.training_state(),
             "cues": self.cues.state_dict(),
@@ -471,16 +472,20 @@ def checkpoint_evaluation(
     env_steps: int,
     device: torch.device,
     logger: MetricsLogger | None,
-) -> float | None:
+) -> tuple[float | None, str]:
     """The evaluation before a checkpoint (logged to evaluations.csv), of the policy of
-    ``train.eval_network`` at ``train.eval_temperature``; its score (success rate, ties
-    broken by fewer steps) or None without evaluation episodes."""
+    ``train.eval_network`` at ``train.eval_temperature`` ("better": of both networks').
+
+    Returns the checkpoint's score, success rate minus 0.001 per mean evaluation step (None
+    without evaluation episodes), and the network the checkpoint serves: the configured one,
+    or for "better" the one that scored higher (the online one on a tie). Each evaluated
+    network gets a row, ``served`` 1 on the served one's.
+    """
     train = config.train
     if not train.eval_episodes:
-        return None
-    policy = policy_of(agent, train.eval_network)
+        return None, train.eval_network
 
-    def evaluate(pavlovian_weight: float | None = None) -> dict:
+    def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
         return evaluate_greedy(
             policy,
             grid_map,
@@ -492,16 +497,24 @@ def checkpoint_evaluation(
             temperature=train.eval_temperature or None,
         )
 
-    report = evaluate()
-    if config.agent.pavlovian.weight > 0:
-        # Also without the Pavlovian bias: what the instrumental values alone achieve.
-        plain = evaluate(pavlovian_weight=0.0)
-        report["success_rate_no_bias"] = plain["success_rate"]
-        report["mean_steps_no_bias"] = plain["mean_steps"]
+    networks = ("online", "target") if train.eval_network == "better" else (train.eval_network,)
+    reports = {}
+    for network in networks:
+        policy = policy_of(agent, network)
+        report = evaluate(policy)
+        if config.agent.pavlovian.weight > 0:
+            # Also without the Pavlovian bias: what the instrumental values alone achieve.
+            plain = evaluate(policy, pavlovian_weight=0.0)
+            report["success_rate_no_bias"] = plain["success_rate"]
+            report["mean_steps_no_bias"] = plain["mean_steps"]
+        report["score"] = report["success_rate"] - 1e-3 * report["mean_steps"]
+        reports[network] = report
+    served = max(networks, key=lambda n: reports[n]["score"])  # the first (online) on a tie
     if logger is not None:
-        report["network"] = train.eval_network
-        logger.log_evaluation({"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report})
-    return report["success_rate"] - 1e-3 * report["mean_steps"]
+        for network, report in reports.items():
+            row = {"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report}
+            logger.log_evaluation({**row, "network": network, "served": int(network == served)})
+    return reports[served]["score"], served
 
 
 class LoopClock:
