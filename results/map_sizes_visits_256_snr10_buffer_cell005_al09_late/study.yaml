@@ -5,6 +5,8 @@ study:
   - 1
   - 2
   - 3
+  - 4
+  - 5
   conditions:
   - name: deep_fourier_visits_snr10_cell005_256_buffer_200k_al09_from300
     config: paper_instrumental.yaml
