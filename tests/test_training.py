@@ -16,7 +16,7 @@ from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
 from pavrl.training.evaluate import evaluate_greedy, load_agent, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS
-from pavrl.training.trainer import Trainer
+from pavrl.training.trainer import Trainer, best_logged_score, evaluation_score
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "configs" / "smoke.yaml"
@@ -231,6 +231,28 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
         straight.agent.network.state_dict().items(), resumed.agent.network.state_dict().values(), strict=True
     ):
         assert torch.allclose(a, b, atol=1e-6), name
+
+
+def test_a_resumed_run_keeps_its_best_checkpoint(tmp_path):
+    first = Trainer(smoke_config(tmp_path, "train.episodes=8", "train.checkpoint_every=4"))
+    run_dir = first.train()
+    saved = load_checkpoint(run_dir)
+    with (run_dir / "evaluations.csv").open() as handle:
+        scores = [evaluation_score(r) for r in csv.DictReader(handle)]
+    assert len(scores) >= 2 and saved["best_score"] == pytest.approx(max(scores))
+    resumed = Trainer.resume(run_dir, {"train.episodes": 16})
+    assert resumed.checkpoints.best_score == saved["best_score"]
+    # Checkpoints before best_score was recorded: from evaluations.csv, up to the checkpoint.
+    assert best_logged_score(run_dir, saved) == pytest.approx(saved["best_score"])
+    assert best_logged_score(run_dir, {"counters": {"episodes": 4}}) == pytest.approx(scores[0])
+    # A worse checkpoint after the resume leaves best.pt where it was.
+    best = run_dir / "checkpoints" / "best.pt"
+    before = best.stat().st_ino
+    resumed.checkpoints.save({"config": saved["config"]}, 99, saved["best_score"] - 1.0)
+    assert best.stat().st_ino == before
+    assert torch.load(run_dir / "checkpoints" / "last.pt")["best_score"] == saved["best_score"]
+    resumed.checkpoints.save({"config": saved["config"]}, 100, saved["best_score"] + 1.0)
+    assert best.stat().st_ino != before
 
 
 def test_cli_smoke_train_then_evaluate_and_render(tmp_path):

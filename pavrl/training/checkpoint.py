@@ -5,6 +5,7 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
 
 * ``format``, ``version``, ``library`` (versions of pavrl, torch, torchrl, tensordict);
 * ``config``: the resolved run config as plain data;
+* ``best_score``: the highest evaluation score of the run up to this checkpoint (``best.pt``'s);
 * ``served_network``: the network whose policy :func:`~pavrl.training.evaluate.load_agent`
   serves by default ("online" or "target": ``train.eval_network``, or for "better" the one
   the checkpoint's evaluation scored higher);
@@ -128,10 +129,17 @@ class CheckpointManager:
         self.best_score: float | None = None
 
     def save(self, payload: dict[str, Any], episodes: int, score: float | None) -> Path:
-        path = save_checkpoint(payload, self.folder / f"ckpt_{episodes:07d}.pt")
-        self._link(path, "last.pt")
-        if score is not None and (self.best_score is None or score >= self.best_score):
+        """Write checkpoint ``episodes`` (its evaluation ``score``: None, not evaluated); it
+        becomes ``best.pt`` when its score is the highest so far. The checkpoint records the
+        best score (``best_score``), so that a resumed run keeps comparing against it."""
+        is_best = score is not None and (self.best_score is None or score >= self.best_score)
+        if is_best:
             self.best_score = score
+        path = save_checkpoint(
+            {**payload, "best_score": self.best_score}, self.folder / f"ckpt_{episodes:07d}.pt"
+        )
+        self._link(path, "last.pt")
+        if is_best:
             self._link(path, "best.pt")
         numbered = sorted(p for p in self.folder.glob("ckpt_*.pt") if re.fullmatch(r"ckpt_\d+\.pt", p.name))
         for old in numbered[: -self.keep]:

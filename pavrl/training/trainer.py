@@ -8,6 +8,7 @@ streams are all restored (the replay buffer too when it was saved).
 
 from __future__ import annotations
 
+import csv
 import sys
 import time
 from pathlib import Path
@@ -363,6 +364,12 @@ class Trainer:
         trainer = make_trainer(config, run_dir) if cls is Trainer else cls(config, run_dir=run_dir)
         trainer.agent.load_training_state(state["agent"])
         trainer.cues.load_state_dict(state["cues"])
+        # best.pt stays until a checkpoint scores at least as high (older checkpoints lack
+        # the score: their evaluations.csv has it).
+        if "best_score" in state:
+            trainer.checkpoints.best_score = state["best_score"]
+        else:
+            trainer.checkpoints.best_score = best_logged_score(run_dir, state)
         counters = state["counters"]
         trainer.episodes = int(counters["episodes"])
         trainer.env_steps = int(counters["env_steps"])
@@ -390,6 +397,19 @@ class Trainer:
             trainer.replay.load_state_dict(state["replay"])
         save_config(config, run_dir / "config.yaml")
         return trainer
+
+
+def best_logged_score(run_dir: Path, state: dict) -> float | None:
+    """The best checkpoint score in ``run_dir``'s evaluations.csv up to checkpoint ``state``
+    (the rows of the network each checkpoint served; None without any)."""
+    path = run_dir / "evaluations.csv"
+    if not path.exists():
+        return None
+    with path.open(newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r.get("served") != "0"]
+    episodes = int(state["counters"]["episodes"])
+    scores = [evaluation_score(r) for r in rows if int(r["episode"]) <= episodes]
+    return max(scores, default=None)
 
 
 def restore_visit_counts(visits: VisitCounts | None, state: dict, source: str | Path) -> None:
@@ -464,6 +484,12 @@ def episode_row(
     return row
 
 
+def evaluation_score(report: dict) -> float:
+    """A checkpoint evaluation's score (``best.pt`` has the highest): its success rate minus
+    0.001 per mean evaluation step (an evaluation report or evaluations.csv row)."""
+    return float(report["success_rate"]) - 1e-3 * float(report["mean_steps"])
+
+
 def checkpoint_evaluation(
     agent: PavlovianAgent,
     config: Config,
@@ -476,10 +502,10 @@ def checkpoint_evaluation(
     """The evaluation before a checkpoint (logged to evaluations.csv), of the policy of
     ``train.eval_network`` at ``train.eval_temperature`` ("better": of both networks').
 
-    Returns the checkpoint's score, success rate minus 0.001 per mean evaluation step (None
-    without evaluation episodes), and the network the checkpoint serves: the configured one,
-    or for "better" the one that scored higher (the online one on a tie). Each evaluated
-    network gets a row, ``served`` 1 on the served one's.
+    Returns the checkpoint's :func:`evaluation_score` (None without evaluation episodes)
+    and the network the checkpoint serves: the configured one, or for "better" the one that
+    scored higher (the online one on a tie). Each evaluated network gets a row, ``served`` 1
+    on the served one's.
     """
     train = config.train
     if not train.eval_episodes:
@@ -507,7 +533,7 @@ def checkpoint_evaluation(
             plain = evaluate(policy, pavlovian_weight=0.0)
             report["success_rate_no_bias"] = plain["success_rate"]
             report["mean_steps_no_bias"] = plain["mean_steps"]
-        report["score"] = report["success_rate"] - 1e-3 * report["mean_steps"]
+        report["score"] = evaluation_score(report)
         reports[network] = report
     served = max(networks, key=lambda n: reports[n]["score"])  # the first (online) on a tie
     if logger is not None:
