@@ -2,6 +2,7 @@
 
 Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--baseline-runs 3]
                                           [--device cpu] [--encoders auto] [--kernels]
+                                          [--kernel-slots 16]
                                           [--config configs/paper_pavlovian.yaml]
 
 Every run is the paper's condition (ii) by default (configs/paper_pavlovian.yaml: paper map,
@@ -20,10 +21,13 @@ behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-run
 per_run, vmap, auto), each at every ``--slots``; ``--device`` runs everything there (e.g.
 cuda).
 
-``--kernels`` (CPU only) also profiles one Trainer run (torch.profiler) and reports the time its
-convolution and matrix-multiply kernels take per run-step: lockstep runs the same kernels
-on the same per-run batches (each run's own weights), so the Trainer's time per run-step
-over its kernel time bounds what batching runs can gain on this machine.
+``--kernels`` (CPU only) also profiles one Trainer run and one lockstep shard of
+``--kernel-slots`` runs (torch.profiler) and reports the time their convolution and matrix-multiply
+kernels take per run-step. Lockstep runs the encoder's kernels on the same per-run batches
+as the Trainer (each run's own weights), so the Trainer's time per run-step over its own
+kernel time bounds what batching runs can gain on this machine; over lockstep's kernel time
+(its heads are batched over runs) it bounds what lockstep could reach with no overhead at all.
+The profiler keeps every op it records: 64 runs x 300 steps outgrew this machine's 24 GiB.
 """
 
 from __future__ import annotations
@@ -98,27 +102,39 @@ KERNELS = (
 )
 
 
-def trainer_kernel_ms(base: Path, steps: int, buffer: int) -> float:
-    """Milliseconds per run-step the Trainer spends in :data:`KERNELS` (profiled run)."""
+def kernel_ms(base: Path, steps: int, buffer: int, slots: int = 0) -> float:
+    """Milliseconds per run-step spent in :data:`KERNELS` (profiled run): the Trainer's one
+    run (``slots`` 0), else a lockstep shard of ``slots`` runs."""
     from torch.profiler import ProfilerActivity, profile
 
     with tempfile.TemporaryDirectory() as folder:
-        trainer = Trainer(config(base, 0, Path(folder), steps, buffer))
+        root = Path(folder)
+        if slots:
+            trainer = lockstep_shard(base, slots, root, steps, buffer)
+        else:
+            trainer = Trainer(config(base, 0, root, steps, buffer))
         with profile(activities=[ProfilerActivity.CPU]) as profiler:
             trainer.train()
     total_us = sum(e.self_cpu_time_total for e in profiler.key_averages() if e.key in KERNELS)
-    return total_us / 1000.0 / steps
+    return total_us / 1000.0 / (steps * max(slots, 1))
+
+
+def lockstep_shard(
+    base: Path, slots: int, root: Path, steps: int, buffer: int, device: str = "cpu", encoder: str = "auto"
+) -> LockstepTrainer:
+    """Seeds 0 .. ``slots`` - 1 of ``base`` in one lockstep shard, run folders under ``root``."""
+    runs = [
+        LockstepRun(config(base, s, root, steps, buffer, device, encoder), root / f"seed{s}")
+        for s in range(slots)
+    ]
+    return LockstepTrainer(runs, slots=slots)
 
 
 def in_lockstep(base: Path, slots: int, steps: int, buffer: int, device: str, encoder: str) -> float:
     with tempfile.TemporaryDirectory() as folder:
-        root = Path(folder)
-        runs = [
-            LockstepRun(config(base, s, root, steps, buffer, device, encoder), root / f"seed{s}")
-            for s in range(slots)
-        ]
+        trainer = lockstep_shard(base, slots, Path(folder), steps, buffer, device, encoder)
         start = time.perf_counter()
-        LockstepTrainer(runs, slots=slots).train()
+        trainer.train()
         synchronize(device)
         return slots * steps / (time.perf_counter() - start)
 
@@ -139,6 +155,9 @@ def main() -> None:
         help="lockstep encoder evaluations to time (train.lockstep_encoder)",
     )
     parser.add_argument("--kernels", action="store_true", help="profile the Trainer's kernel time (CPU)")
+    parser.add_argument(
+        "--kernel-slots", type=int, default=16, help="runs of the lockstep shard --kernels profiles"
+    )
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="the run config of every run")
     args = parser.parse_args()
     if not args.config.is_file():
@@ -169,11 +188,17 @@ def main() -> None:
                 f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
             )
     if args.kernels:  # last: the profiler's memory would count in the peaks above
-        kernels = trainer_kernel_ms(args.config, args.steps, args.buffer)
+        kernels = kernel_ms(args.config, args.steps, args.buffer)
         wall = 1000.0 / plain
         print(
             f"Trainer: {wall:.2f} ms per run-step, {kernels:.2f} ms of it in convolution and matmul "
             f"kernels: lockstep, running the same kernels per run, can gain at most {wall / kernels:.1f}x"
+        )
+        slots = args.kernel_slots
+        lockstep_kernels = kernel_ms(args.config, args.steps, args.buffer, slots)
+        print(
+            f"lockstep K = {slots}: {lockstep_kernels:.2f} ms per run-step in the same kernels: with no "
+            f"overhead at all it would run {wall / lockstep_kernels:.1f}x the Trainer"
         )
 
 
