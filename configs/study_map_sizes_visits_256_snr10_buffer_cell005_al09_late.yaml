@@ -4,11 +4,11 @@
 # There the control's sampled policy succeeded (target network's softmax at 0.02: 13-15 of 16)
 # and its argmax did not (3 of 16). Until its first update after episode 300 a run is that
 # control's bit for bit on the same machine. One run per shard, two side by side (seeds 0 and 1
-# first, 2 and 3 added after, then 4 and 5):
+# first, 2 and 3 added after, then 4 and 5, then 6 and 7):
 #   python train.py --config configs/study_map_sizes_visits_256_snr10_buffer_cell005_al09_late.yaml   # writes results/map_sizes_visits_256_snr10_buffer_cell005_al09_late/
 study:
   out_dir: results/map_sizes_visits_256_snr10_buffer_cell005_al09_late
-  seeds: [0, 1, 2, 3, 4, 5]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7]
   episodes: 600
   eval_every: 25
   eval_episodes: 4

@@ -4,11 +4,12 @@
 # (the advantage-learning runs on this machine first differ from the control folder's at
 # episode 145); on one machine the two configs are the same runs until the first update after
 # episode 300.
-# One run per shard, two side by side (seeds 0 and 1 first, 2 and 3 added after, then 4 and 5):
+# One run per shard, two side by side (seeds 0 and 1 first, 2 and 3 added after, then 4 and 5,
+# then 6 and 7):
 #   python train.py --config configs/study_map_sizes_visits_256_snr10_buffer_cell005_rerun.yaml   # writes results/map_sizes_visits_256_snr10_buffer_cell005_rerun/
 study:
   out_dir: results/map_sizes_visits_256_snr10_buffer_cell005_rerun
-  seeds: [0, 1, 2, 3, 4, 5]
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7]
   episodes: 600
   eval_every: 25
   eval_episodes: 4

@@ -7,6 +7,8 @@ study:
   - 3
   - 4
   - 5
+  - 6
+  - 7
   conditions:
   - name: deep_fourier_visits_snr10_cell005_256_buffer_200k
     config: paper_instrumental.yaml
