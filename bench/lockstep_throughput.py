@@ -22,8 +22,8 @@ per_run, vmap, auto), each at every ``--slots``; ``--device`` runs everything th
 cuda).
 
 ``--kernels`` (CPU only) also profiles one Trainer run and one lockstep shard of
-``--kernel-slots`` runs (torch.profiler) and reports the time their convolution and matrix-multiply
-kernels take per run-step. Lockstep runs the encoder's kernels on the same per-run batches
+``--kernel-slots`` runs (torch.profiler) and reports the time their convolution and
+matrix-multiply kernels take per run-step. Lockstep runs the encoder's kernels on the same per-run batches
 as the Trainer (each run's own weights), so the Trainer's time per run-step over its own
 kernel time bounds what batching runs can gain on this machine; over lockstep's kernel time
 (its heads are batched over runs) it bounds what lockstep could reach with no overhead at all.
@@ -162,6 +162,8 @@ def main() -> None:
     args = parser.parse_args()
     if not args.config.is_file():
         parser.error(f"--config {args.config}: no such file")
+    if args.kernel_slots < 1:
+        parser.error(f"--kernel-slots {args.kernel_slots}: must be at least 1")
     if args.kernels and torch.device(args.device).type != "cpu":
         parser.error("--kernels profiles CPU kernels; run it with --device cpu")
     if args.threads:
