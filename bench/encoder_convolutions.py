@@ -24,10 +24,10 @@ ratio to ``per_run`` in the same invocation.
 from __future__ import annotations
 
 import argparse
-import time
 
 import torch
 import torch.nn.functional as F
+from network_wrappers import milliseconds  # bench/, the script's folder
 
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import PATCH_CHANNELS
@@ -94,11 +94,7 @@ def time_call(fn, x, convs, backward: bool, repeats: int) -> float:
             if backward:
                 torch.autograd.grad(y.sum(), leaves)
 
-    once()
-    start = time.perf_counter()
-    for _ in range(repeats):
-        once()
-    return (time.perf_counter() - start) / repeats * 1e3
+    return milliseconds(once, repeats)
 
 
 def main() -> None:
