@@ -6,8 +6,12 @@
     python train.py --evaluate runs/paper_pavlovian/checkpoints/best.pt [--episodes 16]
                     [--render trajectories.png] [--pavlovian-weight 0] [env.map=...]
 
-Bad input (config keys, values, overrides, maps, checkpoints) is reported on one line,
-before any compute, with exit code 2.
+Exit codes: 0 done; 1 training stopped on a non-finite loss (the last good checkpoint is
+kept); 2 bad input (config keys, values, overrides, maps, checkpoints, a resume that would
+change the saved state) or a run folder another process holds, reported on one line before
+any compute; 3 a write failed (no space left, an I/O error, a read-only folder): the line
+names the path and the cause, and the last good checkpoint and every row already written
+are kept.
 """
 
 from __future__ import annotations
@@ -66,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     # Heavy imports after argument parsing, so that --help and usage errors are instant.
     from pavrl.training.checkpoint import CheckpointError
     from pavrl.training.config import ConfigError, load_config, parse_override
+    from pavrl.training.files import WriteError
+    from pavrl.training.runlock import RunLockedError
 
     try:
         if args.evaluate:
@@ -98,7 +104,13 @@ def main(argv: list[str] | None = None) -> int:
             f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"
         )
         return 0
-    except (ConfigError, CheckpointError, FileNotFoundError, ValueError) as error:
+    except WriteError as error:
+        print(
+            f"train.py: write failed: {error}; the last good checkpoint and the rows written are kept",
+            file=sys.stderr,
+        )
+        return 3
+    except (ConfigError, CheckpointError, RunLockedError, FileNotFoundError, ValueError) as error:
         print(f"train.py: error: {error}", file=sys.stderr)
         return 2
     except FloatingPointError as error:
@@ -110,7 +122,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     from pavrl.envs.engine import BatchedLocalization
     from pavrl.envs.maps import map_from_spec
     from pavrl.envs.show import save_figure
-    from pavrl.training.config import config_from_dict, parse_override, to_dict
+    from pavrl.training.config import config_from_dict, parse_override, set_dotted, to_dict
     from pavrl.training.evaluate import check_fits, evaluate_greedy, load_agent, write_report
 
     if args.episodes < 1:
@@ -130,12 +142,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     agent = load_agent(args.evaluate, network=args.network)
     tree = to_dict(agent.config)
     for text in args.overrides:
-        key, value = parse_override(text)
-        node = tree
-        *parents, leaf = key.split(".")
-        for part in parents:
-            node = node.setdefault(part, {})
-        node[leaf] = value
+        set_dotted(tree, *parse_override(text))
     config = config_from_dict(tree, f"{args.evaluate} with {' '.join(args.overrides) or 'no overrides'}")
     temperature = config.train.eval_temperature if args.temperature is None else args.temperature
     grid_map = map_from_spec(config.env.map)
@@ -158,7 +165,7 @@ def _evaluate(args: argparse.Namespace) -> int:
     if args.out:
         out = Path(args.out) / "eval.json" if Path(args.out).is_dir() else Path(args.out)
     else:
-        out = (source if source.is_dir() else source.parent.parent) / "eval.json"
+        out = run_folder_of(source) / "eval.json"
     write_report(report, out)
     if args.render:
         trail = list(report["trajectories"][0])
@@ -173,6 +180,14 @@ def _evaluate(args: argparse.Namespace) -> int:
     print(json.dumps(shown, indent=2))
     print(f"wrote {out}" + (f" and {args.render}" if args.render else ""))
     return 0
+
+
+def run_folder_of(source: Path) -> Path:
+    """The run folder of a checkpoint path (``<run>/checkpoints/x.pt``), or of a run folder;
+    a checkpoint file elsewhere: its own folder."""
+    if source.is_dir():
+        return source
+    return source.parent.parent if source.parent.name == "checkpoints" else source.parent
 
 
 if __name__ == "__main__":

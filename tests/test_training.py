@@ -327,20 +327,36 @@ def test_cli_rejects_corrupted_and_unfitting_checkpoints(tmp_path):
 
 
 def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
-    config = smoke_config(tmp_path, "train.episodes=8", "train.eval_episodes=0")
-    trainer = Trainer(config)
-    trainer.train()
-    good = (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes()
+    # The first checkpoint (4 episodes of at most 40 steps) comes before the first update;
+    # the updates then diverge on the huge collision penalty (fixed cue values: learned ones
+    # would diverge on it first, and their checkpoint is refused the same way).
     result = run_cli(
-        "--resume",
-        tmp_path / "smoke",
+        "--config",
+        SMOKE,
+        f"train.runs_dir={tmp_path}",
         "train.episodes=16",
+        "agent.pavlovian.cues.mode=fixed",
+        "train.eval_episodes=0",
+        "train.learning_starts=41",
         "env.task.collision_penalty=1e38",
         "agent.dqn.huber_delta=1e9",
     )
     assert result.returncode == 1, result.stderr
     assert "non-finite loss" in result.stderr and "Traceback" not in result.stderr
-    assert (tmp_path / "smoke" / "checkpoints" / "last.pt").read_bytes() == good
+    last = load_checkpoint(tmp_path / "smoke")  # whole, finite and with its digest
+    assert last["counters"]["episodes"] >= 4 and last["agent"]["updates"] == 0
+    # With learned cues their association diverges first: no checkpoint holds it.
+    result = run_cli(
+        "--config",
+        SMOKE,
+        f"train.runs_dir={tmp_path}",
+        "train.name=learned",
+        "train.eval_episodes=0",
+        "train.learning_starts=41",
+        "env.task.collision_penalty=1e38",
+    )
+    assert result.returncode == 1 and "cues.weights holds non-finite values" in result.stderr, result.stderr
+    assert not (tmp_path / "learned" / "checkpoints" / "last.pt").exists()
 
 
 def test_prioritized_replay_trains_and_updates_priorities(tmp_path):

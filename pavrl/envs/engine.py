@@ -29,6 +29,7 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
+from pavrl.envs.actions import check_action_tensor
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
 from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map, pad_map
@@ -323,19 +324,13 @@ class BatchedLocalization:
         return self._first_observation(rows.to(self.device))[0]
 
     def step(self, actions: torch.Tensor) -> TensorDict:
-        """Move every agent of every env by ``actions`` (LongTensor [E, A], values 0..4).
+        """Move every agent of every env by ``actions`` (integer tensor [E, A], values 0..4;
+        anything else is a ValueError).
 
         Returns:
             TensorDict [E]; see the module docstring for its keys.
         """
-        actions = torch.as_tensor(actions, device=self.device)
-        if actions.shape != (self.num_envs, self.num_agents):
-            raise ValueError(
-                f"actions must have shape {(self.num_envs, self.num_agents)}, got {tuple(actions.shape)}"
-            )
-        lowest, highest = torch.aminmax(actions)
-        if int(lowest) < 0 or int(highest) >= NUM_ACTIONS:
-            raise ValueError(f"actions must lie in 0..{NUM_ACTIONS - 1}, got {int(lowest)}..{int(highest)}")
+        actions = check_action_tensor(actions, (self.num_envs, self.num_agents)).to(self.device)
         t = self._transition(
             self.cell,
             self._features,

@@ -11,6 +11,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from pavrl.envs.actions import action_index
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -82,10 +83,9 @@ class UAVLocalizationEnv(gymnasium.Env):
         return self._observation(out["observation"]), info
 
     def step(self, action: int):
-        if not self.action_space.contains(action):
-            raise ValueError(f"action must be an integer in 0..{NUM_ACTIONS - 1}, got {action!r}")
+        index = action_index(action, f"uav_{self.agent_index}")
         team = self.teammate_policy(self.engine.cell).clone()
-        team[0, self.agent_index] = int(action)
+        team[0, self.agent_index] = index
         out = self.engine.step(team)["next"]
         instrumental = out["reward", "instrumental"][0].cpu().numpy()
         cue = out["reward", "cue"][0].cpu().numpy()

@@ -9,6 +9,7 @@ import numpy as np
 import torch
 from pettingzoo import ParallelEnv
 
+from pavrl.envs.actions import team_actions
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization, patch_channels, vector_features
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -118,10 +119,7 @@ class LocalizationParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, int]):
         if not self.agents:
             raise RuntimeError("step() called on a finished episode; call reset() first")
-        missing = [a for a in self.agents if a not in actions]
-        if missing:
-            raise ValueError(f"actions missing for agents {missing}")
-        team = torch.tensor([[int(actions[a]) for a in self.possible_agents]])
+        team = torch.tensor([team_actions(actions, self.possible_agents)])
         out = self.engine.step(team)["next"]
         instrumental = out["reward", "instrumental"][0].cpu().numpy()
         cue = out["reward", "cue"][0].cpu().numpy()

@@ -25,6 +25,7 @@ from pavrl.envs.oracle import oracle_record, paper_trajectories
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
 from pavrl.training.evaluate import policy_name
+from pavrl.training.files import atomic_write_csv, atomic_write_text
 
 #: Columns of runs.csv.
 RUN_COLUMNS: tuple[str, ...] = (
@@ -57,13 +58,6 @@ ORACLE_CACHE = "oracle_cache.json"
 def read_csv(path: Path) -> list[dict]:
     with path.open(newline="") as handle:
         return list(csv.DictReader(handle))
-
-
-def _write_csv(path: Path, rows: list[dict], columns: list[str]) -> None:
-    with path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, fieldnames=columns, extrasaction="ignore")
-        writer.writeheader()
-        writer.writerows(rows)
 
 
 def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
@@ -133,7 +127,7 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
         merged_metrics += [{**prefix, **r} for r in rows]
         merged_evaluations += [{**prefix, **r} for r in read_csv(run_dirs[spec.name] / "evaluations.csv")]
     for name, rows in (("metrics.csv", merged_metrics), ("evaluations.csv", merged_evaluations)):
-        _write_csv(out / name, rows, list(rows[0].keys()))
+        atomic_write_csv(out / name, rows, list(rows[0].keys()))
 
     curve_rows = []
     for condition, curves in per_condition(merged_metrics, "episode_steps").items():
@@ -149,15 +143,15 @@ def aggregate(settings: StudySettings, specs: list[RunSpec], run_dirs: dict[str,
                     "ci95_high": high[episode],
                 }
             )
-    _write_csv(out / "curves.csv", curve_rows, list(curve_rows[0].keys()))
+    atomic_write_csv(out / "curves.csv", curve_rows, list(curve_rows[0].keys()))
 
     records = [run_record(spec, run_dirs[spec.name], settings.competent_success) for spec in specs]
-    _write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
+    atomic_write_csv(out / "runs.csv", records, list(RUN_COLUMNS))
     summary = summarize(settings, records)
     summary["evaluation_policy"] = evaluation_policy(specs)
     summary.update(references(specs, out / ORACLE_CACHE))
-    (out / "summary.json").write_text(json.dumps(summary, indent=2))
-    (out / "summary.md").write_text(markdown(summary))
+    atomic_write_text(out / "summary.json", json.dumps(summary, indent=2))
+    atomic_write_text(out / "summary.md", markdown(summary))
     return summary
 
 

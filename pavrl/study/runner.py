@@ -29,7 +29,9 @@ from pavrl.study.config import RunSpec, StudySettings, load_study
 from pavrl.study.executors import make_executor
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, flat_options, to_dict
+from pavrl.training.files import atomic_write_text
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signature, lockstep_unsupported
+from pavrl.training.runlock import RunLock
 from pavrl.training.trainer import Trainer, make_trainer
 
 #: Config keys that may differ from a run folder's: they do not change the training (threads,
@@ -77,15 +79,20 @@ def run_status(spec: RunSpec, run_dir: Path) -> str:
 
 
 def train_run(spec: RunSpec, run_dir: Path) -> float:
-    """Train (or continue) one run to its budget; return its wall-clock seconds this session."""
-    started = time.perf_counter()
+    """Train (or continue) one run to its budget; return its wall-clock seconds over all its
+    sessions (each killed one up to its last checkpoint)."""
     status = run_status(spec, run_dir)
+    if status == "done":
+        return float(json.loads((run_dir / "wall_clock.json").read_text())["seconds"])
     if status == "partial":
-        Trainer.resume(run_dir, {"train.episodes": spec.config.train.episodes}).train()
-    elif status == "new":
-        make_trainer(spec.config, run_dir).train()
-    seconds = time.perf_counter() - started
-    (run_dir / "wall_clock.json").write_text(json.dumps({"seconds": seconds, "resumed": status == "partial"}))
+        trainer = Trainer.resume(run_dir, {"train.episodes": spec.config.train.episodes})
+    else:
+        trainer = make_trainer(spec.config, run_dir)
+    trainer.train()
+    seconds = trainer.training_seconds()
+    atomic_write_text(
+        run_dir / "wall_clock.json", json.dumps({"seconds": seconds, "resumed": status == "partial"})
+    )
     return seconds
 
 
@@ -217,7 +224,7 @@ def _chunk_shards(
         shard_dir.mkdir(parents=True, exist_ok=True)
         runs = [specs[k].name for k in todo]
         slots = min(lockstep_slots, len(todo))
-        (shard_dir / "shard.json").write_text(json.dumps({"runs": runs, "slots": slots}, indent=1))
+        atomic_write_text(shard_dir / "shard.json", json.dumps({"runs": runs, "slots": slots}, indent=1))
         shards.append((shard_dir, todo))
     return shards
 
@@ -234,13 +241,17 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
     run_dirs = {spec.name: out / "runs" / spec.name for spec in specs}
     for spec in specs:  # all checked before any compute
         _check_same_config(spec, run_dirs[spec.name])
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "study.yaml").write_text(yaml.safe_dump({"study": to_dict(settings)}, sort_keys=False))
-    jobs = plan_jobs(settings, specs, run_dirs, log)
-    executor = make_executor(settings.launcher, settings.workers, settings.ray_address, settings.ray_retries)
-    for job, seconds in executor.run(_train_job, jobs):
-        log(f"[{job.indices[0] + 1}/{len(specs)}] {job.label}: {seconds:.0f} s")
-    summary = aggregate(settings, specs, run_dirs)
+    with RunLock(out, "study") as lock:
+        if lock.took_over:
+            log(f"{out}: took over the lock left by {lock.took_over}, which has ended")
+        atomic_write_text(out / "study.yaml", yaml.safe_dump({"study": to_dict(settings)}, sort_keys=False))
+        jobs = plan_jobs(settings, specs, run_dirs, log)
+        executor = make_executor(
+            settings.launcher, settings.workers, settings.ray_address, settings.ray_retries
+        )
+        for job, seconds in executor.run(_train_job, jobs):
+            log(f"[{job.indices[0] + 1}/{len(specs)}] {job.label}: {seconds:.0f} s")
+        summary = aggregate(settings, specs, run_dirs)
     if figures:
         from pavrl.plots import study_figures
 

@@ -15,19 +15,29 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
   n-step window, per-episode accumulators); optionally ``replay``.
 
 Writes go to a temporary file in the same folder, then ``os.replace``: a crash mid-write
-leaves the previous checkpoint intact. :class:`CheckpointManager` keeps the last few and
-the best.
+leaves the previous checkpoint intact, and a failed write (a full disk) removes its partial
+file and raises :class:`~pavrl.training.files.WriteError`. :class:`CheckpointManager` keeps
+the last few and the best.
 
-Versions: 2 names the networks' parameters as torchrl's ``MLP`` and ``ConvNet`` do when
-agents share them (``encoder.conv.0.weight``); version 1 held them as the multi-agent
-modules did (``encoder.conv.params.0.weight``) and is read by renaming (the tensors are
-the same).
+Integrity (version 3): ``digest`` is a SHA-256 over the rest of the checkpoint's content
+(:func:`content_digest`), verified on every load; and the learned state (``agent``,
+``cues``) must be finite. A checkpoint that fails either is refused with a
+:class:`CheckpointError` naming what is wrong, so neither a corrupted file nor diverged
+weights (NaN) are evaluated, resumed or served.
+
+Versions: 3 adds the digest (versions 1 and 2 load without one); 2 names the networks'
+parameters as torchrl's ``MLP`` and ``ConvNet`` do when agents share them
+(``encoder.conv.0.weight``); version 1 held them as the multi-agent modules did
+(``encoder.conv.params.0.weight``) and is read by renaming (the tensors are the same).
 """
 
 from __future__ import annotations
 
+import hashlib
+import io
 import os
 import re
+import struct
 from pathlib import Path
 from typing import Any
 
@@ -36,9 +46,14 @@ import torch
 import torchrl
 
 import pavrl
+from pavrl.training.files import atomic_write_bytes
 
 FORMAT = "pavrl-checkpoint"
-VERSION = 2
+VERSION = 3
+#: Versions that still load (older ones have no digest).
+READABLE_VERSIONS = (1, 2, 3)
+#: The parts of a checkpoint that hold learned values, which must be finite.
+LEARNED_STATE = ("agent", "cues")
 
 #: The network submodules that were torchrl multi-agent modules in version 1.
 _MULTI_AGENT_MODULES = ("conv", "mlp", "value", "advantage", "pavlovian")
@@ -58,19 +73,79 @@ def library_versions() -> dict[str, str]:
     }
 
 
+def content_digest(data: Any) -> str:
+    """SHA-256 (hex) of plain checkpoint data: dicts (by sorted key), lists, tensors (dtype,
+    shape, bytes), strings, numbers, booleans and None, each tagged with its type."""
+    digest = hashlib.sha256()
+
+    def feed(tag: bytes, payload: bytes) -> None:
+        digest.update(tag + struct.pack("<Q", len(payload)) + payload)
+
+    def walk(value: Any) -> None:
+        if isinstance(value, dict):
+            feed(b"d", str(len(value)).encode())
+            for key in sorted(value, key=repr):
+                feed(b"k", repr(key).encode())
+                walk(value[key])
+        elif isinstance(value, (list, tuple)):
+            feed(b"l", str(len(value)).encode())
+            for item in value:
+                walk(item)
+        elif isinstance(value, torch.Tensor):
+            flat = value.detach().cpu().contiguous().reshape(-1)
+            feed(b"t", f"{value.dtype} {tuple(value.shape)}".encode())
+            feed(b"b", flat.view(torch.uint8).numpy().tobytes() if flat.numel() else b"")
+        else:  # str, int, float, bool, None
+            feed(type(value).__name__.encode(), repr(value).encode())
+
+    walk(data)
+    return digest.hexdigest()
+
+
+def non_finite_tensor(data: Any, prefix: str = "") -> str | None:
+    """The dotted name of the first floating tensor in ``data`` holding a NaN or an infinity."""
+    if isinstance(data, dict):
+        items = data.items()
+    elif isinstance(data, (list, tuple)):
+        items = enumerate(data)
+    elif isinstance(data, torch.Tensor):
+        if data.is_floating_point() and not bool(torch.isfinite(data).all()):
+            return prefix
+        return None
+    else:
+        return None
+    for key, value in items:
+        found = non_finite_tensor(value, f"{prefix}.{key}" if prefix else str(key))
+        if found is not None:
+            return found
+    return None
+
+
 def save_checkpoint(payload: dict[str, Any], path: str | Path) -> Path:
-    """Write ``payload`` (plain data) atomically to ``path``."""
+    """Write ``payload`` (plain data) atomically to ``path``, with its content digest.
+
+    Raises :class:`~pavrl.training.files.WriteError` (no partial file left) when the write
+    fails, and FloatingPointError (nothing written) when the learned state is not finite: a
+    diverged run stops with its last good checkpoint.
+    """
     path = Path(path)
+    for part in LEARNED_STATE:
+        bad = non_finite_tensor(payload.get(part), part)
+        if bad is not None:
+            raise FloatingPointError(f"{bad} holds non-finite values (NaN or infinity); not checkpointed")
     path.parent.mkdir(parents=True, exist_ok=True)
     data = {"format": FORMAT, "version": VERSION, "library": library_versions(), **payload}
-    temporary = path.with_name(f".{path.name}.tmp")
-    torch.save(data, temporary)
-    os.replace(temporary, path)
-    return path
+    data["digest"] = content_digest(data)
+    # Serialized in memory and written by plain file I/O, so a full disk is an OSError with
+    # its errno (torch.save on a path reports it as "unexpected pos").
+    buffer = io.BytesIO()
+    torch.save(data, buffer)
+    return atomic_write_bytes(path, buffer.getbuffer())
 
 
 def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") -> dict[str, Any]:
-    """Read a checkpoint safely; raise CheckpointError saying what is wrong."""
+    """Read a checkpoint safely; raise CheckpointError saying what is wrong (unreadable, not
+    a checkpoint, incomplete, altered since it was written, or non-finite learned values)."""
     path = Path(path)
     if path.is_dir():
         candidates = [path / "checkpoints" / "last.pt", path / "last.pt"]
@@ -88,11 +163,24 @@ def load_checkpoint(path: str | Path, map_location: str | torch.device = "cpu") 
         ) from None
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CheckpointError(f"{path}: not a pavrl checkpoint")
-    if data.get("version") not in (1, VERSION):
-        raise CheckpointError(f"{path}: checkpoint version {data.get('version')} is not 1 or {VERSION}")
+    if data.get("version") not in READABLE_VERSIONS:
+        raise CheckpointError(
+            f"{path}: checkpoint version {data.get('version')} is not one of {list(READABLE_VERSIONS)}"
+        )
     for key in ("config", "agent", "observation_shapes"):
         if key not in data:
             raise CheckpointError(f"{path}: checkpoint is incomplete (no {key!r})")
+    stored = data.pop("digest", None)
+    if data["version"] >= 3:
+        if stored != content_digest(data):
+            raise CheckpointError(
+                f"{path}: the content does not match its digest (the file was altered or "
+                "damaged after it was written)"
+            )
+    for part in LEARNED_STATE:
+        bad = non_finite_tensor(data.get(part), part)
+        if bad is not None:
+            raise CheckpointError(f"{path}: {bad} holds non-finite values (NaN or infinity)")
     if data["version"] == 1:
         data = _upgrade_from_version_1(data)
     data["path"] = str(path)
@@ -103,7 +191,7 @@ def _upgrade_from_version_1(data: dict[str, Any]) -> dict[str, Any]:
     """Version 1's parameter names, as version 2 names them (see the module's docstring)."""
     network = data["config"].get("agent", {}).get("network", {})
     if not network.get("share_parameters", True):
-        return {**data, "version": VERSION}  # per-agent parameters: still multi-agent modules
+        return {**data, "version": 2}  # per-agent parameters: still multi-agent modules
 
     def rename(value: Any) -> Any:
         if not isinstance(value, dict):
@@ -117,7 +205,7 @@ def _upgrade_from_version_1(data: dict[str, Any]) -> dict[str, Any]:
             renamed[key] = rename(item)
         return renamed
 
-    return {**data, "agent": rename(data["agent"]), "version": VERSION}
+    return {**data, "agent": rename(data["agent"]), "version": 2}
 
 
 class CheckpointManager:

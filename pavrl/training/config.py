@@ -9,6 +9,7 @@ overrides (values parsed as YAML) and validates ranges.
 from __future__ import annotations
 
 import dataclasses
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -18,6 +19,7 @@ import yaml
 from pavrl.config import build_dataclass
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.maps import expand_map_specs
+from pavrl.training.files import atomic_write_text
 
 
 class ConfigError(ValueError):
@@ -358,6 +360,23 @@ class Config:
     train: TrainConfig = field(default_factory=TrainConfig)
 
 
+#: The options a resume may change (``--resume RUN k=v``): budgets, checkpointing,
+#: evaluation, logging and threads. Every other option shapes the saved state (map, env
+#: count, networks, agent kind, learning rules, seeds...) and is refused on resume.
+RESUMABLE_KEYS: tuple[str, ...] = (
+    "train.episodes",
+    "train.max_env_steps",
+    "train.checkpoint_every",
+    "train.keep_checkpoints",
+    "train.snapshot_episodes",
+    "train.save_buffer",
+    "train.eval_episodes",
+    "train.eval_temperature",
+    "train.eval_network",
+    "train.progress_seconds",
+    "train.threads",
+)
+
 _RANGES: dict[str, tuple[float, float]] = {
     "env.num_envs": (1, 65536),
     "agent.dqn.gamma": (0.0, 1.0),
@@ -515,12 +534,17 @@ def validate(config: Config, where: str) -> Config:
         raise ConfigError(
             f"{where}: train.snapshot_episodes = {list(config.train.snapshot_episodes)} must be >= 1"
         )
-    if not config.train.name or "/" in config.train.name:
-        raise ConfigError(f"{where}: train.name = {config.train.name!r} must be a non-empty folder name")
+    name = config.train.name
+    if name in ("", ".", "..") or any(sep in name for sep in ("/", "\\", os.sep)) or "\0" in name:
+        raise ConfigError(
+            f"{where}: train.name = {name!r} must be a plain folder name (no path separators, "
+            "not '.' or '..'): the run goes to <train.runs_dir>/<train.name>"
+        )
     return config
 
 
-def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+def set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+    """Set ``tree[a][b]... = value`` for ``dotted`` "a.b...", making missing sections."""
     parts = dotted.split(".")
     node = tree
     for part in parts[:-1]:
@@ -573,7 +597,7 @@ def load_config(path: str | Path | None = None, overrides: list[str] | tuple[str
         tree = loaded or {}
     for text in overrides:
         key, value = parse_override(text)
-        _set_dotted(tree, key, value)
+        set_dotted(tree, key, value)
     if overrides:
         where = f"{where} with overrides {' '.join(overrides)}"
     return config_from_dict(tree, where)
@@ -604,8 +628,8 @@ def flat_options(config: Any) -> dict[str, Any]:
 
 
 def save_config(config: Config, path: str | Path) -> None:
-    """Write the resolved config as YAML."""
-    Path(path).write_text(yaml.safe_dump(to_dict(config), sort_keys=False))
+    """Write the resolved config as YAML (atomically)."""
+    atomic_write_text(path, yaml.safe_dump(to_dict(config), sort_keys=False))
 
 
 def _field_comments(cls: type) -> dict[str, str]:

@@ -25,6 +25,7 @@ from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict
+from pavrl.training.files import atomic_write_text
 
 #: The networks a deep agent's policy can act with, and their checkpoint entries.
 POLICY_NETWORKS = {"online": "network", "target": "target_network"}
@@ -140,15 +141,20 @@ def load_agent(
     return InferenceAgent(agent.to(device), config, shapes, network)
 
 
+def check_tables_fit(successor: torch.Tensor | None, engine: BatchedLocalization, source: str) -> None:
+    """Raise CheckpointError when a tabular agent's successor table (None: not tabular) is not
+    ``engine``'s map's: its tables are over another map's cells."""
+    if successor is not None and not torch.equal(successor.cpu(), engine.successor_table.cpu()):
+        raise CheckpointError(
+            f"{source}: the tabular agent's tables are for another map ({successor.shape[0]} cells); "
+            f"map '{engine.map.name}' has {engine.map.height * engine.map.width} cells and its own layout"
+        )
+
+
 def check_fits(agent: InferenceAgent, engine: BatchedLocalization, source: str) -> None:
     """Raise CheckpointError when the agent's observation shapes do not fit ``engine``'s."""
     want = engine.observation_shapes
-    tabular = getattr(agent.agent, "successor", None)
-    if tabular is not None and not torch.equal(tabular.cpu(), engine.successor_table.cpu()):
-        raise CheckpointError(
-            f"{source}: the tabular agent's tables are for another map ({tabular.shape[0]} cells); "
-            f"map '{engine.map.name}' has {engine.map.height * engine.map.width} cells and its own layout"
-        )
+    check_tables_fit(getattr(agent.agent, "successor", None), engine, source)
     if agent.observation_shapes != want:
         raise CheckpointError(
             f"{source}: the checkpoint's observations {agent.observation_shapes} do not fit map "
@@ -273,7 +279,7 @@ def evaluate_greedy(
 def write_report(report: dict[str, Any], path: str | Path) -> None:
     """``eval.json`` without the raw trajectories."""
     plain = {k: v for k, v in report.items() if k != "trajectories"}
-    Path(path).write_text(json.dumps(plain, indent=2) + "\n")
+    atomic_write_text(path, json.dumps(plain, indent=2) + "\n")
 
 
 @torch.no_grad()

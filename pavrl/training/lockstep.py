@@ -46,7 +46,9 @@ from pavrl.envs.maps import map_from_spec
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
 from pavrl.training.config import Config, ConfigError, TrainConfig, flat_options, save_config, to_dict
+from pavrl.training.files import atomic_write_text
 from pavrl.training.metrics import MetricsLogger
+from pavrl.training.runlock import RunLock
 from pavrl.training.trainer import (
     LoopClock,
     accumulate,
@@ -180,6 +182,7 @@ class _SlotRun:
         self.agent = shard.fresh_agent(run.config)
         self.logger: MetricsLogger | None = None
         self.clock: LoopClock | None = None
+        self.lock = RunLock(run.run_dir)
 
     @property
     def episodes(self) -> int:
@@ -321,8 +324,13 @@ class LockstepTrainer:
             return
         run = self.runs[self.next_run]
         self.next_run += 1
-        _check_fresh(run)
         state = _SlotRun(self, slot, run)
+        state.lock.acquire()
+        try:
+            _check_fresh(run)
+        except ConfigError:
+            state.lock.release()
+            raise
         self.stacked.assign(slot, state.agent)
         seed = run.config.train.seed
         self.action_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _ACTIONS)]))
@@ -357,6 +365,7 @@ class LockstepTrainer:
         """Close the run in ``slot`` and start the next one there; return the run's index."""
         state = self.slots[slot]
         state.logger.close()
+        state.lock.release()
         index = self.runs.index(state.run)
         self.finished_seconds[index] = self.resumed_seconds[index] + time.perf_counter() - state.started
         self._assign(slot)
@@ -368,10 +377,11 @@ class LockstepTrainer:
         for index in indices:
             run = self.runs[index]
             seconds = self.finished_seconds[index]
-            (run.run_dir / "wall_clock.json").write_text(
+            atomic_write_text(
+                run.run_dir / "wall_clock.json",
                 json.dumps(
                     {"seconds": seconds, "lockstep_slots": self.num_slots, "shard": str(self.shard_dir)}
-                )
+                ),
             )
 
     # ------------------------------------------------------------------ the shard's checkpoint
@@ -467,6 +477,7 @@ class LockstepTrainer:
                 continue
             trainer.resumed_seconds[index] = saved["elapsed_seconds"][slot]
             run_state = _SlotRun(trainer, slot, runs[index])
+            run_state.lock.acquire()
             best = saved["best_scores"][slot]
             run_state.checkpoints.best_score = None if best == -math.inf else best
             run_state.logger = MetricsLogger(run_state.run_dir, resume_rows=run_state.episodes)
@@ -476,7 +487,18 @@ class LockstepTrainer:
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> list[Path]:
-        """Train every run of the shard; return their run folders."""
+        """Train every run of the shard; return their run folders. The shard folder's lock,
+        and each run folder's while the run has a slot, are held meanwhile."""
+        shard_lock = RunLock(self.shard_dir, "lockstep shard").acquire()
+        try:
+            return self._train()
+        finally:
+            for state in self.slots:
+                if state is not None:
+                    state.lock.release()
+            shard_lock.release()
+
+    def _train(self) -> list[Path]:
         cfg = self.config
         k, e = self.num_slots, self.envs_per_run
         exploration = cfg.agent.exploration

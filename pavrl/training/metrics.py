@@ -6,6 +6,8 @@ import csv
 from collections import deque
 from pathlib import Path
 
+from pavrl.training.files import CsvAppender
+
 #: Columns of metrics.csv, in order.
 EPISODE_COLUMNS: tuple[str, ...] = (
     "episode",  # finished episodes so far, over all envs
@@ -79,16 +81,11 @@ class MetricsLogger:
     def __init__(self, run_dir: Path, resume_rows: int = 0) -> None:
         self.path = run_dir / "metrics.csv"
         rows = _kept_rows(self.path, resume_rows)
-        self._file = self.path.open("w", newline="")
-        self._writer = csv.DictWriter(self._file, fieldnames=EPISODE_COLUMNS)
-        self._writer.writeheader()
-        self._writer.writerows(rows)
+        # Both tables are replaced whole (header and kept rows), then appended to: a failed
+        # write (a full disk) leaves the previous file, not a truncated one.
+        self._episodes = CsvAppender(self.path, EPISODE_COLUMNS, rows)
         evaluations = run_dir / "evaluations.csv"
-        kept = _kept_rows(evaluations, resume_rows)
-        self._eval_file = evaluations.open("w", newline="")
-        self._eval_writer = csv.DictWriter(self._eval_file, fieldnames=EVALUATION_COLUMNS)
-        self._eval_writer.writeheader()
-        self._eval_writer.writerows(kept)
+        self._evaluations = CsvAppender(evaluations, EVALUATION_COLUMNS, _kept_rows(evaluations, resume_rows))
         self._recent = deque((int(r["success"]) for r in rows[-50:]), maxlen=50)
         try:
             from torch.utils.tensorboard import SummaryWriter
@@ -98,15 +95,13 @@ class MetricsLogger:
             self._tensorboard = None
 
     def log_evaluation(self, row: dict) -> None:
-        self._eval_writer.writerow({k: row.get(k, "") for k in EVALUATION_COLUMNS})
-        self._eval_file.flush()
+        self._evaluations.append(row)
         if self._tensorboard is not None and row.get("served", 1):
             self._tensorboard.add_scalar("eval/success_rate", row["success_rate"], row["episode"])
             self._tensorboard.add_scalar("eval/mean_steps", row["mean_steps"], row["episode"])
 
     def log_episode(self, row: dict) -> None:
-        self._writer.writerow(row)
-        self._file.flush()
+        self._episodes.append(row)
         self._recent.append(int(row["success"]))
         if self._tensorboard is not None:
             step = row["episode"]
@@ -143,7 +138,7 @@ class MetricsLogger:
         return sum(self._recent) / len(self._recent) if self._recent else 0.0
 
     def close(self) -> None:
-        self._file.close()
-        self._eval_file.close()
+        self._episodes.close()
+        self._evaluations.close()
         if self._tensorboard is not None:
             self._tensorboard.close()

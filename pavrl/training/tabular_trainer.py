@@ -20,16 +20,23 @@ from pavrl.training.trainer import LoopClock, Trainer, accumulate
 class TabularTrainer(Trainer):
     """One training run of the tabular agent."""
 
-    def _build_learner(self) -> None:
-        """Tables per agent over its own cell; no replay, n-step window or networks."""
-        engine, tabular = self.engine, self.config.agent.tabular
+    def _check_memory(self) -> None:
+        """Refuse tables larger than ``agent.tabular.max_table_bytes``, before allocating them."""
         num_cells = self.grid_map.height * self.grid_map.width
         try:
             check_table_size(
-                engine.num_agents, num_cells, tabular.max_table_bytes, f"map {self.config.env.map!r}"
+                self.engine.num_agents,
+                num_cells,
+                self.config.agent.tabular.max_table_bytes,
+                f"map {self.config.env.map!r}",
             )
         except ValueError as error:
             raise ConfigError(str(error)) from None
+
+    def _build_learner(self) -> None:
+        """Tables per agent over its own cell; no replay, n-step window or networks."""
+        engine = self.engine
+        num_cells = self.grid_map.height * self.grid_map.width
         self.agent = TabularAgent(engine.num_agents, num_cells, engine.successor_table, self.config.agent).to(
             self.device
         )
@@ -82,6 +89,5 @@ class TabularTrainer(Trainer):
                 # print progress.
                 clock.tick(logger, tau)
         finally:
-            logger.close()
-            clock.close()
+            self._close_run(logger, clock)
         return self.run_dir

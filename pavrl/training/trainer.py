@@ -25,9 +25,20 @@ from pavrl.agents.planning import DynaPlanner
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint
-from pavrl.training.config import Config, ConfigError, config_from_dict, save_config, to_dict
-from pavrl.training.evaluate import evaluate_greedy, policy_of
+from pavrl.training.config import (
+    RESUMABLE_KEYS,
+    Config,
+    ConfigError,
+    config_from_dict,
+    flat_options,
+    save_config,
+    set_dotted,
+    to_dict,
+)
+from pavrl.training.evaluate import check_tables_fit, evaluate_greedy, policy_of
+from pavrl.training.memory import check_memory, memory_needs
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
+from pavrl.training.runlock import RunLock
 
 
 def training_maps(config: Config, evaluation_map: GridMap) -> GridMap | list[GridMap]:
@@ -73,17 +84,27 @@ class Trainer:
         )
         self.cue_learning_episodes = cue_phase_episodes(pav.cues, train.episodes)
         self.visits = make_visit_counts(config, self.engine)
+        self._check_memory()
         self._build_learner()
         self.model_accuracy = 0.0  # running mean over updates
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
+        self.lock = RunLock(self.run_dir)
         # Counters.
         self.episodes = 0
         self.env_steps = 0
+        self.wall_clock_s = 0.0  # training seconds of earlier sessions, up to their last checkpoint
+        self._session_started = time.perf_counter()
         self.update_credit = 0.0
         self.planning_credit = 0.0
         self.observation: TensorDict | None = None
         self._episode = self._fresh_accumulators()
         self._losses = self._fresh_losses()
+
+    def _check_memory(self) -> None:
+        """Refuse a config whose replay buffers and networks cannot fit, before allocating them."""
+        with torch.device("meta"):  # the networks' sizes, without their memory
+            learner = PavlovianAgent.for_engine(self.engine, self.config.agent)
+        check_memory(memory_needs(self.config, self.engine.observation_shapes, learner), self.device)
 
     def _build_learner(self) -> None:
         """The deep agent, its replay, n-step window and Dyna planner."""
@@ -192,14 +213,16 @@ class Trainer:
                 # print progress.
                 clock.tick(logger, tau)
         finally:
-            logger.close()
-            clock.close()
+            self._close_run(logger, clock)
         return self.run_dir
 
     def _open_run(self) -> MetricsLogger:
-        """Create the run folder of a fresh run (never over an existing one); open the metrics."""
+        """Lock the run folder; create it for a fresh run (never over an existing one); open
+        the metrics."""
+        self._lock_run()
         if self.observation is None:
             if (self.run_dir / "checkpoints" / "last.pt").exists():
+                self.lock.release()
                 raise ConfigError(
                     f"{self.run_dir} already holds a run; continue it with --resume {self.run_dir} "
                     "or choose another train.name (nothing was overwritten)"
@@ -207,7 +230,34 @@ class Trainer:
             self.run_dir.mkdir(parents=True, exist_ok=True)
             save_config(self.config, self.run_dir / "config.yaml")
             self.observation = self.engine.reset()["observation"]
-        return MetricsLogger(self.run_dir, resume_rows=self.episodes)
+        self._session_started = time.perf_counter()
+        try:
+            return MetricsLogger(self.run_dir, resume_rows=self.episodes)
+        except BaseException:
+            self.lock.release()
+            raise
+
+    def _lock_run(self) -> None:
+        """Hold the run folder's lock (RunLockedError when another process has it)."""
+        if not self.lock.held:
+            self.lock.acquire()
+            if self.lock.took_over:
+                print(
+                    f"{self.run_dir}: took over the lock left by {self.lock.took_over}, which has ended",
+                    file=sys.stderr,
+                )
+
+    def _close_run(self, logger: MetricsLogger, clock: LoopClock) -> None:
+        try:
+            logger.close()
+            clock.close()
+        finally:
+            self.lock.release()
+
+    def training_seconds(self) -> float:
+        """Wall-clock seconds this run has trained, over all its sessions (earlier ones up to
+        their last checkpoint, the current one so far)."""
+        return self.wall_clock_s + time.perf_counter() - self._session_started
 
     def _planning(self) -> bool:
         dyna = self.config.agent.dyna
@@ -323,6 +373,7 @@ class Trainer:
                 "update_credit": self.update_credit,
                 "planning_credit": self.planning_credit,
                 "model_accuracy": self.model_accuracy,
+                "wall_clock_s": self.training_seconds(),
             },
             "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
             "engine": self.engine.state_dict(),
@@ -344,8 +395,27 @@ class Trainer:
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict | None = None) -> Trainer:
-        """Continue the run in ``run_dir`` from its last checkpoint (``overrides``: e.g. a longer budget)."""
+        """Continue the run in ``run_dir`` from its last checkpoint.
+
+        ``overrides`` ({dotted key: value}) may change only :data:`RESUMABLE_KEYS` (budgets,
+        checkpointing, evaluation, logging); any other key that differs from the run's is
+        refused with ConfigError naming it and both values. The run folder's lock is held from
+        here until training ends."""
         run_dir = Path(run_dir)
+        lock = RunLock(run_dir).acquire()
+        try:
+            trainer = cls._restore(run_dir, overrides or {})
+        except BaseException:
+            lock.release()
+            raise
+        trainer.lock = lock
+        if lock.took_over:
+            print(f"{run_dir}: took over the lock left by {lock.took_over}, which has ended", file=sys.stderr)
+        return trainer
+
+    @classmethod
+    def _restore(cls, run_dir: Path, overrides: dict) -> Trainer:
+        """A trainer in the state of ``run_dir``'s last checkpoint, its config with ``overrides``."""
         state = load_checkpoint(run_dir)
         if "lockstep" in state:
             raise CheckpointError(
@@ -353,50 +423,96 @@ class Trainer:
                 "its checkpoints hold the networks for evaluation, not the optimizer: continue it by "
                 "rerunning its study, which resumes the shard"
             )
-        tree = state["config"]
-        for dotted, value in (overrides or {}).items():
-            node = tree
-            *parents, leaf = dotted.split(".")
-            for part in parents:
-                node = node.setdefault(part, {})
-            node[leaf] = value
-        config = config_from_dict(tree, f"{state['path']} (resumed)")
+        missing = [part for part in RESUMED_PARTS if part not in state]
+        if missing:
+            raise CheckpointError(
+                f"{state['path']}: cannot resume: the checkpoint lacks {', '.join(map(repr, missing))}"
+            )
+        where = f"{state['path']} (resumed)"
+        try:
+            saved = config_from_dict(state["config"], f"{state['path']} (stored config)")
+        except ConfigError as error:
+            raise CheckpointError(f"{state['path']}: its stored config does not load: {error}") from None
+        tree = to_dict(saved)
+        for dotted, value in overrides.items():
+            set_dotted(tree, dotted, value)
+        config = config_from_dict(tree, where)
+        check_resumable(saved, config, where)
         trainer = make_trainer(config, run_dir) if cls is Trainer else cls(config, run_dir=run_dir)
-        trainer.agent.load_training_state(state["agent"])
-        trainer.cues.load_state_dict(state["cues"])
+        shapes = {k: [int(v) for v in value] for k, value in state["observation_shapes"].items()}
+        if shapes != trainer.engine.observation_shapes:
+            raise CheckpointError(
+                f"{state['path']}: the checkpoint's observations {shapes} do not fit map "
+                f"'{trainer.engine.map.name}' {trainer.engine.observation_shapes} (was the map file changed?)"
+            )
+        check_tables_fit(state["agent"].get("tables", {}).get("successor"), trainer.engine, state["path"])
+        try:
+            trainer._load_state(state)
+        except (RuntimeError, KeyError, ValueError, TypeError, IndexError) as error:
+            # Wrong shapes or missing entries: state of another network, map or version.
+            message = str(error).strip().splitlines()[0] if str(error).strip() else type(error).__name__
+            raise CheckpointError(
+                f"{state['path']}: cannot resume: the saved state does not fit ({message})"
+            ) from None
+        save_config(config, run_dir / "config.yaml")
+        return trainer
+
+    def _load_state(self, state: dict) -> None:
+        """Everything of checkpoint ``state`` into this trainer (its config already matches)."""
+        config = self.config
+        self.agent.load_training_state(state["agent"])
+        self.cues.load_state_dict(state["cues"])
         # best.pt stays until a checkpoint scores at least as high (older checkpoints lack
         # the score: their evaluations.csv has it).
         if "best_score" in state:
-            trainer.checkpoints.best_score = state["best_score"]
+            self.checkpoints.best_score = state["best_score"]
         else:
-            trainer.checkpoints.best_score = best_logged_score(run_dir, state)
+            self.checkpoints.best_score = best_logged_score(self.run_dir, state)
         counters = state["counters"]
-        trainer.episodes = int(counters["episodes"])
-        trainer.env_steps = int(counters["env_steps"])
-        trainer.update_credit = float(counters["update_credit"])
-        trainer.planning_credit = float(counters.get("planning_credit", 0.0))
-        trainer.model_accuracy = float(counters.get("model_accuracy", 0.0))
-        if trainer.planner is not None and "planner" in state:
-            trainer.planner.load_state_dict(state["planner"])
+        self.episodes = int(counters["episodes"])
+        self.env_steps = int(counters["env_steps"])
+        self.update_credit = float(counters["update_credit"])
+        self.planning_credit = float(counters.get("planning_credit", 0.0))
+        self.model_accuracy = float(counters.get("model_accuracy", 0.0))
+        self.wall_clock_s = float(counters.get("wall_clock_s", 0.0))
+        if self.planner is not None and "planner" in state:
+            self.planner.load_state_dict(state["planner"])
             if "imagined_replay" in state:
-                trainer.planner.buffer.load_state_dict(state["imagined_replay"])
+                self.planner.buffer.load_state_dict(state["imagined_replay"])
         torch.set_rng_state(state["rng"]["torch"])
-        trainer.generator.set_state(state["rng"]["agent"])
-        trainer.engine.load_state_dict(state["engine"])
+        self.generator.set_state(state["rng"]["agent"])
+        self.engine.load_state_dict(state["engine"])
         collector = state["collector"]
-        trainer.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(
-            trainer.device
+        self.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(
+            self.device
         )
         # Checkpoints of earlier versions lack some sums; they start at zero.
-        trainer._episode.update({k: v.to(trainer.device) for k, v in collector["episode"].items()})
-        restore_visit_counts(trainer.visits, state, state["path"])
-        if trainer.window is not None:
-            trainer.window.load_state_dict(collector["window"])
-        trainer._losses = dict(collector["losses"])
+        self._episode.update({k: v.to(self.device) for k, v in collector["episode"].items()})
+        restore_visit_counts(self.visits, state, state["path"])
+        if self.window is not None:
+            self.window.load_state_dict(collector["window"])
+        self._losses = dict(collector["losses"])
         if "replay" in state:
-            trainer.replay.load_state_dict(state["replay"])
-        save_config(config, run_dir / "config.yaml")
-        return trainer
+            self.replay.load_state_dict(state["replay"])
+
+
+#: The parts of a checkpoint a resume restores (besides config and agent, which every
+#: checkpoint has).
+RESUMED_PARTS = ("cues", "counters", "rng", "engine", "collector")
+
+
+def check_resumable(saved: Config, config: Config, where: str) -> None:
+    """Raise ConfigError when ``config`` differs from the run's ``saved`` one in a key outside
+    :data:`~pavrl.training.config.RESUMABLE_KEYS` (the saved state depends on those)."""
+    before, after = flat_options(saved), flat_options(config)
+    changed = sorted(k for k in after if k not in RESUMABLE_KEYS and before.get(k) != after[k])
+    if changed:
+        key = changed[0]
+        raise ConfigError(
+            f"{where}: {key} cannot change on resume (the run has {before.get(key)!r}, the "
+            f"override {after[key]!r}): the saved state depends on it; options that may change: "
+            f"{', '.join(RESUMABLE_KEYS)}"
+        )
 
 
 def best_logged_score(run_dir: Path, state: dict) -> float | None:
