@@ -68,9 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
     # Heavy imports after argument parsing, so that --help and usage errors are instant.
+    from pavrl.files import WriteError
     from pavrl.training.checkpoint import CheckpointError
     from pavrl.training.config import ConfigError, load_config, parse_override
-    from pavrl.training.files import WriteError
     from pavrl.training.runlock import RunLockedError
 
     try:

@@ -19,15 +19,15 @@ import numpy as np
 import pytest
 import torch
 
+from pavrl import files
 from pavrl.envs.gym_env import UAVLocalizationEnv
 from pavrl.envs.pettingzoo_env import parallel_env
+from pavrl.files import CsvAppender, WriteError, describe
 from pavrl.study.config import RunSpec
 from pavrl.study.runner import train_run
-from pavrl.training import files
-from pavrl.training.checkpoint import CheckpointError, load_checkpoint
+from pavrl.training.checkpoint import CheckpointError, content_digest, load_checkpoint
 from pavrl.training.config import RESUMABLE_KEYS, ConfigError, load_config
 from pavrl.training.evaluate import load_agent
-from pavrl.training.files import CsvAppender, WriteError, describe
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock, RunLockedError
 from pavrl.training.trainer import Trainer, make_trainer
@@ -283,18 +283,17 @@ def _rewrite(source: Path, to: Path, change, digest: bool = True) -> Path:
     """``source`` changed by ``change``, written to ``to`` as pavrl writes checkpoints (with
     the changed content's digest, as a run that diverged would), or (``digest`` False) with
     the old digest, as a file altered after it was written."""
-    from pavrl.training.checkpoint import save_checkpoint
-
     if not digest:
         state = torch.load(source, weights_only=True)
         change(state)
         torch.save(state, to)
         return to
     state = load_checkpoint(source)
-    for key in ("path", "format", "version", "library"):
-        del state[key]
+    del state["path"]
     change(state)
-    return save_checkpoint(state, to)
+    state["digest"] = content_digest(state)  # save_checkpoint itself refuses non-finite state
+    torch.save(state, to)
+    return to
 
 
 def _drop_engine(state):
@@ -372,10 +371,28 @@ def test_run_names_must_be_plain(name):
         load_config(SMOKE, [f"train.name={name!r}" if name else "train.name=''"])
 
 
-def test_a_config_that_cannot_fit_in_memory_is_refused_before_anything_is_made(tmp_path, cli):
-    code, err = cli("--config", SMOKE, f"train.runs_dir={tmp_path}", "train.buffer_size=1000000000")
-    assert code == 2 and "train.buffer_size = 1000000000" in err and "needs about" in err
+@pytest.mark.parametrize(
+    "overrides, key",
+    [
+        (["train.buffer_size=1000000000"], "train.buffer_size = 1000000000"),
+        (["agent.model.enabled=true", "agent.model.hidden=65536"], "agent.model.hidden = 65536"),
+    ],
+)
+def test_a_config_that_cannot_fit_in_memory_is_refused_before_anything_is_made(tmp_path, cli, overrides, key):
+    code, err = cli("--config", SMOKE, f"train.runs_dir={tmp_path}", *overrides)
+    assert code == 2 and key in err and "needs about" in err, err
     assert not (tmp_path / "smoke").exists()
+
+
+def test_a_lockstep_shard_that_cannot_fit_in_memory_is_refused(tmp_path):
+    from pavrl.training.lockstep import LockstepRun, LockstepTrainer
+
+    # 8 runs of 10^8 transitions: about 8 x 1.7 TB of replay.
+    config = smoke_config(tmp_path, "train.buffer_size=100000000")
+    runs = [LockstepRun(config, tmp_path / f"run{k}") for k in range(8)]
+    with pytest.raises(ConfigError, match="train.buffer_size = 100000000"):
+        LockstepTrainer(runs)
+    assert not any(tmp_path.iterdir())
 
 
 def test_eval_json_of_a_loose_checkpoint_goes_beside_it(trained, tmp_path, cli):

@@ -10,7 +10,6 @@ from tensordict import TensorDict
 from pavrl.agents.novelty import VisitCounts
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
-from pavrl.training.checkpoint import CheckpointError
 from pavrl.training.config import ConfigError, load_config
 from pavrl.training.trainer import Trainer
 
@@ -133,6 +132,7 @@ def test_a_run_without_counts_cannot_resume_with_a_bonus(tmp_path):
     )
     run_dir = Trainer(config).train()
     saved = (run_dir / "metrics.csv").read_text()
-    with pytest.raises(CheckpointError, match="trained without agent.exploration.count_bonus"):
+    # The visit counts are part of the saved state: a bonus cannot be switched on on resume.
+    with pytest.raises(ConfigError, match="agent.exploration.count_bonus cannot change on resume"):
         Trainer.resume(run_dir, {"agent.exploration.count_bonus": 0.5})
     assert (run_dir / "metrics.csv").read_text() == saved  # nothing lost

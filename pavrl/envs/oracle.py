@@ -45,6 +45,7 @@ from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import distance_field
 from pavrl.envs.maps import GridMap, map_from_spec
 from pavrl.envs.radio import cell_tables
+from pavrl.files import atomic_write_text
 
 #: Dominance tests are done in chunks of this many candidates (memory: chunk x n x 3 doubles).
 _CHUNK = 2048
@@ -388,7 +389,7 @@ def oracle_record(
     if cache_file is not None:
         cache[key] = record
         Path(cache_file).parent.mkdir(parents=True, exist_ok=True)
-        Path(cache_file).write_text(json.dumps(cache, indent=1) + "\n")
+        atomic_write_text(cache_file, json.dumps(cache, indent=1) + "\n")
     return record
 
 

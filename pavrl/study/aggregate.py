@@ -22,10 +22,10 @@ from pathlib import Path
 import numpy as np
 
 from pavrl.envs.oracle import oracle_record, paper_trajectories
+from pavrl.files import atomic_write_csv, atomic_write_text
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
 from pavrl.training.evaluate import policy_name
-from pavrl.training.files import atomic_write_csv, atomic_write_text
 
 #: Columns of runs.csv.
 RUN_COLUMNS: tuple[str, ...] = (

@@ -29,6 +29,7 @@ import numpy as np
 
 from pavrl.envs.maps import expand_map_specs, map_from_spec
 from pavrl.envs.oracle import oracle_record
+from pavrl.files import atomic_write_text
 from pavrl.training.checkpoint import CheckpointError
 from pavrl.training.evaluate import POLICY_NETWORKS, evaluate_greedy, load_agent, policy_name
 
@@ -176,9 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     result["seconds"] = time.perf_counter() - started
     args.out.mkdir(parents=True, exist_ok=True)
-    (args.out / "generalization.json").write_text(json.dumps(result, indent=1) + "\n")
+    atomic_write_text(args.out / "generalization.json", json.dumps(result, indent=1) + "\n")
     table = markdown(result, args.episodes, args.checkpoint)
-    (args.out / "generalization.md").write_text(table)
+    atomic_write_text(args.out / "generalization.md", table)
     print(table)
     return 0
 

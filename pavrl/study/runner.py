@@ -24,12 +24,12 @@ from pathlib import Path
 
 import yaml
 
+from pavrl.files import atomic_write_text
 from pavrl.study.aggregate import aggregate
 from pavrl.study.config import RunSpec, StudySettings, load_study
 from pavrl.study.executors import make_executor
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, flat_options, to_dict
-from pavrl.training.files import atomic_write_text
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signature, lockstep_unsupported
 from pavrl.training.runlock import RunLock
 from pavrl.training.trainer import Trainer, make_trainer

@@ -16,7 +16,7 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
 
 Writes go to a temporary file in the same folder, then ``os.replace``: a crash mid-write
 leaves the previous checkpoint intact, and a failed write (a full disk) removes its partial
-file and raises :class:`~pavrl.training.files.WriteError`. :class:`CheckpointManager` keeps
+file and raises :class:`~pavrl.files.WriteError`. :class:`CheckpointManager` keeps
 the last few and the best.
 
 Integrity (version 3): ``digest`` is a SHA-256 over the rest of the checkpoint's content
@@ -46,7 +46,7 @@ import torch
 import torchrl
 
 import pavrl
-from pavrl.training.files import atomic_write_bytes
+from pavrl.files import atomic_write_bytes
 
 FORMAT = "pavrl-checkpoint"
 VERSION = 3
@@ -124,7 +124,7 @@ def non_finite_tensor(data: Any, prefix: str = "") -> str | None:
 def save_checkpoint(payload: dict[str, Any], path: str | Path) -> Path:
     """Write ``payload`` (plain data) atomically to ``path``, with its content digest.
 
-    Raises :class:`~pavrl.training.files.WriteError` (no partial file left) when the write
+    Raises :class:`~pavrl.files.WriteError` (no partial file left) when the write
     fails, and FloatingPointError (nothing written) when the learned state is not finite: a
     diverged run stops with its last good checkpoint.
     """

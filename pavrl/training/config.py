@@ -19,7 +19,7 @@ import yaml
 from pavrl.config import build_dataclass
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.maps import expand_map_specs
-from pavrl.training.files import atomic_write_text
+from pavrl.files import atomic_write_text
 
 
 class ConfigError(ValueError):

@@ -23,9 +23,9 @@ from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap
+from pavrl.files import atomic_write_text
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict
-from pavrl.training.files import atomic_write_text
 
 #: The networks a deep agent's policy can act with, and their checkpoint entries.
 POLICY_NETWORKS = {"online": "network", "target": "target_network"}

@@ -43,10 +43,11 @@ from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
+from pavrl.files import atomic_write_text
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
 from pavrl.training.config import Config, ConfigError, TrainConfig, flat_options, save_config, to_dict
-from pavrl.training.files import atomic_write_text
+from pavrl.training.memory import check_deep_run_memory
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
 from pavrl.training.trainer import (
@@ -275,6 +276,7 @@ class LockstepTrainer:
             noise_streams=self.noise,
         )
         self.observation_shapes = self.engine.observation_shapes
+        check_deep_run_memory(base, self.engine, runs=k)
         self.action_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
         self.replay_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
         dqn, pav = base.agent.dqn, base.agent.pavlovian

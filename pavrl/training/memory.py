@@ -14,6 +14,8 @@ from pathlib import Path
 
 import torch
 
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.envs.engine import BatchedLocalization
 from pavrl.training.config import Config, ConfigError
 
 #: Floats per agent of a stored transition besides its observations: rewards (n-step and
@@ -66,9 +68,18 @@ def memory_needs(
     if config.agent.dyna.enabled:
         size = config.agent.dyna.buffer_size
         needs.append(("agent.dyna.buffer_size", size, size * per_transition))
-    parameters = sum(p.numel() for p in learner.parameters())
-    trained = sum(p.numel() for p in learner.parameters() if p.requires_grad)
-    needs.append(("agent.network.hidden", config.agent.network.hidden, 4 * (parameters + 3 * trained)))
+    model = getattr(learner, "model", None)
+    in_model = {id(p) for p in model.parameters()} if model is not None else set()
+    networks = [p for p in learner.parameters() if id(p) not in in_model]
+    members = list(model.parameters()) if model is not None else []
+    for key, value, parameters in (
+        ("agent.network.hidden", config.agent.network.hidden, networks),
+        ("agent.model.hidden", config.agent.model.hidden, members),
+    ):
+        if parameters:
+            stored = sum(p.numel() for p in parameters)
+            trained = sum(p.numel() for p in parameters if p.requires_grad)
+            needs.append((key, value, 4 * (stored + 3 * trained)))  # + gradient and two Adam moments
     return needs
 
 
@@ -84,3 +95,12 @@ def check_memory(needs: list[tuple[str, object, int]], device: torch.device) -> 
         f"this config needs about {_size(total)} of memory, {_size(size)} of it for {key} = {value}, "
         f"but {device} has {_size(free)} free: lower {key} (nothing was created)"
     )
+
+
+def check_deep_run_memory(config: Config, engine: BatchedLocalization, runs: int = 1) -> None:
+    """Refuse (ConfigError) a deep config whose ``runs`` runs' replay buffers and networks
+    cannot fit on ``config.train.device``, before any of them is allocated."""
+    with torch.device("meta"):  # the networks' sizes, without their memory
+        learner = PavlovianAgent.for_engine(engine, config.agent)
+    needs = memory_needs(config, engine.observation_shapes, learner)
+    check_memory([(key, value, runs * size) for key, value, size in needs], torch.device(config.train.device))

@@ -6,7 +6,7 @@ import csv
 from collections import deque
 from pathlib import Path
 
-from pavrl.training.files import CsvAppender
+from pavrl.files import CsvAppender
 
 #: Columns of metrics.csv, in order.
 EPISODE_COLUMNS: tuple[str, ...] = (

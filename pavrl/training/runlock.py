@@ -20,7 +20,7 @@ import socket
 import time
 from pathlib import Path
 
-from pavrl.training.files import describe
+from pavrl.files import describe
 
 LOCK_NAME = ".lock"
 

@@ -36,7 +36,7 @@ from pavrl.training.config import (
     to_dict,
 )
 from pavrl.training.evaluate import check_tables_fit, evaluate_greedy, policy_of
-from pavrl.training.memory import check_memory, memory_needs
+from pavrl.training.memory import check_deep_run_memory
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
 from pavrl.training.runlock import RunLock
 
@@ -102,9 +102,7 @@ class Trainer:
 
     def _check_memory(self) -> None:
         """Refuse a config whose replay buffers and networks cannot fit, before allocating them."""
-        with torch.device("meta"):  # the networks' sizes, without their memory
-            learner = PavlovianAgent.for_engine(self.engine, self.config.agent)
-        check_memory(memory_needs(self.config, self.engine.observation_shapes, learner), self.device)
+        check_deep_run_memory(self.config, self.engine)
 
     def _build_learner(self) -> None:
         """The deep agent, its replay, n-step window and Dyna planner."""
