@@ -88,7 +88,7 @@ def main(argv: list[str] | None = None) -> int:
                 )
             run_study(args.config)
             return 0
-        from pavrl.training.trainer import Trainer, make_trainer
+        from pavrl.training.trainer import Trainer
 
         if args.resume:
             run_dir = Path(args.resume)
@@ -98,7 +98,7 @@ def main(argv: list[str] | None = None) -> int:
             trainer = Trainer.resume(run_dir, overrides)
         else:
             config = load_config(args.config, args.overrides)
-            trainer = make_trainer(config)
+            trainer = Trainer(config)
         run_dir = trainer.train()
         print(
             f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"

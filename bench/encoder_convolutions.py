@@ -29,9 +29,9 @@ import torch
 import torch.nn.functional as F
 from network_wrappers import milliseconds  # bench/, the script's folder
 
+from pavrl.config.agent import NetworkConfig
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import PATCH_CHANNELS
-from pavrl.training.config import NetworkConfig
 
 
 def layers(runs: int, generator: torch.Generator) -> list[tuple[torch.Tensor, torch.Tensor, int]]:

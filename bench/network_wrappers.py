@@ -21,10 +21,10 @@ from tensordict import TensorDict
 from torch import nn
 from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 
+from pavrl.config.agent import NetworkConfig
 from pavrl.envs.engine import VECTOR_FEATURES
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork, conv_layers, mlp_layers
-from pavrl.training.config import NetworkConfig
 
 AGENTS = 4
 PATCH = 11  # the default env.observation.patch_size

@@ -52,11 +52,15 @@ def loop_rate(condition: str, steps: int, runs_dir: str, overrides: list[str]) -
 
 def update_rate(trainer: Trainer, count: int) -> float:
     cue_values = trainer.cues.values()
-    imagined = trainer.planner.buffer if trainer.planner is not None else None
+    imagined = trainer.learner.planner.buffer if trainer.learner.planner is not None else None
 
     def one() -> None:
-        extra = imagined.sample(trainer.imagined_batch) if imagined is not None and len(imagined) else None
-        trainer.agent.update(trainer.replay.sample(), cue_values, extra)
+        extra = (
+            imagined.sample(trainer.learner.imagined_batch)
+            if imagined is not None and len(imagined)
+            else None
+        )
+        trainer.agent.update(trainer.learner.replay.sample(), cue_values, extra)
 
     for _ in range(3):
         one()

@@ -8,9 +8,9 @@ from tensordict import TensorDict
 from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
 from pavrl.agents.cues import CueAssociation
 from pavrl.agents.nstep import NStepWindow
+from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
-from pavrl.training.config import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 
 A, P, F = 4, 11, 20
 
@@ -361,7 +361,7 @@ def test_potential_based_shaping_adds_discounted_potential_difference():
 
 
 def test_motivational_gate_scales_bias_and_learning_rate():
-    from pavrl.training.config import MotivationConfig
+    from pavrl.config.agent import MotivationConfig
 
     gated = AgentConfig(
         pavlovian=PavlovianConfig(weight=1.0), motivation=MotivationConfig(enabled=True, pavlovian_gain=1.0)

@@ -6,8 +6,9 @@ from tensordict import TensorDict
 from pavrl.agents.agent import PavlovianAgent, hybrid_q
 from pavrl.agents.arbitration import Arbitrator
 from pavrl.agents.planning import DynaPlanner, model_based_q, shift_patch
+from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
-from pavrl.training.config import AgentConfig, ArbitrationConfig, ModelConfig, load_config
+from pavrl.training.config import load_config
 from pavrl.training.trainer import Trainer
 
 
@@ -91,13 +92,13 @@ def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
     trainer = Trainer(config)
     trainer.train()
     real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
-    assert len(trainer.replay) == min(real_transitions, config.train.buffer_size)
-    assert trainer.planner.generated > 0 and len(trainer.planner.buffer) > 0
-    assert isinstance(trainer.planner, DynaPlanner)
+    assert len(trainer.learner.replay) == min(real_transitions, config.train.buffer_size)
+    assert trainer.learner.planner.generated > 0 and len(trainer.learner.planner.buffer) > 0
+    assert isinstance(trainer.learner.planner, DynaPlanner)
     # Real transitions carry the one-step data only real steps have.
-    assert "step_next_vector" in trainer.replay.sample(4).keys()
-    assert "step_next_vector" not in trainer.planner.buffer.sample(4).keys()
-    assert isinstance(trainer.replay.sample(2), TensorDict)
+    assert "step_next_vector" in trainer.learner.replay.sample(4).keys()
+    assert "step_next_vector" not in trainer.learner.planner.buffer.sample(4).keys()
+    assert isinstance(trainer.learner.replay.sample(2), TensorDict)
 
 
 def test_model_successors_have_the_engines_layout(paper_map):
@@ -170,12 +171,12 @@ def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
     assert backups and set(backups) == {config.train.batch_size}
     real_updates = trainer.agent.updates - len(backups)
     assert len(backups) == pytest.approx(2 * real_updates, abs=2 * 20)
-    assert trainer.agent.model is None and trainer.planner.oracle is trainer.engine
-    assert trainer.planner.generated > 0 and trainer.planner.dropped == 0
+    assert trainer.agent.model is None and trainer.learner.planner.oracle is trainer.engine
+    assert trainer.learner.planner.generated > 0 and trainer.learner.planner.dropped == 0
     real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
-    assert len(trainer.replay) == min(real_transitions, config.train.buffer_size)
+    assert len(trainer.learner.replay) == min(real_transitions, config.train.buffer_size)
     # Replayed real states carry their true state; stepping them again gives the stored one-step data.
-    real = trainer.replay.sample(32)
+    real = trainer.learner.replay.sample(32)
     again = trainer.engine.simulate(real["state"], real["action"])
     assert torch.equal(again["reward", "instrumental"], real["step_reward"])
     assert torch.equal(again["terminated"], real["step_terminated"])

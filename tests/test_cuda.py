@@ -10,8 +10,9 @@ from test_agent import A, F, P, observations
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
+from pavrl.config.agent import AgentConfig
 from pavrl.envs.maps import map_from_spec
-from pavrl.training.config import AgentConfig, load_config
+from pavrl.training.config import load_config
 from pavrl.training.evaluate import evaluate_greedy, load_agent
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer
 from pavrl.training.trainer import Trainer

@@ -30,7 +30,7 @@ from pavrl.training.config import RESUMABLE_KEYS, ConfigError, load_config
 from pavrl.training.evaluate import load_agent
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock, RunLockedError
-from pavrl.training.trainer import Trainer, make_trainer
+from pavrl.training.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "configs" / "smoke.yaml"
@@ -358,7 +358,7 @@ def test_a_tabular_run_whose_map_file_changed_is_refused(tmp_path, cli):
     grid = tmp_path / "grid.txt"
     grid.write_text("#########\n#1..#..T#\n#2......#\n#########\n")
     config = smoke_config(tmp_path, "agent.kind=tabular", f"env.map={grid}", "train.eval_episodes=1")
-    make_trainer(config).train()
+    Trainer(config).train()
     grid.write_text("#########\n#1.....T#\n#2..#...#\n#########\n")  # same size, another layout
     code, err = cli("--resume", tmp_path / "smoke", "train.episodes=8")
     assert code == 2 and "another map" in err, err

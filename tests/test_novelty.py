@@ -89,7 +89,7 @@ def test_the_trainer_adds_the_decaying_bonus_of_each_arrival_to_the_replayed_rew
     trainer = Trainer(config)
     width, height = trainer.engine.width, trainer.engine.height
     visits = Counter()  # counted here independently, one arrival at a time
-    push = trainer.window.push_outcome
+    push = trainer.learner.window.push_outcome
     steps = {"n": 0}
 
     def checked_push(observation, action, nxt, state=None, reward_bonus=None):
@@ -109,7 +109,7 @@ def test_the_trainer_adds_the_decaying_bonus_of_each_arrival_to_the_replayed_rew
         steps["n"] += 1
         return transitions
 
-    trainer.window.push_outcome = checked_push
+    trainer.learner.window.push_outcome = checked_push
     trainer.train()
     agent_steps = steps["n"] * config.env.num_envs * trainer.engine.num_agents
     assert trainer.visits.counts.sum() == agent_steps == sum(visits.values())

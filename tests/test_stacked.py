@@ -7,9 +7,10 @@ from test_agent import A, F, P, batch_of, observations
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
+from pavrl.config.agent import AgentConfig, NetworkConfig
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
-from pavrl.training.config import AgentConfig, NetworkConfig, TrainConfig
+from pavrl.training.config import TrainConfig
 from pavrl.training.lockstep import per_run_encoder
 
 RUNS = 3

@@ -282,8 +282,8 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
     import torch
 
     from pavrl.agents.agent import PavlovianAgent
+    from pavrl.config.agent import AgentConfig
     from pavrl.envs import BatchedLocalization, LocalizationConfig
-    from pavrl.training.config import AgentConfig
     from pavrl.training.evaluate import pavlovian_values
 
     task = LocalizationConfig()

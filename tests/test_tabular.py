@@ -12,7 +12,7 @@ from pavrl.envs import LocalizationConfig, parse_map
 from pavrl.envs.oracle import oracle_bound
 from pavrl.training.config import ConfigError, load_config
 from pavrl.training.evaluate import check_fits, evaluate_greedy, load_agent
-from pavrl.training.trainer import Trainer, make_trainer
+from pavrl.training.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = """\
@@ -68,7 +68,7 @@ def test_schedules_match_the_paper():
 @pytest.mark.parametrize("seed", [0, 2])
 def test_tabular_agent_learns_a_tiny_map(tmp_path, seed):
     config = tiny_config(tmp_path, "train.episodes=400", f"train.seed={seed}")
-    run_dir = make_trainer(config).train()
+    run_dir = Trainer(config).train()
     bound = oracle_bound(parse_map(TINY), config.env.task)
     with (run_dir / "evaluations.csv").open() as handle:
         last = list(csv.DictReader(handle))[-1]
@@ -83,12 +83,12 @@ def test_tabular_agent_learns_a_tiny_map(tmp_path, seed):
 def test_tabular_resume_continues_exactly(tmp_path):
     # Fixed cue values: the learned ones' exposure phase is a fraction of the budget.
     fixed = "agent.pavlovian.cues.mode=fixed"
-    straight = make_trainer(tiny_config(tmp_path, "train.episodes=16", "train.name=straight", fixed))
+    straight = Trainer(tiny_config(tmp_path, "train.episodes=16", "train.name=straight", fixed))
     straight.train()
-    first = make_trainer(tiny_config(tmp_path, "train.episodes=8", "train.name=split", fixed))
+    first = Trainer(tiny_config(tmp_path, "train.episodes=8", "train.name=split", fixed))
     first.train()
     resumed = Trainer.resume(first.run_dir, {"train.episodes": 16})
-    assert type(resumed).__name__ == "TabularTrainer"
+    assert type(resumed.learner).__name__ == "TabularLearner"
     resumed.train()
     for name, table in straight.agent.state_dict().items():
         assert torch.equal(table, resumed.agent.state_dict()[name]), name
@@ -98,14 +98,14 @@ def test_tabular_resume_continues_exactly(tmp_path):
 def test_tables_that_do_not_fit_are_refused_before_any_compute(tmp_path):
     config = tiny_config(tmp_path, "agent.tabular.max_table_bytes=1000")
     with pytest.raises(ConfigError, match=r"need .* MiB, over agent.tabular.max_table_bytes"):
-        make_trainer(config)
+        Trainer(config)
     assert not (tmp_path / "runs").exists()
     assert table_bytes(4, 100) == 4 * 100 * 5 * (4 + 8 + 4 + 1 + 1) + 4 * 100 * 4
 
 
 def test_tabular_checkpoint_refuses_another_map(tmp_path):
     config = tiny_config(tmp_path, "train.episodes=4")
-    run_dir = make_trainer(config).train()
+    run_dir = Trainer(config).train()
     from pavrl.envs import BatchedLocalization
     from pavrl.training.checkpoint import CheckpointError
 
@@ -130,7 +130,7 @@ def test_tabular_value_map_is_the_critic_table(tmp_path):
     from pavrl.training.evaluate import pavlovian_values
 
     config = tiny_config(tmp_path, "train.episodes=8", "agent.pavlovian.weight=1.0")
-    trainer = make_trainer(config)
+    trainer = Trainer(config)
     trainer.train()
     grid_map = parse_map(TINY)
     values = pavlovian_values(load_agent(trainer.run_dir), grid_map, config.env.task)

@@ -14,9 +14,10 @@ from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models import networks
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import DEFAULT_YAML_HEADER, Config, ConfigError, load_config, render_defaults
+from pavrl.training.episodes import best_logged_score, evaluation_score
 from pavrl.training.evaluate import evaluate_greedy, load_agent, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS
-from pavrl.training.trainer import Trainer, best_logged_score, evaluation_score
+from pavrl.training.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
 SMOKE = ROOT / "configs" / "smoke.yaml"
@@ -204,7 +205,7 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
         assert torch.equal(tensor, saved["agent"]["network"][name]), name
     assert resumed.episodes == saved["counters"]["episodes"] >= 8
     assert resumed.agent.updates == saved["agent"]["updates"]
-    assert len(resumed.replay) == len(first.replay)
+    assert len(resumed.learner.replay) == len(first.learner.replay)
     resumed.train()
     assert resumed.episodes >= 16
     with (first.run_dir / "metrics.csv").open() as handle:
@@ -364,9 +365,23 @@ def test_prioritized_replay_trains_and_updates_priorities(tmp_path):
     trainer = Trainer(config)
     trainer.train()
     assert trainer.agent.updates > 0
-    sampler = trainer.replay.sampler
-    priorities = torch.tensor([sampler._sum_tree[i] for i in range(len(trainer.replay))])
+    sampler = trainer.learner.replay.sampler
+    priorities = torch.tensor([sampler._sum_tree[i] for i in range(len(trainer.learner.replay))])
     assert priorities.std() > 0, "priorities moved away from the uniform initial value"
+
+
+def test_prioritized_replay_repeats_with_its_seed(tmp_path):
+    # torchrl's prioritized sampler draws from NumPy's unseeded stream unless given a generator.
+    for name in ("a", "b"):
+        config = smoke_config(
+            tmp_path,
+            "train.prioritized=true",
+            "train.episodes=8",
+            "train.eval_episodes=0",
+            f"train.name={name}",
+        )
+        Trainer(config).train()
+    assert (tmp_path / "a" / "metrics.csv").read_text() == (tmp_path / "b" / "metrics.csv").read_text()
 
 
 def test_a_fresh_run_never_overwrites_an_existing_one(tmp_path):
@@ -393,9 +408,9 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
         assert torch.equal(tensor, resumed.agent.model.state_dict()[name]), name
     for name, tensor in first.agent.arbitrator.state_dict().items():
         assert torch.equal(tensor, resumed.agent.arbitrator.state_dict()[name]), name
-    assert resumed.planner.generated == first.planner.generated > 0
-    assert len(resumed.planner.buffer) == len(first.planner.buffer)
-    assert resumed.model_accuracy == first.model_accuracy
+    assert resumed.learner.planner.generated == first.learner.planner.generated > 0
+    assert len(resumed.learner.planner.buffer) == len(first.learner.planner.buffer)
+    assert resumed.learner.model_accuracy == first.learner.model_accuracy
     resumed.train()
     agent = load_agent(first.run_dir / "checkpoints" / "last.pt")
     assert agent.agent.model is not None and agent.agent.arbitrator is not None

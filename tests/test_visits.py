@@ -111,7 +111,7 @@ def test_a_state_without_visits_is_observed_as_a_fresh_episode_there():
 
 def test_the_pavlovian_value_map_renders_with_the_visit_memory():
     from pavrl.agents.agent import PavlovianAgent
-    from pavrl.training.config import AgentConfig
+    from pavrl.config.agent import AgentConfig
     from pavrl.training.evaluate import pavlovian_values
 
     engine = visit_engine(num_envs=1)

@@ -2,10 +2,10 @@ import pytest
 import torch
 
 from pavrl.agents.arbitration import Arbitrator
+from pavrl.config.agent import ArbitrationConfig, NetworkConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, displacement_class, model_inputs
-from pavrl.training.config import ArbitrationConfig, NetworkConfig
 
 
 def collect(engine, steps, generator):

@@ -28,11 +28,11 @@ from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator
 from pavrl.agents.planning import model_based_q, model_based_q_taken, model_successors
-from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
+from pavrl.config.agent import AgentConfig
+from pavrl.envs.engine import BATTERY_COLUMN, PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
-from pavrl.training.config import AgentConfig
 
 
 def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: float):
@@ -174,7 +174,7 @@ class PavlovianAgent(nn.Module):
         motivation = self.config.motivation
         if motivation.enabled:
             # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
-            battery = observation["vector"][..., -1:]  # [E, A, 1]
+            battery = observation["vector"][..., BATTERY_COLUMN : BATTERY_COLUMN + 1]  # [E, A, 1]
             return q, weight * (1.0 + motivation.pavlovian_gain * (1.0 - battery)) * pavlovian_bias(values)
         return q, weight * pavlovian_bias(values)
 
@@ -346,7 +346,7 @@ class PavlovianAgent(nn.Module):
         if self.config.motivation.enabled:
             # The motivational gate scales the learning rates with the batch's battery level.
             low = self.config.motivation.min_learning_scale
-            scale = low + (1.0 - low) * float(batch["observation", "vector"][..., -1].mean())
+            scale = low + (1.0 - low) * float(batch["observation", "vector"][..., BATTERY_COLUMN].mean())
             for group, base in zip(self.optimizer.param_groups, self._base_lrs, strict=True):
                 group["lr"] = base * scale
         self._gradient_step(total)

@@ -26,7 +26,7 @@ import math
 import torch
 from torch import nn
 
-from pavrl.training.config import ArbitrationConfig
+from pavrl.config.agent import ArbitrationConfig
 
 
 class Arbitrator(nn.Module):

@@ -19,7 +19,7 @@ import math
 
 import torch
 
-from pavrl.training.config import CueConfig
+from pavrl.config.agent import CueConfig
 
 NUM_CUES = 3
 

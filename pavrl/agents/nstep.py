@@ -25,8 +25,7 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 
-#: Columns of the cue events inside the observation vector (see VECTOR_FEATURES).
-CUE_COLUMNS = slice(5, 8)
+from pavrl.envs.engine import CUE_COLUMNS
 
 
 class NStepWindow:

@@ -26,8 +26,8 @@ from tensordict import TensorDict
 from torch import nn
 
 from pavrl.agents.agent import select_actions
+from pavrl.config.agent import AgentConfig
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
-from pavrl.training.config import AgentConfig
 
 
 def learning_rate(episode: int, start: float, decay: float, floor: float) -> float:

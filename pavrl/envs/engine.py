@@ -70,6 +70,25 @@ def patch_channels(config: LocalizationConfig) -> tuple[str, ...]:
 #: Cue events, in the order of ``cue_events`` and of the cue values.
 CUE_EVENTS: tuple[str, ...] = ("entered_gate", "entered_gps_denied", "nlos")
 
+#: The observation vector's columns that learners read by name (one definition for all):
+#: the cue events (contiguous, in CUE_EVENTS order), the collision flag and, when
+#: ``battery_capacity > 0``, the battery level (the last column).
+POSITION_COLUMNS = slice(
+    VECTOR_FEATURES.index("position_estimate_x"), VECTOR_FEATURES.index("position_estimate_y") + 1
+)
+CUE_COLUMNS = slice(VECTOR_FEATURES.index(CUE_EVENTS[0]), VECTOR_FEATURES.index(CUE_EVENTS[-1]) + 1)
+COLLIDED_COLUMN = VECTOR_FEATURES.index("collided")
+BATTERY_COLUMN = len(VECTOR_FEATURES)
+_SNR_COLUMN = VECTOR_FEATURES.index("snr")
+_GPS_COLUMN = VECTOR_FEATURES.index("gps_available")
+_PEB_COLUMN = VECTOR_FEATURES.index("log10_team_peb")
+_TIME_COLUMN = VECTOR_FEATURES.index("time_fraction")
+_AGENT_ID_COLUMNS = slice(
+    VECTOR_FEATURES.index("agent_id_0"), VECTOR_FEATURES.index("agent_id_0") + MAX_AGENTS
+)
+assert VECTOR_FEATURES[CUE_COLUMNS] == CUE_EVENTS
+assert VECTOR_FEATURES[_SNR_COLUMN : _GPS_COLUMN + 1] == ("snr", "los", "gps_available")
+
 #: Largest per-map table of precomputed patches (4 * P * P bytes per cell); bigger maps
 #: gather patches from a strided view of the map instead (same result, slower).
 PATCH_TABLE_MAX_BYTES = 256 * 2**20
@@ -786,15 +805,15 @@ class BatchedLocalization:
         # Written column block by column block into one buffer (cheaper than a cat).
         vector = torch.empty(num_envs, num_observers, self.num_vector_features, device=self.device)
         size = self._map_size if self._map_size.dim() == 1 else self._map_size[own_cell // self.cells_per_map]
-        torch.div(position, size, out=vector[..., 0:2])
-        vector[..., 2:5] = own[..., : _GPS_AVAILABLE + 1]  # SNR / snr_norm_db, LOS, GPS
-        vector[..., 5:8] = events
-        vector[..., 8] = collided
-        vector[..., 9] = (torch.log10(peb) / 3.0)[:, None]
-        vector[..., 10] = (steps.float() / self.config.max_steps)[:, None]
-        vector[..., 11 : 11 + MAX_AGENTS] = one_hot
+        torch.div(position, size, out=vector[..., POSITION_COLUMNS])
+        vector[..., _SNR_COLUMN : _GPS_COLUMN + 1] = own[..., : _GPS_AVAILABLE + 1]  # SNR, LOS, GPS
+        vector[..., CUE_COLUMNS] = events
+        vector[..., COLLIDED_COLUMN] = collided
+        vector[..., _PEB_COLUMN] = (torch.log10(peb) / 3.0)[:, None]
+        vector[..., _TIME_COLUMN] = (steps.float() / self.config.max_steps)[:, None]
+        vector[..., _AGENT_ID_COLUMNS] = one_hot
         if self.has_battery:
-            vector[..., 11 + MAX_AGENTS] = battery
+            vector[..., BATTERY_COLUMN] = battery
         return _tensordict({"patch": patch, "vector": vector}, num_envs, self.device)
 
     def _info(

@@ -18,13 +18,8 @@ import torch
 from torch import nn
 from torchrl.modules import MLP, ConvNet, MultiAgentConvNet, MultiAgentMLP
 
-from pavrl.envs.engine import PATCH_CHANNELS, VECTOR_FEATURES
-from pavrl.training.config import NetworkConfig
-
-#: Columns of the observation vector that hold the position estimate (x / width, y / height).
-POSITION_COLUMNS = slice(
-    VECTOR_FEATURES.index("position_estimate_x"), VECTOR_FEATURES.index("position_estimate_y") + 1
-)
+from pavrl.config.agent import NetworkConfig
+from pavrl.envs.engine import PATCH_CHANNELS, POSITION_COLUMNS
 
 
 def position_fourier_features(vector: torch.Tensor, octaves: int) -> torch.Tensor:

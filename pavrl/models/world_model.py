@@ -23,12 +23,8 @@ import math
 import torch
 from torch import nn
 
-from pavrl.envs.engine import PATCH_CHANNELS
+from pavrl.envs.engine import COLLIDED_COLUMN, CUE_COLUMNS, PATCH_CHANNELS
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
-
-#: Column of the "collided" flag in the observation vector.
-COLLIDED_COLUMN = 8
-CUE_COLUMNS = slice(5, 8)
 
 
 class EnsembleLinear(nn.Module):

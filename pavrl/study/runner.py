@@ -32,7 +32,7 @@ from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import ConfigError, config_from_dict, flat_options, to_dict
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_signature, lockstep_unsupported
 from pavrl.training.runlock import RunLock
-from pavrl.training.trainer import Trainer, make_trainer
+from pavrl.training.trainer import Trainer
 
 #: Config keys that may differ from a run folder's: they do not change the training (threads,
 #: progress, device and the lockstep encoder's evaluation beyond float rounding; snapshots
@@ -87,7 +87,7 @@ def train_run(spec: RunSpec, run_dir: Path) -> float:
     if status == "partial":
         trainer = Trainer.resume(run_dir, {"train.episodes": spec.config.train.episodes})
     else:
-        trainer = make_trainer(spec.config, run_dir)
+        trainer = Trainer(spec.config, run_dir)
     trainer.train()
     seconds = trainer.training_seconds()
     atomic_write_text(

@@ -39,26 +39,26 @@ from tensordict import TensorDict
 from pavrl.agents.agent import PavlovianAgent, advantage_alpha, pavlovian_bias, temperature
 from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.novelty import make_visit_counts
-from pavrl.agents.nstep import CUE_COLUMNS, NStepWindow
+from pavrl.agents.nstep import NStepWindow
 from pavrl.agents.stacked import StackedAgents
-from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.files import atomic_write_text
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
 from pavrl.training.config import Config, ConfigError, TrainConfig, flat_options, save_config, to_dict
-from pavrl.training.memory import check_deep_run_memory
-from pavrl.training.metrics import MetricsLogger
-from pavrl.training.runlock import RunLock
-from pavrl.training.trainer import (
+from pavrl.training.episodes import (
     LoopClock,
     accumulate,
     checkpoint_evaluation,
     episode_accumulators,
     episode_row,
     restore_visit_counts,
-    training_maps,
 )
+from pavrl.training.memory import check_deep_run_memory
+from pavrl.training.metrics import MetricsLogger
+from pavrl.training.runlock import RunLock
+from pavrl.training.trainer import training_maps
 
 #: Options that may differ between the runs of one shard.
 PER_RUN_KEYS = (
@@ -644,9 +644,9 @@ class LockstepTrainer:
                 acc,
                 float(tau[slot]),
                 cue_values[slot],
-                sums["instrumental"][slot] / count if count else "",
-                sums["pavlovian"][slot] / count if count else "",
             )
+            row["loss_instrumental"] = sums["instrumental"][slot] / count if count else ""
+            row["loss_pavlovian"] = sums["pavlovian"][slot] / count if count else ""
             state.logger.log_episode(row)
             ended_slots.add(slot)
         for value in self._episode.values():

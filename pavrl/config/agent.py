@@ -1,0 +1,257 @@
+"""The learner's options: the deep agent's networks, learning rules, Pavlovian system,
+exploration, transition model, Dyna, arbitration and motivational gate, and the tabular agent.
+
+They live below agents and models (which read them) and training (which composes them into
+a run's :class:`~pavrl.training.config.Config`); every key is documented beside its field
+and in ``configs/default.yaml``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Literal
+
+
+@dataclass(frozen=True)
+class NetworkConfig:
+    """The shared observation encoder and the heads on its latent."""
+
+    #: Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
+    conv_channels: tuple[int, int] = (8, 16)
+    #: Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
+    hidden: int = 64
+    #: Size of the latent shared by the instrumental and Pavlovian heads.
+    latent: int = 64
+    #: One set of parameters for all agents (the agent id is in the observation), or one each.
+    share_parameters: bool = True
+    #: Octaves of Fourier features of the observed position: sin and cos of 2^k * pi * u
+    #: for k < this, u = x / width and y / height, added to the encoder's input (0: the
+    #: position as its two numbers only). A network reads cells 1 / side apart as nearly the
+    #: same input; with k octaves, cells down to about 2^-k of a side apart look different
+    #: (Tancik et al. 2020). The size of the input does not depend on the map's.
+    position_octaves: int = 0
+
+
+@dataclass(frozen=True)
+class DQNConfig:
+    """Dueling Double DQN on the instrumental reward."""
+
+    #: Discount of the instrumental return.
+    gamma: float = 0.99
+    #: n-step returns (1: one-step TD).
+    n_step: int = 3
+    #: Adam learning rate.
+    lr: float = 5e-4
+    #: Gradient-norm clip of each update (0: no clipping).
+    grad_clip: float = 10.0
+    #: Huber loss threshold.
+    huber_delta: float = 1.0
+    #: "soft": Polyak averaging after every update with ``tau``; "hard": copy every ``target_period`` updates.
+    target_update: Literal["soft", "hard"] = "soft"
+    #: Polyak rate of soft target updates.
+    tau: float = 0.005
+    #: Updates between hard target copies.
+    target_period: int = 1000
+    #: Advantage learning's alpha (Bellemare et al. 2016, "Increasing the action gap"): the
+    #: target of Q(s, a) loses alpha * (max_b Qbar(s, b) - Qbar(s, a)), which leaves the
+    #: greedy action's value as it is and widens each other action's gap to it by up to
+    #: 1 / (1 - alpha), so that an argmax policy is less at the mercy of approximation error
+    #: where the true gaps are small. 0: Double DQN's own target; 0.9 in the paper's Atari runs.
+    advantage_learning: float = 0.0
+    #: Finished training episodes before advantage learning applies (0: from the first update);
+    #: until then the targets are Double DQN's. Switched on once the softmax has found the
+    #: target, the widening cannot lock the policy onto an untrained network's arbitrary gaps.
+    advantage_learning_start: int = 0
+
+
+@dataclass(frozen=True)
+class CueConfig:
+    """How the Pavlovian system values the radio cues (entered gate, entered GPS-denied, NLOS)."""
+
+    #: "learned": Rescorla-Wagner association of each cue with the instrumental outcome that
+    #: follows it (algorithm_notes section 3); "fixed": the paper's values below.
+    mode: Literal["learned", "fixed"] = "learned"
+    #: The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
+    fixed_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
+    #: Fraction of the training episodes during which cue values are learned (then frozen).
+    learning_fraction: float = 0.1
+    #: Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H steps.
+    horizon: int = 20
+    #: Rescorla-Wagner learning rate.
+    learning_rate: float = 0.05
+    #: Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
+    baseline_rate: float = 0.05
+    #: Cue value = clip(scale * association, -max_abs, max_abs).
+    scale: float = 1.0
+    #: Bound on a learned cue value's magnitude.
+    max_abs: float = 5.0
+
+
+@dataclass(frozen=True)
+class PavlovianConfig:
+    """The Pavlovian value network V_P and its bias on action selection."""
+
+    #: Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
+    weight: float = 1.0
+    #: Discount of the Pavlovian value (short: the system is reflexive).
+    gamma: float = 0.7
+    #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
+    lr: float = 5e-4
+    #: Stop V_P's gradient at the shared encoder's latent.
+    detach_encoder: bool = True
+    #: Add potential-based shaping gamma * V_P(s') - V_P(s) to the instrumental reward.
+    shaping: bool = False
+    #: Cue values.
+    cues: CueConfig = field(default_factory=CueConfig)
+
+
+@dataclass(frozen=True)
+class ExplorationConfig:
+    """Exploration: softmax temperature max(floor, start * decay**e) after e episodes, and a count bonus."""
+
+    #: Temperature at episode 0.
+    start: float = 1.0
+    #: Multiplicative decay per finished episode (the paper: 0.999).
+    decay: float = 0.99
+    #: Lowest temperature (the paper: 0.08).
+    floor: float = 0.08
+    #: Count-based bonus beta (reward per agent-step): each agent's instrumental reward in
+    #: replay gains beta / sqrt(N), N the visits so far of the cell it arrived in (by the
+    #: whole team, over the run, per training map), so that unvisited cells look worth
+    #: visiting (pavrl.agents.novelty). Metrics and cue learning see the env's reward alone.
+    #: Deep agent only; 0: no bonus.
+    count_bonus: float = 0.0
+    #: Multiplicative decay of count_bonus per finished episode (1: none): beta * decay**e,
+    #: so that the pull towards unvisited cells fades as the temperature does.
+    count_bonus_decay: float = 1.0
+
+
+@dataclass(frozen=True)
+class ModelConfig:
+    """The learned transition model (an ensemble on the encoder's latent and the action)."""
+
+    #: Learn the model (from real one-step transitions, alongside the Q updates).
+    enabled: bool = False
+    #: Ensemble members.
+    members: int = 5
+    #: Hidden width of each member's two hidden layers.
+    hidden: int = 128
+    #: Adam learning rate of the model.
+    lr: float = 1e-3
+
+
+@dataclass(frozen=True)
+class DynaConfig:
+    """Dyna-style planning: imagined transitions from the model, mixed into the Q updates."""
+
+    #: Plan (needs agent.model.enabled, unless model is "oracle").
+    enabled: bool = False
+    #: What imagines: "learned" (the transition-model ensemble) or "oracle" (the env's exact
+    #: simulator from the stored true state: a perfect model, for measuring what planning
+    #: can give at best; no warm-up accuracy gate, nothing dropped).
+    model: Literal["learned", "oracle"] = "learned"
+    #: Imagined transitions per real one (the paper's 4 planning steps).
+    planning_steps: int = 4
+    #: Model steps per rollout, branched from replayed real states.
+    depth: int = 1
+    #: Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
+    imagined_fraction: float = 0.5
+    #: Extra Q updates per real env step on imagined batches alone (Dyna-Q's planning
+    #: backups, on top of train.updates_per_step; batches of train.batch_size).
+    planning_updates: float = 0.0
+    #: Capacity of the imagined buffer (kept apart from the real one), team transitions.
+    buffer_size: int = 50_000
+    #: Real env steps before planning starts.
+    warmup_steps: int = 2000
+    #: Planning also waits until the model's running move-outcome accuracy reaches this.
+    min_accuracy: float = 0.95
+    #: Drop imagined transitions whose members' move predictions disagree more than this
+    #: (Jensen-Shannon divergence, nats).
+    max_disagreement: float = 0.1
+
+
+@dataclass(frozen=True)
+class ArbitrationConfig:
+    """How much the model-based values count: Q_hyb = w Q_MB + (1 - w) Q_MF (algorithm_notes 1)."""
+
+    #: "none": model-free only (w = 0); "lee": w = Lee's P_MB, no learning; "learned": a learned w.
+    mode: Literal["none", "lee", "learned"] = "none"
+    #: Real env steps before the model-based system enters (then P_MB starts at 0.5).
+    warmup_steps: int = 2000
+    #: Model steps of the Q_MB lookahead (1: one model step plus the target network's tail;
+    #: H > 1 follows the target network's greedy actions through the model, MVE-style).
+    lookahead_steps: int = 1
+    #: Pearce-Hall rate of the model-free reliability.
+    pearce_hall_rate: float = 0.05
+    #: |RPE| at which the model-free system counts as fully surprised.
+    rpe_max: float = 10.0
+    #: Bin edges of the state prediction errors (small, medium, large).
+    spe_bins: tuple[float, float] = (0.3, 0.7)
+    #: Window of the SPE bin counts, in agent transitions (exponential discounting).
+    spe_window: float = 320.0
+    #: Lee dynamics: amplitude of the MF -> MB rate alpha.
+    mf_to_mb_amplitude: float = 1.0
+    #: alpha at chi_MF = 1.
+    mf_to_mb_at_one: float = 0.01
+    #: Lee dynamics: amplitude of the MB -> MF rate beta.
+    mb_to_mf_amplitude: float = 0.5
+    #: beta at chi_MB = 1.
+    mb_to_mf_at_one: float = 0.1
+    #: Time step of the dynamics per env step.
+    dt: float = 0.1
+    #: Learned weight w = sigmoid(kappa (chi_MB - chi_MF) + bias): initial kappa.
+    kappa_init: float = 5.0
+    #: Initial bias.
+    bias_init: float = 0.0
+    #: Adam learning rate of kappa and bias.
+    lr: float = 1e-2
+    #: Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
+    kl_weight: float = 0.1
+
+
+@dataclass(frozen=True)
+class MotivationConfig:
+    """The motivational gate: the internal state (the battery, env.task.battery_capacity > 0)
+    scales the Pavlovian weight and the learning rates."""
+
+    #: Use the gate.
+    enabled: bool = False
+    #: w_P is multiplied by 1 + pavlovian_gain * (1 - battery): more reflexive as energy runs out.
+    pavlovian_gain: float = 1.0
+    #: Learning rates are multiplied by min_learning_scale + (1 - min_learning_scale) * battery
+    #: (the batch's mean level).
+    min_learning_scale: float = 0.2
+
+
+@dataclass(frozen=True)
+class TabularConfig:
+    """The paper's tabular agent (agent.kind = tabular): tables over each agent's true cell."""
+
+    #: Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55).
+    lr_start: float = 0.55
+    #: Its decay per finished episode (the paper: 0.999).
+    lr_decay: float = 0.999
+    #: Its floor (the paper: 0.08).
+    lr_floor: float = 0.08
+    #: Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning).
+    planning_steps: int = 4
+    #: Refuse maps whose tables would need more memory than this, bytes.
+    max_table_bytes: int = 2**30
+
+
+@dataclass(frozen=True)
+class AgentConfig:
+    """The learning agent."""
+
+    #: "deep": the networks below; "tabular": the paper's tables (agent.tabular; uses
+    #: agent.dqn.gamma, agent.pavlovian weight / gamma / cues and agent.exploration).
+    kind: Literal["deep", "tabular"] = "deep"
+    tabular: TabularConfig = field(default_factory=TabularConfig)
+    network: NetworkConfig = field(default_factory=NetworkConfig)
+    dqn: DQNConfig = field(default_factory=DQNConfig)
+    pavlovian: PavlovianConfig = field(default_factory=PavlovianConfig)
+    exploration: ExplorationConfig = field(default_factory=ExplorationConfig)
+    model: ModelConfig = field(default_factory=ModelConfig)
+    dyna: DynaConfig = field(default_factory=DynaConfig)
+    arbitration: ArbitrationConfig = field(default_factory=ArbitrationConfig)
+    motivation: MotivationConfig = field(default_factory=MotivationConfig)

@@ -1,0 +1,219 @@
+"""Episode bookkeeping, progress and checkpoint evaluations, shared by every training loop.
+
+* :func:`episode_accumulators`, :func:`accumulate`, :func:`episode_row`: per-env sums over
+  the running episode and the metrics.csv row of each finished one;
+* :func:`checkpoint_evaluation`, :func:`evaluation_score`, :func:`best_logged_score`: the
+  evaluation before each checkpoint and the score that picks ``best.pt``;
+* :class:`LoopClock`: when a loop checkpoints, keeps snapshots and prints progress.
+"""
+
+from __future__ import annotations
+
+import csv
+import sys
+import time
+from pathlib import Path
+from typing import Protocol
+
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.novelty import VisitCounts
+from pavrl.training.checkpoint import CheckpointError, CheckpointManager
+from pavrl.training.config import Config
+from pavrl.training.evaluate import evaluate_greedy, policy_of
+from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
+
+
+def best_logged_score(run_dir: Path, state: dict) -> float | None:
+    """The best checkpoint score in ``run_dir``'s evaluations.csv up to checkpoint ``state``
+    (the rows of the network each checkpoint served; None without any)."""
+    path = run_dir / "evaluations.csv"
+    if not path.exists():
+        return None
+    with path.open(newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r.get("served") != "0"]
+    episodes = int(state["counters"]["episodes"])
+    scores = [evaluation_score(r) for r in rows if int(r["episode"]) <= episodes]
+    return max(scores, default=None)
+
+
+def restore_visit_counts(visits: VisitCounts | None, state: dict, source: str | Path) -> None:
+    """Load the visit counts of checkpoint ``state`` into ``visits`` (None: no bonus, nothing
+    to load); refuse a checkpoint trained without counts."""
+    if visits is None:
+        return
+    if state.get("visits") is None:
+        raise CheckpointError(
+            f"{source}: trained without agent.exploration.count_bonus; its visit counts are "
+            "unknown, so it cannot continue with one"
+        )
+    visits.load_state_dict(state["visits"])
+
+
+def episode_accumulators(num_envs: int, device: torch.device) -> dict[str, torch.Tensor]:
+    """Per-env sums over the running episode, zeroed at each episode's end."""
+    names = ("spe", "instrumental", "cue", "novelty", "collisions", "gps_denied_steps", "nlos_steps")
+    return {name: torch.zeros(num_envs, device=device) for name in names}
+
+
+def accumulate(acc: dict[str, torch.Tensor], nxt: TensorDict, novelty: torch.Tensor | None = None) -> None:
+    """Add one batched step's rewards (and count bonus [E, A], when on) and events to the episode sums."""
+    acc["instrumental"] += nxt["reward", "instrumental"].sum(-1)
+    if novelty is not None:
+        acc["novelty"] += novelty.sum(-1)
+    acc["cue"] += nxt["reward", "cue"].sum(-1)
+    acc["collisions"] += nxt["info", "collision"].sum(-1)
+    acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
+    acc["nlos_steps"] += (~nxt["info", "los"]).sum(-1)
+
+
+def episode_row(
+    episode: int,
+    env_steps: int,
+    nxt: TensorDict,
+    env: int,
+    acc: dict[str, float],
+    tau: float,
+    cue_values: list[float],
+) -> dict:
+    """The metrics.csv row of the episode that env ``env`` of step outcome ``nxt`` just ended
+    (loss, model and arbitration columns empty; the caller fills those it has)."""
+    success = bool(nxt["terminated"][env])
+    steps = int(nxt["info", "steps"][env])
+    row = dict.fromkeys(EPISODE_COLUMNS, "")
+    row.update(
+        {
+            "episode": episode,
+            "env_steps": env_steps,
+            "steps_to_mission": steps if success else "",
+            "success": int(success),
+            "episode_steps": steps,
+            "team_return": acc["instrumental"] + acc["cue"],
+            "instrumental_return": acc["instrumental"],
+            "cue_return": acc["cue"],
+            "novelty_return": acc["novelty"],
+            "final_peb_m": float(nxt["info", "peb"][env]),
+            "collisions": int(acc["collisions"]),
+            "gps_denied_steps": int(acc["gps_denied_steps"]),
+            "nlos_steps": int(acc["nlos_steps"]),
+            "temperature": tau,
+            "cue_value_gate": cue_values[0],
+            "cue_value_gps_denied": cue_values[1],
+            "cue_value_nlos": cue_values[2],
+        }
+    )
+    return row
+
+
+def evaluation_score(report: dict) -> float:
+    """A checkpoint evaluation's score (``best.pt`` has the highest): its success rate minus
+    0.001 per mean evaluation step (an evaluation report or evaluations.csv row)."""
+    return float(report["success_rate"]) - 1e-3 * float(report["mean_steps"])
+
+
+def checkpoint_evaluation(
+    agent: PavlovianAgent,
+    config: Config,
+    grid_map,
+    episodes: int,
+    env_steps: int,
+    device: torch.device,
+    logger: MetricsLogger | None,
+) -> tuple[float | None, str]:
+    """The evaluation before a checkpoint (logged to evaluations.csv), of the policy of
+    ``train.eval_network`` at ``train.eval_temperature`` ("better": of both networks').
+
+    Returns the checkpoint's :func:`evaluation_score` (None without evaluation episodes)
+    and the network the checkpoint serves: the configured one, or for "better" the one that
+    scored higher (the online one on a tie). Each evaluated network gets a row, ``served`` 1
+    on the served one's.
+    """
+    train = config.train
+    if not train.eval_episodes:
+        return None, train.eval_network
+
+    def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
+        return evaluate_greedy(
+            policy,
+            grid_map,
+            config.env.task,
+            train.eval_episodes,
+            seed=train.seed + 2,
+            device=device,
+            pavlovian_weight=pavlovian_weight,
+            temperature=train.eval_temperature or None,
+        )
+
+    networks = ("online", "target") if train.eval_network == "better" else (train.eval_network,)
+    reports = {}
+    for network in networks:
+        policy = policy_of(agent, network)
+        report = evaluate(policy)
+        if config.agent.pavlovian.weight > 0:
+            # Also without the Pavlovian bias: what the instrumental values alone achieve.
+            plain = evaluate(policy, pavlovian_weight=0.0)
+            report["success_rate_no_bias"] = plain["success_rate"]
+            report["mean_steps_no_bias"] = plain["mean_steps"]
+        report["score"] = evaluation_score(report)
+        reports[network] = report
+    served = max(networks, key=lambda n: reports[n]["score"])  # the first (online) on a tie
+    if logger is not None:
+        for network, report in reports.items():
+            row = {"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report}
+            logger.log_evaluation({**row, "network": network, "served": int(network == served)})
+    return reports[served]["score"], served
+
+
+class CheckpointedRun(Protocol):
+    """What :class:`LoopClock` needs of a run: its config, counters, checkpoints and save."""
+
+    config: Config
+    checkpoints: CheckpointManager
+    episodes: int  # finished episodes
+    env_steps: int  # batched env steps
+
+    def save(self, logger: MetricsLogger | None = None) -> Path: ...
+
+
+class LoopClock:
+    """When a training loop checkpoints, keeps snapshots and prints progress."""
+
+    def __init__(self, trainer: CheckpointedRun, progress: bool = True) -> None:
+        self.trainer = trainer
+        self.progress = progress
+        train = trainer.config.train
+        self.next_checkpoint = (trainer.episodes // train.checkpoint_every + 1) * train.checkpoint_every
+        self.snapshots = sorted(e for e in set(train.snapshot_episodes) if e > trainer.episodes)
+        self.started = self.last_print = time.perf_counter()
+        self.steps_at_start = trainer.env_steps
+
+    def tick(self, logger: MetricsLogger, tau: float) -> None:
+        """After each batched step: checkpoint (with its greedy evaluation) when due."""
+        trainer, train = self.trainer, self.trainer.config.train
+        due = [e for e in self.snapshots if e <= trainer.episodes]
+        if trainer.episodes >= self.next_checkpoint or trainer.episodes >= train.episodes or due:
+            path = trainer.save(logger)
+            for episodes in due:
+                trainer.checkpoints.snapshot(path, episodes)
+                self.snapshots.remove(episodes)
+            while self.next_checkpoint <= trainer.episodes:
+                self.next_checkpoint += train.checkpoint_every
+        now = time.perf_counter()
+        if self.progress and train.progress_seconds and now - self.last_print >= train.progress_seconds:
+            rate = (
+                (trainer.env_steps - self.steps_at_start) * trainer.config.env.num_envs / (now - self.started)
+            )
+            print(
+                f"\r[{train.name}] episode {trainer.episodes}/{train.episodes}  "
+                f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  {rate:,.0f} env-steps/s",
+                end="",
+                file=sys.stderr,
+                flush=True,
+            )
+            self.last_print = now
+
+    def close(self) -> None:
+        if self.progress and self.trainer.config.train.progress_seconds:
+            print(file=sys.stderr)
