@@ -5,9 +5,9 @@ import pytest
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, pavlovian_bias, temperature
-from pavrl.agents.cues import CueAssociation
+from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.nstep import NStepWindow
+from pavrl.agents.pavlovian import CueAssociation, pavlovian_bias
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features

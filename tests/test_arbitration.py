@@ -3,9 +3,9 @@ import torch
 from conftest import MODEL_BASED_OVERRIDES
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, hybrid_q
-from pavrl.agents.arbitration import Arbitrator
-from pavrl.agents.planning import DynaPlanner, model_based_q, shift_patch
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.arbitration import Arbitrator, hybrid_q
+from pavrl.agents.model_based import DynaPlanner, model_based_q, shift_patch
 from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.training.config import load_config
@@ -102,7 +102,7 @@ def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
 
 
 def test_model_successors_have_the_engines_layout(paper_map):
-    from pavrl.agents.planning import model_successors
+    from pavrl.agents.model_based import model_successors
 
     engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
     obs = engine.reset()["observation"]
@@ -114,7 +114,7 @@ def test_model_successors_have_the_engines_layout(paper_map):
 
 
 def test_multi_step_lookahead_by_hand(paper_map):
-    from pavrl.agents.planning import imagine, model_based_q_taken
+    from pavrl.agents.model_based import imagine, model_based_q_taken
 
     torch.manual_seed(0)
     agent = PavlovianAgent(4, 11, 20, AgentConfig(model=ModelConfig(enabled=True, members=2)))

@@ -1,4 +1,15 @@
-"""The Pavlovian-instrumental agent: Dueling Double DQN plus a Pavlovian value network.
+"""The Pavlovian-instrumental agent: the paper's modules composed on one network.
+
+Each module lives in its own place, and this class wires them together:
+
+* model-free values (Dueling Double DQN): :mod:`pavrl.agents.model_free`;
+* the Pavlovian system (cue values, V_P and its target, the bias):
+  :mod:`pavrl.agents.pavlovian`;
+* model-based values (the transition ensemble's use, Q_MB, Dyna): :mod:`pavrl.agents.model_based`,
+  the ensemble itself :mod:`pavrl.models.world_model`;
+* arbitration (reliabilities, Lee's dynamics, w): :mod:`pavrl.agents.arbitration`;
+* the internal state (battery, motivational gate): :mod:`pavrl.agents.motivation`;
+* the shared encoder with its dueling Q head and Pavlovian head: :mod:`pavrl.models.networks`.
 
 Policy (per agent, softmax over the 5 actions):
 
@@ -6,16 +17,13 @@ Policy (per agent, softmax over the 5 actions):
     B_P(s, a) = V_P(s'_a) - V_P(s'_hover),
 
 where s'_a is the successor under action a given by a one-step model (the engine's known
-kinematics, :meth:`BatchedLocalization.successor_observations`). Hover and blocked moves
-have s'_a = s'_hover, hence zero bias; a state-only term would cancel in the softmax.
+kinematics, :meth:`BatchedLocalization.successor_observations`), and Q is Q_hyb = w Q_MB +
+(1 - w) Q_MF with arbitration. Hover and blocked moves have s'_a = s'_hover, hence zero
+bias; a state-only term would cancel in the softmax.
 
-Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`):
-
-* instrumental: Huber(Q(s, a) - y), y = R + gamma^K * Qbar(s', argmax_a' Q(s', a'))
-  (Double DQN with a target network), optionally with potential-based shaping
-  gamma^K V_P(s') - V_P(s) and advantage learning's - alpha (max_b Qbar(s, b) - Qbar(s, a));
-* Pavlovian: Huber(V_P(s) - y_P), y_P = counts . v + gamma_P^K * Vbar_P(s'), with v the
-  cue values (learned or fixed), by TD on the cue reward.
+Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`): the instrumental
+Huber TD loss on Double DQN targets, the Pavlovian TD loss on y_P, the transition model's
+loss and (learned arbitration) the arbitration loss, in one gradient step.
 """
 
 from __future__ import annotations
@@ -26,11 +34,14 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from pavrl.agents.arbitration import Arbitrator
-from pavrl.agents.planning import model_based_q, model_based_q_taken, model_successors
+from pavrl.agents.arbitration import Arbitrator, hybrid_q
+from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
+from pavrl.agents.model_free import double_dqn_targets, td_loss
+from pavrl.agents.motivation import MotivationalGate
+from pavrl.agents.pavlovian import pavlovian_preferences, pavlovian_target
 from pavrl.config.agent import AgentConfig
-from pavrl.envs.engine import BATTERY_COLUMN, PATCH_CHANNELS, BatchedLocalization
-from pavrl.envs.geometry import HOVER, NUM_ACTIONS
+from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
+from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models.networks import AgentNetwork
 from pavrl.models.world_model import TransitionEnsemble, model_inputs
 
@@ -40,14 +51,6 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
     if isinstance(episode, torch.Tensor):
         return (start * decay ** episode.float()).clamp(min=floor)
     return max(floor, start * decay**episode)
-
-
-def advantage_alpha(alpha: float, start: int, episode: int | torch.Tensor) -> float | torch.Tensor:
-    """Advantage learning's alpha after ``episode`` finished training episodes (a tensor of
-    episode counts gives one alpha per run): ``alpha`` from episode ``start`` on, else 0."""
-    if isinstance(episode, torch.Tensor):
-        return alpha * (episode >= start).float()
-    return alpha if episode >= start else 0.0
 
 
 def select_actions(
@@ -62,18 +65,6 @@ def select_actions(
     probs = torch.softmax(preference / tau, dim=-1)
     flat = probs.reshape(-1, NUM_ACTIONS)
     return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
-
-
-def hybrid_q(q_mb: torch.Tensor, q_mf: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [A] per agent and Q [..., A, actions]."""
-    w = w[:, None]
-    return w * q_mb + (1.0 - w) * q_mf
-
-
-def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
-    """B_P [..., A, 5] from V_P of the successors [..., 5, A]: each relative to hovering."""
-    values = successor_values.transpose(-1, -2)  # [..., A, 5]
-    return values - values[..., HOVER : HOVER + 1]
 
 
 class PavlovianAgent(nn.Module):
@@ -128,6 +119,7 @@ class PavlovianAgent(nn.Module):
         if config.arbitration.mode != "none":
             self.arbitrator = Arbitrator(config.arbitration, num_agents)
             groups.append({"params": list(self.arbitrator.parameters()), "lr": config.arbitration.lr})
+        self.gate = MotivationalGate(config.motivation)
         # Inference needs no optimizer (nor replay, nor cue learner).
         self.optimizer = None if for_inference else torch.optim.Adam(groups)
         self._base_lrs = [group["lr"] for group in groups]
@@ -169,14 +161,9 @@ class PavlovianAgent(nn.Module):
         weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
         if successors is None or weight == 0.0:
             return q, torch.zeros_like(q)
-        latent = self.network.encoder(successors["patch"], successors["vector"])
-        values = self.network.pavlovian_value(latent)  # [E, 5, A]
-        motivation = self.config.motivation
-        if motivation.enabled:
-            # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
-            battery = observation["vector"][..., BATTERY_COLUMN : BATTERY_COLUMN + 1]  # [E, A, 1]
-            return q, weight * (1.0 + motivation.pavlovian_gain * (1.0 - battery)) * pavlovian_bias(values)
-        return q, weight * pavlovian_bias(values)
+        # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
+        gain = self.gate.pavlovian_gain(observation["vector"])
+        return q, pavlovian_preferences(self.network, successors, weight, gain)
 
     @torch.no_grad()
     def successors(self, observation: TensorDict, engine) -> TensorDict:
@@ -218,35 +205,16 @@ class PavlovianAgent(nn.Module):
         return q + bias
 
     # ------------------------------------------------------------------ learning
-    @torch.no_grad()
     def q_targets(
         self, batch: TensorDict, alpha: float | torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Double DQN targets y [B, A]: R + gamma^K Qbar(s', argmax_a' Q(s', a')) (+ shaping, and
-        - alpha (max_b Qbar(s, b) - Qbar(s, a)) with advantage learning), and Vbar_P(s') [B, A]
-        from the same target-network pass. ``alpha``: advantage learning's alpha now (see
-        :func:`advantage_alpha`; a tensor under vmap); None: ``dqn.advantage_learning``."""
-        obs, nxt = batch["observation"], batch["next_observation"]
-        q_next_online, _ = self.network(nxt["patch"], nxt["vector"])
-        q_next_target, v_next_target = self.target_network(nxt["patch"], nxt["vector"])
-        best = q_next_online.argmax(dim=-1, keepdim=True)  # chosen online, valued by the target
-        bootstrap = batch["bootstrap_discount"][:, None]
-        target = batch["reward"] + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
+        """Double DQN targets y [B, A] (:func:`~pavrl.agents.model_free.double_dqn_targets`,
+        with this agent's shaping option) and Vbar_P(s') [B, A]. ``alpha``: advantage
+        learning's alpha now (a tensor under vmap); None: ``dqn.advantage_learning``."""
         if alpha is None:
             alpha = self.config.dqn.advantage_learning
-        # A tensor alpha (one per run under vmap) cannot be branched on: the term is computed,
-        # and alpha = 0 leaves the target exact.
-        gapped = isinstance(alpha, torch.Tensor) or alpha > 0
-        if self.config.pavlovian.shaping or gapped:
-            q_now_target, v_now_target = self.target_network(obs["patch"], obs["vector"])
-        if self.config.pavlovian.shaping:
-            # Potential-based shaping; Phi(terminal) = 0 since the bootstrap discount is 0 there.
-            target = target + bootstrap * v_next_target - v_now_target
-        if gapped:
-            # Advantage learning: the taken action's gap to the greedy one, under the target network.
-            taken = q_now_target.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
-            target = target - alpha * (q_now_target.amax(dim=-1) - taken)
-        return target, v_next_target
+        shaping = self.config.pavlovian.shaping
+        return double_dqn_targets(self.network, self.target_network, batch, alpha, shaping)
 
     @torch.no_grad()
     def targets(
@@ -255,16 +223,13 @@ class PavlovianAgent(nn.Module):
         """Double DQN targets y (advantage learning at ``alpha``, as in :meth:`q_targets`) and
         Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
         target, v_next_target = self.q_targets(batch, alpha)
-        pavlovian = batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * v_next_target
-        return target, pavlovian
+        return target, pavlovian_target(batch, cue_values, v_next_target)
 
     def _q_loss(
         self, q: torch.Tensor, batch: TensorDict, target: torch.Tensor
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Per-sample Huber loss [B] (mean over agents) and |TD error| [B, A]."""
-        q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
-        loss = nn.functional.huber_loss(q_taken, target, delta=self.config.dqn.huber_delta, reduction="none")
-        return loss.mean(-1), (q_taken - target).detach().abs()
+        return td_loss(q, batch, target, self.config.dqn.huber_delta)
 
     def losses(
         self,
@@ -292,17 +257,18 @@ class PavlovianAgent(nn.Module):
             "instrumental": instrumental.mean(),
             "pavlovian": pavlovian,
             "td_error": td_error.amax(dim=-1),
+            "rpe": td_error,  # [B, A], the model-free reliability's evidence (see update)
         }
-        if self.arbitrator is not None:
-            self.arbitrator.observe_rpe(td_error)
-            if self.config.arbitration.mode == "learned" and bool(self.arbitrator.active):
-                q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
-                q_mb = model_based_q_taken(
-                    self, obs, batch["action"], self.config.dqn.gamma, self.config.arbitration.lookahead_steps
-                )
-                losses["arbitration"] = self.arbitrator.loss(
-                    q_mb, q_taken, target, self.config.arbitration.kl_weight
-                )
+        arbitrator = self.arbitrator
+        if arbitrator is not None and self.config.arbitration.mode == "learned" and bool(arbitrator.active):
+            # w as it will be once this batch's RPE is observed (update() keeps it).
+            q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
+            q_mb = model_based_q_taken(
+                self, obs, batch["action"], self.config.dqn.gamma, self.config.arbitration.lookahead_steps
+            )
+            losses["arbitration"] = arbitrator.loss(
+                q_mb, q_taken, target, self.config.arbitration.kl_weight, arbitrator.next_chi_mf(td_error)
+            )
         if self.model is not None:
             done = batch["step_terminated"][:, None].expand_as(batch["action"])
             inputs = model_inputs(latent, obs["patch"], obs["vector"])
@@ -343,10 +309,11 @@ class PavlovianAgent(nn.Module):
                 f"non-finite loss at update {self.updates}: instrumental "
                 f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}"
             )
-        if self.config.motivation.enabled:
+        if self.arbitrator is not None:
+            self.arbitrator.observe_rpe(losses["rpe"])
+        if self.gate.enabled:
             # The motivational gate scales the learning rates with the batch's battery level.
-            low = self.config.motivation.min_learning_scale
-            scale = low + (1.0 - low) * float(batch["observation", "vector"][..., BATTERY_COLUMN].mean())
+            scale = self.gate.learning_scale(batch["observation", "vector"])
             for group, base in zip(self.optimizer.param_groups, self._base_lrs, strict=True):
                 group["lr"] = base * scale
         self._gradient_step(total)

@@ -44,11 +44,26 @@ class Arbitrator(nn.Module):
 
     # ------------------------------------------------------------------ reliabilities
     @torch.no_grad()
-    def observe_rpe(self, rpe: torch.Tensor) -> None:
-        """Update chi_MF from reward prediction errors [B, A]."""
+    def next_chi_mf(self, rpe: torch.Tensor) -> torch.Tensor:
+        """chi_MF [A] after reward prediction errors [B, A] (Pearce-Hall), without keeping it."""
         d_max = self.config.rpe_max
         surprise = rpe.abs().clamp(max=d_max).mean(dim=0) / d_max
-        self.chi_mf += self.config.pearce_hall_rate * (1.0 - surprise - self.chi_mf)
+        return self.chi_mf + self.config.pearce_hall_rate * (1.0 - surprise - self.chi_mf)
+
+    @torch.no_grad()
+    def observe_rpe(self, rpe: torch.Tensor) -> None:
+        """Update chi_MF from reward prediction errors [B, A] (once per gradient update)."""
+        self.chi_mf.copy_(self.next_chi_mf(rpe))
+
+    @torch.no_grad()
+    def observe_step(self, spe: torch.Tensor, env_steps: int) -> None:
+        """One real env step, the arbitration's one call per step: count its state prediction
+        errors [E, A], let the model-based system enter after ``warmup_steps`` real steps, and
+        advance Lee's dynamics."""
+        self.observe_spe(spe)
+        if env_steps >= self.config.warmup_steps:
+            self.activate()
+        self.step_dynamics()
 
     @torch.no_grad()
     def observe_spe(self, spe: torch.Tensor) -> None:
@@ -92,22 +107,35 @@ class Arbitrator(nn.Module):
             self.p_mb.fill_(0.5)
 
     # ------------------------------------------------------------------ the weight
-    def weight(self) -> torch.Tensor:
-        """w [A] in [0, 1]: the share of Q_MB in Q_hyb."""
+    def weight(self, chi_mf: torch.Tensor | None = None) -> torch.Tensor:
+        """w [A] in [0, 1]: the share of Q_MB in Q_hyb (``chi_mf``: instead of the kept one)."""
         if self.config.mode == "none" or not bool(self.active):
             return torch.zeros_like(self.p_mb)
         if self.config.mode == "lee":
             return self.p_mb
-        return torch.sigmoid(self.kappa * (self.chi_mb() - self.chi_mf) + self.bias)
+        chi_mf = self.chi_mf if chi_mf is None else chi_mf
+        return torch.sigmoid(self.kappa * (self.chi_mb() - chi_mf) + self.bias)
 
     def loss(
-        self, q_mb: torch.Tensor, q_mf: torch.Tensor, target: torch.Tensor, kl_weight: float
+        self,
+        q_mb: torch.Tensor,
+        q_mf: torch.Tensor,
+        target: torch.Tensor,
+        kl_weight: float,
+        chi_mf: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """MSE of w sg(Q_MB) + (1 - w) sg(Q_MF) to the return target, plus KL to Lee's P."""
-        w = self.weight()
+        """MSE of w sg(Q_MB) + (1 - w) sg(Q_MF) to the return target, plus KL to Lee's P (w
+        from ``chi_mf`` when given: the reliability after this batch's RPE)."""
+        w = self.weight(chi_mf)
         hybrid = w * q_mb.detach() + (1.0 - w) * q_mf.detach()
         mse = ((target.detach() - hybrid) ** 2).mean()
         p = self.p_mb.clamp(1e-4, 1 - 1e-4)
         wc = w.clamp(1e-4, 1 - 1e-4)
         kl = (wc * torch.log(wc / p) + (1 - wc) * torch.log((1 - wc) / (1 - p))).mean()
         return mse + kl_weight * kl
+
+
+def hybrid_q(q_mb: torch.Tensor, q_mf: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
+    """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [A] per agent and Q [..., A, actions]."""
+    w = w[:, None]
+    return w * q_mb + (1.0 - w) * q_mf

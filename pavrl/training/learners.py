@@ -19,14 +19,17 @@ Interface (every method batched over envs and agents):
 
 from __future__ import annotations
 
+import abc
+
 import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
 
-from pavrl.agents.agent import PavlovianAgent, advantage_alpha
-from pavrl.agents.cues import CueAssociation
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.model_based import DynaPlanner
+from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow
-from pavrl.agents.planning import DynaPlanner
+from pavrl.agents.pavlovian import CueAssociation
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.training.config import Config, ConfigError
@@ -70,13 +73,14 @@ _NO_MODEL_COLUMNS = {
 }
 
 
-class DeepLearner:
-    """The deep agent with its replay, n-step window, Dyna planner and update schedule.
+class Learner(abc.ABC):
+    """What the training loop drives (the interface of the module docstring).
 
-    ``cues``: the run's cue learner (its values are the Pavlovian targets' cue values);
-    ``generator``: the run's sampling stream (actions, replayed planning starts)."""
+    ``cues``: the run's cue learner (its values are the Pavlovian cue values);
+    ``generator``: the run's sampling stream (actions, Dyna's replayed starts)."""
 
-    has_model: bool
+    #: Whether the learner has a transition model (the episode rows' SPE column).
+    has_model = False
 
     def __init__(
         self,
@@ -86,8 +90,71 @@ class DeepLearner:
         generator: torch.Generator,
         device: torch.device,
     ) -> None:
-        check_deep_run_memory(config, engine)  # before anything is allocated
-        self.config, self.engine, self.cues, self.generator = config, engine, cues, generator
+        self.config, self.engine, self.cues, self.generator, self.device = (
+            config,
+            engine,
+            cues,
+            generator,
+            device,
+        )
+        self.check_memory()  # before anything is allocated
+        self.build()
+
+    @abc.abstractmethod
+    def check_memory(self) -> None:
+        """Raise ConfigError when the learner's state cannot fit, before it is allocated."""
+
+    @abc.abstractmethod
+    def build(self) -> None:
+        """Allocate the agent and what it learns with."""
+
+    @abc.abstractmethod
+    def act(self, observation: TensorDict, tau: float) -> tuple[torch.Tensor, TensorDict | None]:
+        """Actions [E, A] at softmax temperature ``tau``, and the true state acted on (or None)."""
+
+    @abc.abstractmethod
+    def observe(
+        self,
+        observation: TensorDict,
+        actions: torch.Tensor,
+        nxt: TensorDict,
+        acting_state: TensorDict | None,
+        bonus: torch.Tensor | None,
+        tau: float,
+        env_steps: int,
+        episodes: int,
+    ) -> dict[str, torch.Tensor]:
+        """Store and learn from one real step; per-env sums [E] for the running episodes."""
+
+    @abc.abstractmethod
+    def update(self, env_steps: int, episodes: int) -> None:
+        """The gradient updates due after this step."""
+
+    @abc.abstractmethod
+    def episode_columns(self) -> dict:
+        """The metrics.csv columns the learner fills for episodes ending now."""
+
+    def reset_losses(self) -> None:
+        """Start the loss means of the next rows."""
+        self.losses = _fresh_losses()
+
+    @abc.abstractmethod
+    def state_dict(self, save_buffer: bool) -> dict:
+        """The learner's part of a checkpoint (``agent``, ``counters``, ``window``, ``losses``, ...)."""
+
+    @abc.abstractmethod
+    def load_state_dict(self, state: dict) -> None:
+        """Restore :meth:`state_dict`'s parts."""
+
+
+class DeepLearner(Learner):
+    """The deep agent with its replay, n-step window, Dyna planner and update schedule."""
+
+    def check_memory(self) -> None:
+        check_deep_run_memory(self.config, self.engine)
+
+    def build(self) -> None:
+        config, engine, device = self.config, self.engine, self.device
         train, dqn, pav, dyna = config.train, config.agent.dqn, config.agent.pavlovian, config.agent.dyna
         self.agent = PavlovianAgent.for_engine(engine, config.agent).to(device)
         # Uniform replay draws from torch's global stream (seeded, checkpointed); prioritized
@@ -161,13 +228,9 @@ class DeepLearner:
         if not self.has_model:
             return {}
         spe = self.agent.state_prediction_error(observation, actions, nxt["observation", "vector"])
-        arbitrator = self.agent.arbitrator
-        if arbitrator is not None:
+        if self.agent.arbitrator is not None:
             # Reliabilities follow the prediction errors; the MB system enters after warm-up.
-            arbitrator.observe_spe(spe)
-            if env_steps >= cfg.agent.arbitration.warmup_steps:
-                arbitrator.activate()
-            arbitrator.step_dynamics()
+            self.agent.arbitrator.observe_step(spe, env_steps)
         return {"spe": spe.mean(dim=-1)}
 
     def _planning(self, env_steps: int) -> bool:
@@ -252,9 +315,6 @@ class DeepLearner:
                 )
         return columns
 
-    def reset_losses(self) -> None:
-        self.losses = _fresh_losses()
-
     # ------------------------------------------------------------------ state
     def state_dict(self, save_buffer: bool) -> dict:
         """The learner's part of a checkpoint: ``agent``, ``planner``, ``counters``, ``window``,
@@ -298,33 +358,28 @@ class DeepLearner:
             self.replay.load_state_dict(state["replay"])
 
 
-class TabularLearner:
+class TabularLearner(Learner):
     """The paper's tabular agent: tables per agent over its own true cell, updated on every
     real step (Q-learning, the Pavlovian critic, Dyna-Q planning); no replay or networks."""
 
-    has_model = False
-
-    def __init__(
-        self,
-        config: Config,
-        engine: BatchedLocalization,
-        cues: CueAssociation,
-        generator: torch.Generator,
-        device: torch.device,
-    ) -> None:
-        grid = engine.map
-        num_cells = grid.height * grid.width
-        try:  # before anything is allocated
+    def check_memory(self) -> None:
+        grid = self.engine.map
+        try:
             check_table_size(
-                engine.num_agents, num_cells, config.agent.tabular.max_table_bytes, f"map {config.env.map!r}"
+                self.engine.num_agents,
+                grid.height * grid.width,
+                self.config.agent.tabular.max_table_bytes,
+                f"map {self.config.env.map!r}",
             )
         except ValueError as error:
             raise ConfigError(str(error)) from None
-        self.config, self.engine, self.cues, self.generator = config, engine, cues, generator
+
+    def build(self) -> None:
+        grid, engine = self.engine.map, self.engine
         self.width = grid.width
-        self.agent = TabularAgent(engine.num_agents, num_cells, engine.successor_table, config.agent).to(
-            device
-        )
+        self.agent = TabularAgent(
+            engine.num_agents, grid.height * grid.width, engine.successor_table, self.config.agent
+        ).to(self.device)
         self.losses = _fresh_losses()
 
     def act(self, observation: TensorDict, tau: float) -> tuple[torch.Tensor, TensorDict]:
@@ -367,9 +422,6 @@ class TabularLearner:
     def episode_columns(self) -> dict:
         return {**_NO_MODEL_COLUMNS, "loss_instrumental": "", "loss_pavlovian": ""}
 
-    def reset_losses(self) -> None:
-        pass
-
     def state_dict(self, save_buffer: bool) -> dict:
         zero = {"update_credit": 0.0, "planning_credit": 0.0, "model_accuracy": 0.0}
         return {
@@ -389,7 +441,7 @@ def make_learner(
     cues: CueAssociation,
     generator: torch.Generator,
     device: torch.device,
-) -> DeepLearner | TabularLearner:
+) -> Learner:
     """The learner of ``config.agent.kind``."""
     kind = TabularLearner if config.agent.kind == "tabular" else DeepLearner
     return kind(config, engine, cues, generator, device)

@@ -36,10 +36,11 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, advantage_alpha, pavlovian_bias, temperature
-from pavrl.agents.cues import CueAssociation, cue_phase_episodes
+from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import NStepWindow
+from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes, pavlovian_bias
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.envs.maps import map_from_spec

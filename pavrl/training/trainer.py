@@ -18,8 +18,8 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, temperature
-from pavrl.agents.cues import CueAssociation, cue_phase_episodes
 from pavrl.agents.novelty import make_visit_counts
+from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec

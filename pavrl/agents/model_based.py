@@ -1,4 +1,4 @@
-"""Planning with the learned transition model: imagined successors, Dyna rollouts, Q_MB.
+"""Model-based values: the learned transition model's use: imagined successors, Q_MB, Dyna.
 
 An imagined successor of an agent's observation under an action (one ensemble member, or
 the member mean) is: the patch shifted by the predicted displacement (the cells coming

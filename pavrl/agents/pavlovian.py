@@ -1,10 +1,22 @@
-"""Learning the value of radio cues from the instrumental outcomes that follow them.
+"""The Pavlovian system: learned cue values, the Pavlovian value V_P, its target, the bias.
 
-Rescorla-Wagner association on the benefit of each cue (algorithm_notes section 3). Each
-time an agent arrives in a cell, its cue events x in {0, 1}^3 (entered gate, entered
-GPS-denied, NLOS) are an exposure; its outcome is the discounted instrumental return
-O = sum_(k<H) gamma^k r_(t+k), starting with the reward of the arriving step and cut at
-the episode's end. With b a running mean of all outcomes, the association w moves by
+The paper's Pavlovian system assigns values to radio cues and lets them bias action
+selection regardless of the instrumental values (algorithm_notes sections 2-3). Here:
+
+* **cue values** v (entered gate, entered GPS-denied, NLOS): learned by
+  :class:`CueAssociation` (below) or the paper's fixed ones;
+* **V_P**, the Pavlovian state value: the network's Pavlovian head
+  (:meth:`pavrl.models.networks.AgentNetwork.pavlovian_value`), trained by TD on the cue
+  reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s');
+* **the bias** B_P(s, a) = V_P(s'_a) - V_P(s'_hover) over the successors s'_a
+  (:func:`pavlovian_bias`), weighted by w_P (and the motivational gate,
+  :mod:`pavrl.agents.motivation`) in the policy's preferences (:func:`pavlovian_preferences`).
+
+Cue learning: Rescorla-Wagner association on the benefit of each cue (algorithm_notes
+section 3). Each time an agent arrives in a cell, its cue events x in {0, 1}^3 (entered
+gate, entered GPS-denied, NLOS) are an exposure; its outcome is the discounted instrumental
+return O = sum_(k<H) gamma^k r_(t+k), starting with the reward of the arriving step and cut
+at the episode's end. With b a running mean of all outcomes, the association w moves by
 
     w_c += lr * mean over exposures with x_c = 1 of (O - b - w . x)
 
@@ -18,8 +30,10 @@ from __future__ import annotations
 import math
 
 import torch
+from tensordict import TensorDict
 
 from pavrl.config.agent import CueConfig
+from pavrl.envs.geometry import HOVER
 
 NUM_CUES = 3
 
@@ -141,3 +155,22 @@ class CueAssociation:
         for key in ("weights", "baseline", "exposure", "outcome", "count", "open", "frozen"):
             getattr(self, key).copy_(torch.as_tensor(state[key]).view_as(getattr(self, key)))
         self.slot = int(state["slot"])
+
+
+def pavlovian_target(batch: TensorDict, cue_values: torch.Tensor, next_value: torch.Tensor) -> torch.Tensor:
+    """y_P [B, A] = cue_counts . v + gamma_P^K Vbar_P(s') of n-step transitions ``batch`` [B],
+    with cue values ``cue_values`` [3] and the target network's V_P(s') ``next_value`` [B, A]."""
+    return batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * next_value
+
+
+def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
+    """B_P [..., A, 5] from V_P of the successors [..., 5, A]: each relative to hovering."""
+    values = successor_values.transpose(-1, -2)  # [..., A, 5]
+    return values - values[..., HOVER : HOVER + 1]
+
+
+def pavlovian_preferences(network, successors: TensorDict, weight: float, gain: torch.Tensor | float = 1.0):
+    """w_P * gain * B_P [..., A, 5] of ``network`` over ``successors`` [..., 5, A] (``gain``:
+    the motivational gate's factor, [..., A, 1] or 1)."""
+    latent = network.encoder(successors["patch"], successors["vector"])
+    return weight * gain * pavlovian_bias(network.pavlovian_value(latent))
