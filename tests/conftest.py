@@ -1,6 +1,8 @@
 import pytest
 import torch
 
+from pavrl.cli import main as pavrl_main
+from pavrl.cli import train_main
 from pavrl.envs import load_map
 
 #: Overrides that switch the smoke config to the full model-based agent with short warm-ups.
@@ -23,3 +25,21 @@ def paper_map():
 def _single_thread():
     # Tests are small; one intra-op thread avoids oversubscribing CI's two cores.
     torch.set_num_threads(1)
+
+
+@pytest.fixture
+def cli(capsys):
+    """train.py's command line in this process: ``cli(*args)`` -> (exit code, stderr), its
+    stdout in ``cli.out``; ``cli(*args, pavrl=True)`` runs ``pavrl SUBCOMMAND ...`` instead.
+    An exception it lets through (a traceback) fails the test."""
+
+    def run(*args, pavrl: bool = False):
+        try:
+            code = (pavrl_main if pavrl else train_main)([str(a) for a in args])
+        except SystemExit as exit:  # argparse's usage errors and --help
+            code = exit.code
+        captured = capsys.readouterr()
+        run.out = captured.out
+        return code, captured.err
+
+    return run

@@ -3,7 +3,6 @@ integrity, names and sizes, strict actions, study wall clocks."""
 
 import csv
 import errno
-import importlib.util
 import json
 import os
 import re
@@ -48,28 +47,6 @@ def run_cli(*args, preexec_fn=None, wait=True):
     return subprocess.run(
         command, capture_output=True, text=True, cwd=ROOT, timeout=300, preexec_fn=preexec_fn
     )
-
-
-def _load_train_script():
-    spec = importlib.util.spec_from_file_location("train_script", ROOT / "train.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-TRAIN_SCRIPT = _load_train_script()
-
-
-@pytest.fixture
-def cli(capsys):
-    """train.py's main() in this process: (exit code, stderr). An exception it lets through
-    (a traceback) fails the test."""
-
-    def run(*args):
-        code = TRAIN_SCRIPT.main([str(a) for a in args])
-        return code, capsys.readouterr().err
-
-    return run
 
 
 @pytest.fixture(scope="module")

@@ -256,34 +256,35 @@ def test_a_resumed_run_keeps_its_best_checkpoint(tmp_path):
     assert best.stat().st_ino != before
 
 
-def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
+def test_cli_smoke_train_then_evaluate_and_render(tmp_path, cli):
+    # The real script once; its evaluations in this process (the same main()).
     result = run_cli("--config", SMOKE, f"train.runs_dir={tmp_path}")
     assert result.returncode == 0, result.stderr
     checkpoint = tmp_path / "smoke" / "checkpoints" / "best.pt"
     png = tmp_path / "trajectories.png"
-    result = run_cli("--evaluate", checkpoint, "--episodes", 2, "--render", png)
-    assert result.returncode == 0, result.stderr
+    code, err = cli("--evaluate", checkpoint, "--episodes", 2, "--render", png)
+    assert code == 0, err
     report = json.loads((tmp_path / "smoke" / "eval.json").read_text())
     assert report["episodes"] == 2 and 0.0 <= report["success_rate"] <= 1.0
     assert png.read_bytes()[:4] == b"\x89PNG"
-    result = run_cli(
+    code, err = cli(
         "--evaluate", checkpoint, "--episodes", 1, "--pavlovian-weight", 0, "--out", tmp_path / "no_bias.json"
     )
     assert json.loads((tmp_path / "no_bias.json").read_text())["pavlovian_weight"] == 0.0
-    result = run_cli(
+    code, err = cli(
         "--evaluate", checkpoint, "--episodes", 1, "--temperature", 0.08, "--out", tmp_path / "softmax.json"
     )
-    assert result.returncode == 0, result.stderr
+    assert code == 0, err
     assert json.loads((tmp_path / "softmax.json").read_text())["temperature"] == 0.08
     args = ("--episodes", 1, "--network", "target", "--temperature", 0, "--out", tmp_path / "target.json")
-    result = run_cli("--evaluate", checkpoint, *args)
-    assert result.returncode == 0, result.stderr
+    code, err = cli("--evaluate", checkpoint, *args)
+    assert code == 0, err
     report = json.loads((tmp_path / "target.json").read_text())
     assert report["network"] == "target" and report["temperature"] is None  # 0: the argmax
     folder = tmp_path / "reports"
     folder.mkdir()
-    result = run_cli("--evaluate", checkpoint, "--episodes", 1, "--out", folder)  # a folder: eval.json in it
-    assert result.returncode == 0, result.stderr
+    code, err = cli("--evaluate", checkpoint, "--episodes", 1, "--out", folder)  # a folder: eval.json in it
+    assert code == 0, err
     assert json.loads((folder / "eval.json").read_text())["episodes"] == 1
 
 
@@ -305,24 +306,22 @@ def test_cli_smoke_train_then_evaluate_and_render(tmp_path):
         (["--evaluate", "runs/any", "--render", "configs"], "--render: configs is a folder"),
     ],
 )
-def test_cli_bad_input_exits_2_without_traceback(args, message):
-    result = run_cli(*args)
-    assert result.returncode == 2
-    assert message in result.stderr
-    assert "Traceback" not in result.stderr
+def test_cli_bad_input_exits_2_without_traceback(cli, args, message):
+    code, err = cli(*args)
+    assert code == 2 and message in err, err
 
 
-def test_cli_rejects_corrupted_and_unfitting_checkpoints(tmp_path):
+def test_cli_rejects_corrupted_and_unfitting_checkpoints(tmp_path, cli):
     corrupted = tmp_path / "broken.pt"
     corrupted.write_bytes(b"not a checkpoint at all")
-    result = run_cli("--evaluate", corrupted)
-    assert result.returncode == 2 and "not a readable checkpoint" in result.stderr
+    code, err = cli("--evaluate", corrupted)
+    assert code == 2 and "not a readable checkpoint" in err
     config = smoke_config(tmp_path)
     Trainer(config).train()
     three_agents = tmp_path / "three.txt"
     three_agents.write_text("#######\n#1.2.3#\n#....T#\n#######\n")
-    result = run_cli("--evaluate", tmp_path / "smoke" / "checkpoints" / "last.pt", f"env.map={three_agents}")
-    assert result.returncode == 2 and "do not fit" in result.stderr
+    code, err = cli("--evaluate", tmp_path / "smoke" / "checkpoints" / "last.pt", f"env.map={three_agents}")
+    assert code == 2 and "do not fit" in err
     with pytest.raises(CheckpointError):
         load_checkpoint(tmp_path / "nothing_here")
 

@@ -1,0 +1,280 @@
+"""The command line: ``pavrl train | resume | evaluate | study | generalize | plots | show``.
+
+    pavrl train [--config configs/paper_full.yaml] [dotted.key=value ...]
+    pavrl resume runs/paper_full [train.episodes=600 ...]
+    pavrl evaluate runs/paper_full/checkpoints/best.pt [--episodes 16] [--render PNG] ...
+    pavrl study configs/study_paper.yaml
+    pavrl generalize CHECKPOINT --group NAME=SPEC ... (pavrl.study.generalization)
+    pavrl plots results/paper_study
+    pavrl show --map paper --out scenario.png
+
+``train.py`` is the same as ``pavrl train / resume / evaluate`` in the flag style
+(``--config``, ``--resume``, ``--evaluate``).
+
+Exit codes: 0 done; 1 training stopped on a non-finite loss (the last good checkpoint is
+kept); 2 bad input (config keys, values, overrides, maps, checkpoints, a resume that would
+change the saved state) or a run folder another process holds, reported on one line before
+any compute; 3 a write failed (no space left, an I/O error, a read-only folder): the line
+names the path and the cause, and the last good checkpoint and every row already written
+are kept.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+TRAIN_USAGE = """Train, resume or evaluate a pavrl agent.
+
+    python train.py --config configs/paper_pavlovian.yaml [dotted.key=value ...]
+    python train.py --config configs/study_paper.yaml      # a study: conditions x seeds
+    python train.py --resume runs/paper_pavlovian [train.episodes=400 ...]
+    python train.py --evaluate runs/paper_pavlovian/checkpoints/best.pt [--episodes 16]
+                    [--render trajectories.png] [--pavlovian-weight 0] [env.map=...]
+
+Exit codes: 0 done; 1 training stopped on a non-finite loss; 2 bad input or a run folder
+another process holds; 3 a write failed (see pavrl.cli).
+"""
+
+
+def _parser(prog: str = "train.py") -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog=prog, description=TRAIN_USAGE, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    mode = parser.add_mutually_exclusive_group()
+    mode.add_argument("--config", help="YAML config to train with (default: all defaults)")
+    mode.add_argument(
+        "--resume", metavar="RUN_DIR", help="continue the run in RUN_DIR from its last checkpoint"
+    )
+    mode.add_argument(
+        "--evaluate",
+        metavar="CHECKPOINT",
+        help="evaluate a checkpoint or run folder (its train.eval_network at its train.eval_temperature)",
+    )
+    parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
+    parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
+    parser.add_argument(
+        "--temperature",
+        type=float,
+        metavar="TAU",
+        help="sample the softmax policy at TAU, 0: the argmax (with --evaluate; default: the run's "
+        "train.eval_temperature)",
+    )
+    parser.add_argument(
+        "--network",
+        choices=("online", "target"),
+        help="the network whose policy acts: the online one or its Polyak-averaged target "
+        "(with --evaluate; default: the one the checkpoint serves, its run's train.eval_network)",
+    )
+    parser.add_argument(
+        "--pavlovian-weight",
+        type=float,
+        default=None,
+        help="evaluate with this w_P instead of the trained one (0: instrumental values only)",
+    )
+    parser.add_argument(
+        "--out", help="the report file, or a folder to write eval.json into (default: the checkpoint's run)"
+    )
+    parser.add_argument("overrides", nargs="*", metavar="dotted.key=value", help="config overrides")
+    return parser
+
+
+def train_main(argv: list[str] | None = None, prog: str = "train.py") -> int:
+    """Train, resume or evaluate, as train.py's flags say (the module docstring's exit codes)."""
+    parser = _parser(prog)
+    args = parser.parse_args(argv)
+    # Heavy imports after argument parsing, so that --help and usage errors are instant.
+    from pavrl.files import WriteError
+    from pavrl.training.checkpoint import CheckpointError
+    from pavrl.training.config import ConfigError, load_config, parse_override
+    from pavrl.training.runlock import RunLockedError
+
+    try:
+        if args.evaluate:
+            return _evaluate(args)
+        from pavrl.study.config import is_study_file
+
+        if args.config and is_study_file(args.config):
+            from pavrl.study.runner import run_study
+
+            if args.overrides:
+                raise ConfigError(
+                    f"{args.config} is a study file; put overrides into its conditions, "
+                    "not on the command line"
+                )
+            run_study(args.config)
+            return 0
+        from pavrl.training.trainer import Trainer
+
+        if args.resume:
+            run_dir = Path(args.resume)
+            if not run_dir.is_dir():
+                raise CheckpointError(f"--resume: run folder not found: {run_dir}")
+            overrides = dict(parse_override(text) for text in args.overrides)
+            trainer = Trainer.resume(run_dir, overrides)
+        else:
+            config = load_config(args.config, args.overrides)
+            trainer = Trainer(config)
+        run_dir = trainer.train()
+        print(
+            f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"
+        )
+        return 0
+    except WriteError as error:
+        print(
+            f"{prog}: write failed: {error}; the last good checkpoint and the rows written are kept",
+            file=sys.stderr,
+        )
+        return 3
+    except (ConfigError, CheckpointError, RunLockedError, FileNotFoundError, ValueError) as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
+    except FloatingPointError as error:
+        print(f"{prog}: training stopped: {error}; the last good checkpoint is kept", file=sys.stderr)
+        return 1
+
+
+def _evaluate(args: argparse.Namespace) -> int:
+    from pavrl.envs.engine import BatchedLocalization
+    from pavrl.envs.maps import map_from_spec
+    from pavrl.envs.show import save_figure
+    from pavrl.training.config import config_from_dict, parse_override, set_dotted, to_dict
+    from pavrl.training.evaluate import check_fits, evaluate_greedy, load_agent, write_report
+
+    if args.episodes < 1:
+        raise ValueError(f"--episodes must be >= 1, got {args.episodes}")
+    if args.temperature is not None and not args.temperature >= 0:
+        raise ValueError(f"--temperature must be >= 0 (0: the argmax), got {args.temperature}")
+    for text in args.overrides:
+        key, _ = parse_override(text)
+        if not key.startswith("env."):
+            raise ValueError(f"with --evaluate only env.* overrides apply, got {text!r}")
+    # Checked before the episodes run, so that a long evaluation is not lost at the end.
+    for option, path in (("--render", args.render), ("--out", args.out)):
+        if path and not Path(path).resolve().parent.is_dir():
+            raise ValueError(f"{option}: folder {Path(path).parent} does not exist")
+    if args.render and Path(args.render).is_dir():
+        raise ValueError(f"--render: {args.render} is a folder; give the PNG file to write")
+    agent = load_agent(args.evaluate, network=args.network)
+    tree = to_dict(agent.config)
+    for text in args.overrides:
+        set_dotted(tree, *parse_override(text))
+    config = config_from_dict(tree, f"{args.evaluate} with {' '.join(args.overrides) or 'no overrides'}")
+    temperature = config.train.eval_temperature if args.temperature is None else args.temperature
+    grid_map = map_from_spec(config.env.map)
+    probe = BatchedLocalization(grid_map, num_envs=1, config=config.env.task)
+    check_fits(agent, probe, str(args.evaluate))
+    report = evaluate_greedy(
+        agent,
+        grid_map,
+        config.env.task,
+        args.episodes,
+        seed=config.train.seed,
+        pavlovian_weight=args.pavlovian_weight,
+        record=bool(args.render),
+        temperature=temperature or None,
+    )
+    report["checkpoint"] = str(args.evaluate)
+    report["network"] = agent.network_name
+    report["map"] = config.env.map
+    source = Path(args.evaluate)
+    if args.out:
+        out = Path(args.out) / "eval.json" if Path(args.out).is_dir() else Path(args.out)
+    else:
+        out = run_folder_of(source) / "eval.json"
+    write_report(report, out)
+    if args.render:
+        trail = list(report["trajectories"][0])
+        policy = f"softmax (tau {temperature:g})" if temperature else "greedy"
+        save_figure(
+            grid_map,
+            args.render,
+            trail,
+            title=f"{policy} trajectories, {source.name} ({report['success_rate']:.0%} success)",
+        )
+    shown = {k: v for k, v in report.items() if k != "trajectories"}
+    print(json.dumps(shown, indent=2))
+    print(f"wrote {out}" + (f" and {args.render}" if args.render else ""))
+    return 0
+
+
+def run_folder_of(source: Path) -> Path:
+    """The run folder of a checkpoint path (``<run>/checkpoints/x.pt``), or of a run folder;
+    a checkpoint file elsewhere: its own folder."""
+    if source.is_dir():
+        return source
+    return source.parent.parent if source.parent.name == "checkpoints" else source.parent
+
+
+def _train(argv: list[str], prog: str) -> int:
+    """``pavrl train [CONFIG] [dotted.key=value ...]`` (or ``--config CONFIG``)."""
+    if argv and not argv[0].startswith("-") and "=" not in argv[0]:
+        argv = ["--config", *argv]
+    return train_main(argv, prog)
+
+
+def _first_is(flag: str, what: str, study: bool = False):
+    """A subcommand whose first argument is ``what``, passed to train.py's ``flag``."""
+
+    def run(argv: list[str], prog: str) -> int:
+        if argv[:1] in (["-h"], ["--help"]):
+            return train_main(["--help"], prog)
+        if not argv or argv[0].startswith("-"):
+            print(f"{prog}: error: give the {what} first", file=sys.stderr)
+            return 2
+        if study:
+            from pavrl.study.config import is_study_file
+
+            if not is_study_file(argv[0]) or len(argv) > 1:
+                print(
+                    f"{prog}: error: {argv[0]} is not one study file (train a run with pavrl train)",
+                    file=sys.stderr,
+                )
+                return 2
+        return train_main([flag, *argv], prog)
+
+    return run
+
+
+def _module_main(module: str):
+    """A subcommand that is another module's ``main(argv)``."""
+
+    def run(argv: list[str], prog: str) -> int:
+        import importlib
+
+        return importlib.import_module(module).main(argv)
+
+    return run
+
+
+#: Subcommands: name -> (what it does, how it runs its arguments).
+SUBCOMMANDS = {
+    "train": ("train a run from a config (and overrides)", _train),
+    "resume": ("continue a run from its last checkpoint", _first_is("--resume", "run folder")),
+    "evaluate": ("evaluate a checkpoint or run folder", _first_is("--evaluate", "checkpoint")),
+    "study": ("run (or resume) a study file: conditions x seeds", _first_is("--config", "study file", True)),
+    "generalize": ("evaluate a checkpoint on groups of maps", _module_main("pavrl.study.generalization")),
+    "plots": ("draw a study's figures", _module_main("pavrl.plots")),
+    "show": ("draw a map and a scripted episode on it", _module_main("pavrl.envs.show")),
+}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``pavrl SUBCOMMAND ...`` (the console entry point)."""
+    argv = sys.argv[1:] if argv is None else list(argv)
+    commands = SUBCOMMANDS
+    if not argv or argv[0] in ("-h", "--help"):
+        lines = [f"  {name:<11} {text}" for name, (text, _) in commands.items()]
+        print("usage: pavrl SUBCOMMAND [...]  (pavrl SUBCOMMAND --help)\n\n" + "\n".join(lines))
+        return 0 if argv else 2
+    name, rest = argv[0], argv[1:]
+    if name not in commands:
+        print(f"pavrl: error: unknown subcommand {name!r}; one of {', '.join(commands)}", file=sys.stderr)
+        return 2
+    return commands[name][1](rest, f"pavrl {name}")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
