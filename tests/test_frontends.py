@@ -182,3 +182,38 @@ def test_pettingzoo_env_runs_inside_torchrls_wrapper():
     check_env_specs(env)
     rollout = env.rollout(25, break_when_any_done=False)
     assert rollout["next", "uav", "info", "peb"].shape == (25, 4)
+
+
+def test_async_vector_env_with_the_default_start_method():
+    # In a subprocess with a timeout: the failure this guards against is a hang (a child
+    # forked after torch's thread pool ran blocks in its first parallel kernel).
+    import subprocess
+    import sys
+
+    script = (
+        "import gymnasium, pavrl\n"
+        "env = gymnasium.make_vec('pavrl/UAVLocalization-v0', num_envs=2, vectorization_mode='async')\n"
+        "observation, _ = env.reset(seed=0)\n"
+        "env.step(env.action_space.sample())\n"
+        "print(observation['vector'].shape)\n"
+        "env.close()\n"
+    )
+    result = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=120)
+    assert result.returncode == 0, result.stderr
+    assert result.stdout.strip() == "(2, 20)"
+
+
+def test_torchrl_gymenv_by_id():
+    from torchrl.envs import GymEnv
+    from torchrl.envs.utils import check_env_specs
+
+    env = GymEnv("pavrl/UAVLocalization-v0")  # torchrl passes frameskip, and retries without
+    check_env_specs(env)
+    assert env.rollout(3)["next", "reward"].shape == (3, 1)
+
+
+def test_unknown_options_are_type_errors_naming_the_key():
+    with pytest.raises(TypeError, match="unexpected keyword argument 'frameskip'"):
+        gymnasium.make("pavrl/UAVLocalization-v0", frameskip=4)
+    with pytest.raises(ValueError, match="did you mean 'max_steps'"):
+        gymnasium.make("pavrl/UAVLocalization-v0", max_step=4)

@@ -18,6 +18,16 @@ from typing import Any, TypeVar
 T = TypeVar("T")
 
 
+class UnknownKeyError(ValueError, TypeError):
+    """An unknown key. Also a TypeError, as an unexpected keyword argument is: callers that
+    pass options a constructor may not take (torchrl's GymEnv passes ``frameskip``) catch
+    that and retry without them. ``key`` is the unknown key."""
+
+    def __init__(self, message: str, key: str | None = None) -> None:
+        super().__init__(message)
+        self.key = key
+
+
 def _unknown_key_message(where: str, path: str, key: str, valid: list[str]) -> str:
     close = difflib.get_close_matches(key, valid, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else f"; valid keys: {', '.join(valid)}"
@@ -46,7 +56,7 @@ def build_dataclass(
     for key, value in values.items():
         path = f"{prefix}{key}"
         if key not in fields:
-            raise ValueError(_unknown_key_message(where, path, key, sorted(fields)))
+            raise UnknownKeyError(_unknown_key_message(where, path, key, sorted(fields)), path)
         hint = hints[key]
         if dataclasses.is_dataclass(hint):
             if isinstance(value, hint):

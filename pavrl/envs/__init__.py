@@ -3,6 +3,10 @@
 ``TorchRLLocalization`` is imported on first use, since ``import torchrl`` is slow.
 """
 
+import os
+
+import torch
+
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import (
     CUE_EVENTS,
@@ -16,6 +20,11 @@ from pavrl.envs.gym_env import UAVLocalizationEnv
 from pavrl.envs.maps import GridMap, generate_map, load_map, parse_map
 from pavrl.envs.pettingzoo_env import LocalizationParallelEnv, parallel_env
 from pavrl.envs.radio import RadioConfig, team_peb
+
+# A process forked after torch's intra-op thread pool has run (gymnasium's AsyncVectorEnv
+# with the default start method builds one env in the parent first) hangs in its first
+# parallel kernel: the pool does not survive a fork. Forked children compute on one thread.
+os.register_at_fork(after_in_child=lambda: torch.set_num_threads(1))
 
 __all__ = [
     "CUE_EVENTS",

@@ -11,6 +11,7 @@ from typing import Any
 import gymnasium
 import numpy as np
 
+from pavrl.config import UnknownKeyError
 from pavrl.envs.actions import action_index
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
@@ -47,7 +48,11 @@ class UAVLocalizationEnv(gymnasium.Env):
     ) -> None:
         if teammates not in TEAMMATE_POLICIES:
             raise ValueError(f"teammates must be one of {TEAMMATE_POLICIES}, got {teammates!r}")
-        self.config = LocalizationConfig.from_options(options, "UAVLocalization-v0")
+        try:
+            self.config = LocalizationConfig.from_options(options, "UAVLocalization-v0")
+        except UnknownKeyError as error:
+            # Worded as Python words any unexpected keyword, which wrappers recognize.
+            raise UnknownKeyError(f"unexpected keyword argument {error.key!r}: {error}", error.key) from None
         self.grid_map = map if isinstance(map, GridMap) else load_map(map)
         if not 0 <= agent_index < self.grid_map.num_agents:
             raise ValueError(f"agent_index={agent_index} but the map has {self.grid_map.num_agents} agents")
