@@ -106,6 +106,7 @@ def train_main(argv: list[str] | None = None, prog: str = "train.py") -> int:
                 )
             run_study(args.config)
             return 0
+        from pavrl.training.episodes import run_summary
         from pavrl.training.trainer import Trainer
 
         if args.resume:
@@ -121,6 +122,11 @@ def train_main(argv: list[str] | None = None, prog: str = "train.py") -> int:
         print(
             f"run finished: {run_dir} ({trainer.episodes} episodes); checkpoints in {run_dir / 'checkpoints'}"
         )
+        lines, warning = run_summary(run_dir)
+        for line in lines:
+            print(f"  {line}")
+        if warning:
+            print(f"{prog}: warning: {warning}", file=sys.stderr)
         return 0
     except WriteError as error:
         print(

@@ -582,3 +582,39 @@ def test_evaluations_use_the_configured_network_and_temperature(tmp_path):
     successors = trainer.engine.successor_observations()
     expected = policy.act(observation, successors, None)
     assert torch.equal(load_agent(last).act(observation, successors), expected)
+
+
+def test_progress_in_a_log_file_is_plain_lines_with_elapsed_time_and_eta(tmp_path, cli):
+    code, err = cli(
+        "--config", SMOKE, f"train.runs_dir={tmp_path}", "train.progress_seconds=0.01", "train.episodes=8"
+    )
+    assert code == 0, err
+    lines = [line for line in err.splitlines() if line.startswith("[smoke]")]
+    assert "\r" not in err, "not a terminal: no in-place status line"
+    status = [line for line in lines if "ETA" in line]
+    assert status and all("elapsed" in line and "env-steps/s" in line for line in status)
+    assert any("evaluating the checkpoint (2 episodes of at most 40 steps)" in line for line in lines)
+    assert "best.pt: episode" in cli.out and "last.pt: episode" in cli.out
+
+
+def test_the_run_summary_warns_when_the_last_checkpoint_fails_where_the_best_succeeds(tmp_path):
+    from pavrl.files import atomic_write_csv
+    from pavrl.training.episodes import run_summary
+    from pavrl.training.metrics import EVALUATION_COLUMNS
+
+    rows = [
+        {"episode": 100, "success_rate": 1.0, "mean_steps": 28.0, "network": "online", "served": 1},
+        {"episode": 200, "success_rate": 0.0, "mean_steps": 800.0, "network": "online", "served": 1},
+    ]
+    atomic_write_csv(tmp_path / "evaluations.csv", rows, EVALUATION_COLUMNS)
+    lines, warning = run_summary(tmp_path)
+    assert lines == [
+        "best.pt: episode 100, success 100%, mean 28.0 steps (online network)",
+        "last.pt: episode 200, success 0%, mean 800.0 steps (online network)",
+    ]
+    assert (
+        "last.pt's evaluation policy succeeds in 0%" in warning
+        and "best.pt's (episode 100) in 100%" in warning
+    )
+    atomic_write_csv(tmp_path / "evaluations.csv", rows[:1], EVALUATION_COLUMNS)
+    assert run_summary(tmp_path)[1] is None

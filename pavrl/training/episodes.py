@@ -177,23 +177,45 @@ class CheckpointedRun(Protocol):
     def save(self, logger: MetricsLogger | None = None) -> Path: ...
 
 
+def format_duration(seconds: float) -> str:
+    """``seconds`` as "42s", "3m05s" or "1h02m"."""
+    seconds = max(0, int(round(seconds)))
+    if seconds < 60:
+        return f"{seconds}s"
+    if seconds < 3600:
+        return f"{seconds // 60}m{seconds % 60:02d}s"
+    return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
+
+
 class LoopClock:
-    """When a training loop checkpoints, keeps snapshots and prints progress."""
+    """When a training loop checkpoints, keeps snapshots and prints progress.
+
+    Progress (every ``train.progress_seconds``, on stderr): episode, the success rate of the
+    last episodes, temperature, env-steps/s, elapsed time and ETA, and a line before each
+    checkpoint evaluation. On a terminal it is one status line rewritten in place; in a log
+    file (not a terminal) plain lines."""
 
     def __init__(self, trainer: CheckpointedRun, progress: bool = True) -> None:
         self.trainer = trainer
-        self.progress = progress
         train = trainer.config.train
+        self.progress = progress and train.progress_seconds > 0
+        self.in_place = sys.stderr.isatty()
         self.next_checkpoint = (trainer.episodes // train.checkpoint_every + 1) * train.checkpoint_every
         self.snapshots = sorted(e for e in set(train.snapshot_episodes) if e > trainer.episodes)
         self.started = self.last_print = time.perf_counter()
         self.steps_at_start = trainer.env_steps
+        self.episodes_at_start = trainer.episodes
 
     def tick(self, logger: MetricsLogger, tau: float) -> None:
         """After each batched step: checkpoint (with its greedy evaluation) when due."""
         trainer, train = self.trainer, self.trainer.config.train
         due = [e for e in self.snapshots if e <= trainer.episodes]
         if trainer.episodes >= self.next_checkpoint or trainer.episodes >= train.episodes or due:
+            if train.eval_episodes:
+                self._say(
+                    f"[{train.name}] episode {trainer.episodes}: evaluating the checkpoint "
+                    f"({train.eval_episodes} episodes of at most {trainer.config.env.task.max_steps} steps)"
+                )
             path = trainer.save(logger)
             for episodes in due:
                 trainer.checkpoints.snapshot(path, episodes)
@@ -201,19 +223,68 @@ class LoopClock:
             while self.next_checkpoint <= trainer.episodes:
                 self.next_checkpoint += train.checkpoint_every
         now = time.perf_counter()
-        if self.progress and train.progress_seconds and now - self.last_print >= train.progress_seconds:
-            rate = (
-                (trainer.env_steps - self.steps_at_start) * trainer.config.env.num_envs / (now - self.started)
-            )
-            print(
-                f"\r[{train.name}] episode {trainer.episodes}/{train.episodes}  "
-                f"success(last 50) {logger.recent_success():.0%}  tau {tau:.3f}  {rate:,.0f} env-steps/s",
-                end="",
-                file=sys.stderr,
-                flush=True,
-            )
+        if self.progress and now - self.last_print >= train.progress_seconds:
+            self._say(self.status(logger, tau, now))
             self.last_print = now
 
+    def status(self, logger: MetricsLogger, tau: float, now: float) -> str:
+        """The progress line: episode, recent success, tau, env-steps/s, elapsed and ETA."""
+        trainer, train = self.trainer, self.trainer.config.train
+        elapsed = now - self.started
+        rate = (trainer.env_steps - self.steps_at_start) * trainer.config.env.num_envs / max(elapsed, 1e-9)
+        done = trainer.episodes - self.episodes_at_start
+        remaining = [(train.episodes - trainer.episodes) * elapsed / done] if done else []
+        if train.max_env_steps:
+            steps = trainer.env_steps - self.steps_at_start
+            if steps:
+                remaining.append((train.max_env_steps - trainer.env_steps) * elapsed / steps)
+        eta = format_duration(min(remaining)) if remaining else "?"
+        recent, count = logger.recent_success(), logger.recent_count()
+        success = f"success {recent:.0%} of the last {count}" if count else "no episode finished yet"
+        return (
+            f"[{train.name}] episode {trainer.episodes}/{train.episodes}  {success}  tau {tau:.3f}  "
+            f"{rate:,.0f} env-steps/s  elapsed {format_duration(elapsed)}  ETA {eta}"
+        )
+
+    def _say(self, line: str) -> None:
+        if not self.progress:
+            return
+        if self.in_place:
+            print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
+        else:
+            print(line, file=sys.stderr, flush=True)
+
     def close(self) -> None:
-        if self.progress and self.trainer.config.train.progress_seconds:
+        if self.progress and self.in_place:
             print(file=sys.stderr)
+
+
+def run_summary(run_dir: Path) -> tuple[list[str], str | None]:
+    """What ``best.pt`` and ``last.pt`` of ``run_dir`` scored at their evaluations (the served
+    network's rows of evaluations.csv), and a warning when the last checkpoint's evaluation
+    policy fails where the best one succeeds (None otherwise)."""
+    path = run_dir / "evaluations.csv"
+    if not path.exists():
+        return [], None
+    with path.open(newline="") as handle:
+        rows = [r for r in csv.DictReader(handle) if r.get("served") != "0"]
+    if not rows:
+        return [], None
+    top = max(evaluation_score(r) for r in rows)
+    best = [r for r in rows if evaluation_score(r) == top][-1]  # best.pt moves on to a tie
+    last = rows[-1]
+
+    def line(name: str, row: dict) -> str:
+        return (
+            f"{name}: episode {row['episode']}, success {float(row['success_rate']):.0%}, "
+            f"mean {float(row['mean_steps']):.1f} steps ({row.get('network') or 'online'} network)"
+        )
+
+    warning = None
+    if float(last["success_rate"]) < float(best["success_rate"]):
+        warning = (
+            f"last.pt's evaluation policy succeeds in {float(last['success_rate']):.0%} of its "
+            f"evaluation episodes, best.pt's (episode {best['episode']}) in "
+            f"{float(best['success_rate']):.0%}: evaluate and serve {run_dir / 'checkpoints' / 'best.pt'}"
+        )
+    return [line("best.pt", best), line("last.pt", last)], warning

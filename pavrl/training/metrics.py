@@ -135,7 +135,12 @@ class MetricsLogger:
                     self._tensorboard.add_scalar(f"model/{key}", row[key], step)
 
     def recent_success(self) -> float:
+        """Success rate of the last (at most 50) finished episodes (0 before any)."""
         return sum(self._recent) / len(self._recent) if self._recent else 0.0
+
+    def recent_count(self) -> int:
+        """How many episodes :meth:`recent_success` is over."""
+        return len(self._recent)
 
     def close(self) -> None:
         self._episodes.close()
