@@ -618,3 +618,17 @@ def test_the_run_summary_warns_when_the_last_checkpoint_fails_where_the_best_suc
     )
     atomic_write_csv(tmp_path / "evaluations.csv", rows[:1], EVALUATION_COLUMNS)
     assert run_summary(tmp_path)[1] is None
+
+
+def test_tensorboard_has_the_config_as_hparams_and_reports_name_their_units(tmp_path, cli):
+    from tensorboard.backend.event_processing.event_accumulator import EventAccumulator
+
+    code, err = cli("--config", SMOKE, f"train.runs_dir={tmp_path}", "train.episodes=4")
+    assert code == 0, err
+    events = EventAccumulator(str(tmp_path / "smoke" / "tensorboard"))
+    events.Reload()
+    assert "_hparams_/experiment" in events.PluginTagToContent("hparams")
+    code, err = cli("--evaluate", tmp_path / "smoke", "--episodes", 1)
+    assert code == 0, err
+    units = json.loads((tmp_path / "smoke" / "eval.json").read_text())["units"]
+    assert units["mean_gps_denied_steps"].endswith("summed over agents")

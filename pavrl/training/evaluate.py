@@ -276,9 +276,25 @@ def evaluate_greedy(
     return report
 
 
+#: What the numbers of an evaluation report count, and in which units (in ``eval.json``).
+REPORT_UNITS = {
+    "success_rate": "fraction of the evaluation episodes that localized the target",
+    "mean_steps": "team steps per episode (max_steps where the mission failed)",
+    "mean_steps_to_mission": "team steps per successful episode",
+    "mean_final_peb_m": "team PEB at the episode's end, metres",
+    "mean_collisions": "collisions per episode, summed over agents",
+    "mean_gps_denied_steps": "agent-steps in GPS-denied cells per episode, summed over agents",
+    "failed_cells_last_steps": f"distinct cells per agent over a failed episode's last {LOOP_WINDOW} steps",
+    "median_action_gap": "best minus second-best action preference, return units",
+    "failed_action_gap_last_steps": "the same over the failed episodes' last steps",
+    "failed_agents_in_los": "agents in line of sight of the target at a failed episode's end",
+}
+
+
 def write_report(report: dict[str, Any], path: str | Path) -> None:
-    """``eval.json`` without the raw trajectories."""
+    """``eval.json`` without the raw trajectories, with :data:`REPORT_UNITS`."""
     plain = {k: v for k, v in report.items() if k != "trajectories"}
+    plain["units"] = {k: v for k, v in REPORT_UNITS.items() if k in plain}
     atomic_write_text(path, json.dumps(plain, indent=2) + "\n")
 
 

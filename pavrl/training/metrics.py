@@ -78,7 +78,7 @@ class MetricsLogger:
     killed) are dropped so that the curve continues without duplicates.
     """
 
-    def __init__(self, run_dir: Path, resume_rows: int = 0) -> None:
+    def __init__(self, run_dir: Path, resume_rows: int = 0, hparams: dict | None = None) -> None:
         self.path = run_dir / "metrics.csv"
         rows = _kept_rows(self.path, resume_rows)
         # Both tables are replaced whole (header and kept rows), then appended to: a failed
@@ -91,8 +91,19 @@ class MetricsLogger:
             from torch.utils.tensorboard import SummaryWriter
 
             self._tensorboard = SummaryWriter(str(run_dir / "tensorboard"), purge_step=resume_rows or None)
+            if hparams:
+                self._log_hparams(hparams)
         except ImportError:  # tensorboard is a dependency; tolerate its absence
             self._tensorboard = None
+
+    def _log_hparams(self, hparams: dict) -> None:
+        """The run's options as TensorBoard hparams of this run (not a run of their own, as
+        ``SummaryWriter.add_hparams`` would make), against the evaluation success rate."""
+        from torch.utils.tensorboard.summary import hparams as hparams_summary
+
+        plain = {k: v if isinstance(v, (bool, int, float, str)) else str(v) for k, v in hparams.items()}
+        for summary in hparams_summary(plain, {"eval/success_rate": 0.0}):
+            self._tensorboard.file_writer.add_summary(summary)
 
     def log_evaluation(self, row: dict) -> None:
         self._evaluations.append(row)

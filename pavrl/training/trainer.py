@@ -160,7 +160,7 @@ class Trainer:
             self.observation = self.engine.reset()["observation"]
         self._session_started = time.perf_counter()
         try:
-            return MetricsLogger(self.run_dir, resume_rows=self.episodes)
+            return MetricsLogger(self.run_dir, resume_rows=self.episodes, hparams=flat_options(self.config))
         except BaseException:
             self.lock.release()
             raise
