@@ -2,8 +2,9 @@
 model-based learning with arbitration), on the paper's UAV radio-localization task."""
 
 from pavrl.envs.gym_env import register as _register_gymnasium
+from pavrl.version import __version__
 
-__version__ = "0.1.0"
+__all__ = ["__version__", "load_agent"]
 
 _register_gymnasium()
 

@@ -45,8 +45,8 @@ import tensordict
 import torch
 import torchrl
 
-import pavrl
 from pavrl.files import atomic_write_bytes
+from pavrl.version import __version__
 
 FORMAT = "pavrl-checkpoint"
 VERSION = 3
@@ -66,7 +66,7 @@ class CheckpointError(ValueError):
 
 def library_versions() -> dict[str, str]:
     return {
-        "pavrl": str(pavrl.__version__),
+        "pavrl": str(__version__),
         "torch": str(torch.__version__),
         "torchrl": str(torchrl.__version__),
         "tensordict": str(tensordict.__version__),
