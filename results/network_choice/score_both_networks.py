@@ -26,7 +26,7 @@ import torch
 
 from pavrl.envs.maps import map_from_spec
 from pavrl.training.evaluate import load_agent
-from pavrl.training.trainer import checkpoint_evaluation
+from pavrl.training.episodes import checkpoint_evaluation
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent
