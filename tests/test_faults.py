@@ -438,3 +438,25 @@ def test_a_resumed_study_run_counts_the_time_of_all_its_sessions(tmp_path):
     this_session = time.perf_counter() - started
     assert earlier < seconds <= earlier + this_session
     assert json.loads((first.run_dir / "wall_clock.json").read_text())["seconds"] == seconds
+
+
+def test_a_failed_link_to_last_pt_is_a_write_error_and_keeps_the_old_one(trained, tmp_path, monkeypatch):
+    from pavrl.training import checkpoint as checkpoint_module
+    from pavrl.training.checkpoint import CheckpointManager
+
+    run_dir = copy_run(trained, tmp_path / "run")
+    last = run_dir / "checkpoints" / "last.pt"
+    before = last.read_bytes()
+    state = load_checkpoint(last)
+    for key in ("path", "format", "version", "library", "best_score"):
+        state.pop(key, None)
+
+    def no_links(source, target):
+        raise OSError(errno.EMLINK, "Too many links")
+
+    monkeypatch.setattr(checkpoint_module.os, "link", no_links)
+    manager = CheckpointManager(run_dir / "checkpoints", keep=3)
+    with pytest.raises(WriteError, match="too many links: .*last.pt"):
+        manager.save(state, 99, None)
+    assert last.read_bytes() == before
+    assert not list((run_dir / "checkpoints").glob(".*.tmp"))

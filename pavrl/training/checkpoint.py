@@ -45,7 +45,7 @@ import tensordict
 import torch
 import torchrl
 
-from pavrl.files import atomic_write_bytes
+from pavrl.files import atomic_write_bytes, describe
 from pavrl.version import __version__
 
 FORMAT = "pavrl-checkpoint"
@@ -241,8 +241,13 @@ class CheckpointManager:
         return self.folder / name
 
     def _link(self, path: Path, name: str) -> None:
-        """Point ``name`` at ``path``'s data (a hard link, swapped in atomically)."""
+        """Point ``name`` at ``path``'s data (a hard link, swapped in atomically); a failure
+        leaves ``name`` as it was and raises WriteError."""
         temporary = self.folder / f".{name}.tmp"
-        temporary.unlink(missing_ok=True)
-        os.link(path, temporary)
-        os.replace(temporary, self.folder / name)
+        try:
+            temporary.unlink(missing_ok=True)
+            os.link(path, temporary)
+            os.replace(temporary, self.folder / name)
+        except OSError as error:
+            temporary.unlink(missing_ok=True)
+            raise describe(error, self.folder / name) from None
