@@ -54,7 +54,11 @@ def _parser(prog: str = "train.py") -> argparse.ArgumentParser:
         help="evaluate a checkpoint or run folder (its train.eval_network at its train.eval_temperature)",
     )
     parser.add_argument("--episodes", type=int, default=16, help="evaluation episodes (with --evaluate)")
-    parser.add_argument("--render", metavar="PNG", help="draw the evaluation trajectories (with --evaluate)")
+    parser.add_argument(
+        "--render",
+        metavar="PNG",
+        help="draw the evaluation trajectories (with --evaluate); a bare file name goes into the run folder",
+    )
     parser.add_argument(
         "--temperature",
         type=float,
@@ -157,6 +161,10 @@ def _evaluate(args: argparse.Namespace) -> int:
         key, _ = parse_override(text)
         if not key.startswith("env."):
             raise ValueError(f"with --evaluate only env.* overrides apply, got {text!r}")
+    source = Path(args.evaluate)
+    if args.render and Path(args.render).name == args.render:
+        # A bare file name goes into the run folder, beside eval.json (a path: as given).
+        args.render = str(run_folder_of(source) / args.render)
     # Checked before the episodes run, so that a long evaluation is not lost at the end.
     for option, path in (("--render", args.render), ("--out", args.out)):
         if path and not Path(path).resolve().parent.is_dir():
@@ -185,7 +193,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     report["checkpoint"] = str(args.evaluate)
     report["network"] = agent.network_name
     report["map"] = config.env.map
-    source = Path(args.evaluate)
     if args.out:
         out = Path(args.out) / "eval.json" if Path(args.out).is_dir() else Path(args.out)
     else:

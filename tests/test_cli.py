@@ -34,8 +34,9 @@ def test_train_resume_evaluate_and_show_through_pavrl(tmp_path, cli):
     run_dir = tmp_path / "smoke"
     code, err = cli("resume", run_dir, "train.episodes=8", pavrl=True)
     assert code == 0, err
-    code, err = cli("evaluate", run_dir, "--episodes", 1, pavrl=True)
+    code, err = cli("evaluate", run_dir, "--episodes", 1, "--render", "picture.png", pavrl=True)
     assert code == 0 and (run_dir / "eval.json").exists(), err
+    assert (run_dir / "picture.png").read_bytes()[:4] == b"\x89PNG", "a bare name goes into the run folder"
     code, err = cli("show", "--map", "paper", "--out", tmp_path / "map.png", pavrl=True)
     assert code == 0 and (tmp_path / "map.png").read_bytes()[:4] == b"\x89PNG", err
     code, err = cli("resume", run_dir, "env.num_envs=2", pavrl=True)
