@@ -183,3 +183,24 @@ def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
     # Position noise differs between draws; everything else of the next vector must agree.
     exact = [k for k in range(real["step_next_vector"].shape[-1]) if k not in (0, 1)]
     assert torch.equal(again["observation", "vector"][..., exact], real["step_next_vector"][..., exact])
+
+
+def test_the_lookahead_runs_the_convolutions_once_per_shift_with_the_same_values(paper_map):
+    from pavrl.agents.model_based import _target_q_of_shifted, shift_patch
+
+    torch.manual_seed(0)
+    agent = PavlovianAgent(4, 11, 20, AgentConfig(model=ModelConfig(enabled=True, members=3)))
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    members, actions = 3, 5
+    displacement = torch.randint(0, 5, (members, actions, 2, 4))  # every shift occurs
+    assert displacement.unique().numel() == 5
+    vector = obs["vector"] + 0.1 * torch.randn(members, actions, 2, 4, 20)
+    patch = shift_patch(obs["patch"].expand(members, actions, *obs["patch"].shape), displacement)
+    each, _ = agent.target_network(patch, vector)  # one convolution per (member, action)
+    shared = _target_q_of_shifted(agent, obs["patch"], displacement, vector)
+    # The same arithmetic on fewer patches: only the kernels' batch, and so their summation
+    # order, differs. A float32 dot product of n terms rounds by at most n * 2^-24 of the sum
+    # of its terms' magnitudes; the longest here is the first MLP layer's (n < 1000).
+    bound = 1000 * 2**-24
+    assert torch.allclose(shared, each, rtol=bound, atol=bound * float(each.abs().max()))

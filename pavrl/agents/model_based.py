@@ -74,6 +74,7 @@ def imagine(
     return {
         "patch": patch,
         "vector": vector,
+        "displacement": displacement,
         "reward": pred["reward_mean"],
         "done": torch.sigmoid(pred["done"]),
         "cues": torch.sigmoid(pred["cues"]),
@@ -89,6 +90,28 @@ def _member_diagonal(tensor: torch.Tensor) -> torch.Tensor:
 
 
 @torch.no_grad()
+def _target_q_of_shifted(
+    agent, base_patch: torch.Tensor, displacement: torch.Tensor, vector: torch.Tensor
+) -> torch.Tensor:
+    """Qbar [M, ..., A, 5] of imagined successors whose patches are ``base_patch`` [*B, A, C,
+    P, P] shifted by ``displacement`` [M, *X, *B, A] and whose vectors are ``vector`` [M, *X,
+    *B, A, V]. Only 5 shifted patches of each agent can occur, whatever the member or the
+    action, so the convolutions run once per (agent, shift), not once per (member, action)."""
+    encoder = agent.target_network.encoder
+    device = base_patch.device
+    shifts = torch.stack(
+        [shift_patch(base_patch, torch.full(base_patch.shape[:-3], d, device=device)) for d in range(5)]
+    )
+    features = encoder.patch_features(shifts)  # [5, *B, A, F]
+    extra = displacement.dim() - features.dim() + 1  # how many dims *X has
+    features = features.view(5, *([1] * extra), *features.shape[1:])
+    features = features.expand(5, *displacement.shape[1:], features.shape[-1])
+    index = displacement[..., None].expand(*displacement.shape, features.shape[-1])
+    latent = encoder.from_patch_features(features.gather(0, index), vector)
+    return agent.target_network.q_values(latent)
+
+
+@torch.no_grad()
 def _lookahead(
     agent,
     observation: TensorDict,
@@ -96,25 +119,33 @@ def _lookahead(
     gamma: float,
     steps: int,
     latent: torch.Tensor | None = None,
+    base_patch: torch.Tensor | None = None,
 ) -> torch.Tensor:
     """Per-member H-step model value [M, ...]: the model's rewards along the path that takes
     ``action`` and then the target network's greedy actions, plus gamma^H max_a Qbar at its end
-    (each member follows its own imagined path)."""
+    (each member follows its own imagined path). ``base_patch``: the patches [*B, A, C, P, P]
+    that ``observation``'s broadcast (over leading action dims) to, so that the first imagined
+    state's convolutions run once per distinct shift."""
     outcome = imagine(agent, observation, action, latent=latent)
     total, alive = outcome["reward"], 1.0 - outcome["done"]
     state = TensorDict(
         {"patch": outcome["patch"], "vector": outcome["vector"]}, batch_size=outcome["reward"].shape[:-1]
     )
+
+    def target_q(k: int, state: TensorDict) -> torch.Tensor:
+        if k == 0 and base_patch is not None:
+            return _target_q_of_shifted(agent, base_patch, outcome["displacement"], state["vector"])
+        return agent.target_network(state["patch"], state["vector"])[0]
+
     for k in range(1, steps):
-        q, _ = agent.target_network(state["patch"], state["vector"])
-        step = imagine(agent, state, q.argmax(dim=-1))
+        step = imagine(agent, state, target_q(k - 1, state).argmax(dim=-1))
         total = total + (gamma**k) * alive * _member_diagonal(step["reward"])
         alive = alive * (1.0 - _member_diagonal(step["done"]))
         state = TensorDict(
             {"patch": _member_diagonal(step["patch"]), "vector": _member_diagonal(step["vector"])},
             batch_size=state.batch_size,
         )
-    q_end, _ = agent.target_network(state["patch"], state["vector"])
+    q_end = target_q(steps - 1, state)
     return total + (gamma**steps) * alive * q_end.max(dim=-1).values
 
 
@@ -133,7 +164,15 @@ def model_based_q(
         {key: value.expand(n, *value.shape) for key, value in observation.items()},
         batch_size=[n, *observation.batch_size],
     )
-    values = _lookahead(agent, expanded, actions, gamma, steps, latent=latent.expand(n, *latent.shape))
+    values = _lookahead(
+        agent,
+        expanded,
+        actions,
+        gamma,
+        steps,
+        latent=latent.expand(n, *latent.shape),
+        base_patch=observation["patch"],
+    )
     per_member = values.movedim(1, -1)  # [M, 5, ..., A] -> [M, ..., A, 5]
     return per_member.mean(dim=0), per_member.std(dim=0, unbiased=False)
 

@@ -92,14 +92,23 @@ class ObservationEncoder(nn.Module):
         self.latent_size = config.latent
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        return self.from_patch_features(self.patch_features(patch), vector)
+
+    def patch_features(self, patch: torch.Tensor) -> torch.Tensor:
+        """The convolutions' flat output [..., A, F] for patches [..., A, C, P, P] (the
+        encoder's first half: callers with repeated patches run it once per distinct one)."""
         lead = patch.shape[:-4]
         num_agents = patch.shape[-4]
         # MultiAgentConvNet wants exactly [B, A, C, H, W] (ConvNet takes any leading dims).
         image = patch.reshape(-1, num_agents, *patch.shape[-3:]).float()
-        features = [self.conv(image).reshape(*lead, num_agents, -1), vector]
+        return self.conv(image).reshape(*lead, num_agents, -1)
+
+    def from_patch_features(self, features: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        """The latent [..., A, latent] from :meth:`patch_features` and the vector [..., A, V]."""
+        inputs = [features, vector]
         if self.position_octaves:
-            features.append(position_fourier_features(vector, self.position_octaves))
-        return torch.relu(self.mlp(torch.cat(features, dim=-1)))
+            inputs.append(position_fourier_features(vector, self.position_octaves))
+        return torch.relu(self.mlp(torch.cat(inputs, dim=-1)))
 
 
 class AgentNetwork(nn.Module):
