@@ -25,8 +25,8 @@ from pathlib import Path
 import torch
 
 from pavrl.envs.maps import map_from_spec
-from pavrl.training.evaluate import load_agent
 from pavrl.training.episodes import checkpoint_evaluation
+from pavrl.training.evaluate import load_agent
 
 HERE = Path(__file__).resolve().parent
 RESULTS = HERE.parent
