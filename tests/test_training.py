@@ -618,6 +618,11 @@ def test_the_run_summary_warns_when_the_last_checkpoint_fails_where_the_best_suc
     )
     atomic_write_csv(tmp_path / "evaluations.csv", rows[:1], EVALUATION_COLUMNS)
     assert run_summary(tmp_path)[1] is None
+    failing = [{**rows[1], "success_rate_no_bias": 1.0, "mean_steps_no_bias": 27.0}]
+    atomic_write_csv(tmp_path / "evaluations.csv", failing, EVALUATION_COLUMNS)
+    warning = run_summary(tmp_path)[1]
+    assert warning.startswith("no checkpoint's evaluation policy succeeded")
+    assert "without the Pavlovian bias (--pavlovian-weight 0) last.pt succeeds in 100%" in warning
 
 
 def test_tensorboard_has_the_config_as_hparams_and_reports_name_their_units(tmp_path, cli):

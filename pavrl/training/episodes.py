@@ -261,8 +261,9 @@ class LoopClock:
 
 def run_summary(run_dir: Path) -> tuple[list[str], str | None]:
     """What ``best.pt`` and ``last.pt`` of ``run_dir`` scored at their evaluations (the served
-    network's rows of evaluations.csv), and a warning when the last checkpoint's evaluation
-    policy fails where the best one succeeds (None otherwise)."""
+    network's rows of evaluations.csv), and a warning (None without one): when the last
+    checkpoint's evaluation policy succeeds less often than the best one's, or when none
+    succeeded (saying how the policy without the Pavlovian bias did, when it was measured)."""
     path = run_dir / "evaluations.csv"
     if not path.exists():
         return [], None
@@ -287,4 +288,11 @@ def run_summary(run_dir: Path) -> tuple[list[str], str | None]:
             f"evaluation episodes, best.pt's (episode {best['episode']}) in "
             f"{float(best['success_rate']):.0%}: evaluate and serve {run_dir / 'checkpoints' / 'best.pt'}"
         )
+    elif float(best["success_rate"]) == 0.0:
+        warning = "no checkpoint's evaluation policy succeeded in any evaluation episode"
+        plain = last.get("success_rate_no_bias") or ""
+        if plain and float(plain) > 0.0:
+            warning += (
+                f"; without the Pavlovian bias (--pavlovian-weight 0) last.pt succeeds in {float(plain):.0%}"
+            )
     return [line("best.pt", best), line("last.pt", last)], warning
