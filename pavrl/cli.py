@@ -162,6 +162,8 @@ def _evaluate(args: argparse.Namespace) -> int:
         if not key.startswith("env."):
             raise ValueError(f"with --evaluate only env.* overrides apply, got {text!r}")
     source = Path(args.evaluate)
+    if args.render and Path(args.render).is_dir():
+        raise ValueError(f"--render: {args.render} is a folder; give the PNG file to write")
     if args.render and Path(args.render).name == args.render:
         # A bare file name goes into the run folder, beside eval.json (a path: as given).
         args.render = str(run_folder_of(source) / args.render)
@@ -169,8 +171,6 @@ def _evaluate(args: argparse.Namespace) -> int:
     for option, path in (("--render", args.render), ("--out", args.out)):
         if path and not Path(path).resolve().parent.is_dir():
             raise ValueError(f"{option}: folder {Path(path).parent} does not exist")
-    if args.render and Path(args.render).is_dir():
-        raise ValueError(f"--render: {args.render} is a folder; give the PNG file to write")
     agent = load_agent(args.evaluate, network=args.network)
     tree = to_dict(agent.config)
     for text in args.overrides:
