@@ -92,8 +92,13 @@ def test_train_cli_runs_a_study_file(tmp_path):
     )
     assert bad.returncode == 2 and "unknown key 'train.batch'; did you mean 'batch_size'" in bad.stderr
     assert "Traceback" not in bad.stderr and not (tmp_path / "study").exists()
-    good = cli(write_study(tmp_path, seeds=[0], episodes=2, conditions=[{"name": "a", "config": SMOKE}]))
+    study = write_study(
+        tmp_path, seeds=[0], episodes=2, progress_seconds=0.01, conditions=[{"name": "a", "config": SMOKE}]
+    )
+    good = cli(study)
     assert good.returncode == 0, good.stderr
+    # The run's progress (a lockstep shard here), as plain lines: stderr is not a terminal.
+    assert "[lockstep 1 slots, group0_000] runs started 1/1" in good.stderr and "\r" not in good.stderr
     for name in ("summary.md", "runs.csv", "curves.csv", "metrics.csv", "learning_rate.png"):
         assert (tmp_path / "study" / name).exists(), name
 

@@ -62,6 +62,9 @@ class StudySettings:
     competent_success: float = 0.9
     #: Torch intra-op threads of each run (0: torch's default).
     threads: int = 1
+    #: Each single run's progress line, every this many seconds (train.progress_seconds;
+    #: named by the run; plain lines when stderr is not a terminal). 0: none.
+    progress_seconds: float = 60.0
     #: Where runs train: "serial" (this process, one after another), "processes" (local
     #: worker processes side by side) or "ray" (Ray tasks; pip install 'pavrl[ray]'). The
     #: results are the same.
@@ -178,7 +181,7 @@ def load_study(path: str | Path) -> tuple[StudySettings, list[RunSpec]]:
                 f"train.checkpoint_every={settings.eval_every}",
                 f"train.eval_episodes={settings.eval_episodes}",
                 f"train.threads={settings.threads}",
-                "train.progress_seconds=0",
+                f"train.progress_seconds={settings.progress_seconds}",
             ]
             if settings.episodes is not None:
                 overrides.append(f"train.episodes={settings.episodes}")

@@ -187,6 +187,21 @@ def format_duration(seconds: float) -> str:
     return f"{seconds // 3600}h{seconds % 3600 // 60:02d}m"
 
 
+def say_progress(line: str) -> None:
+    """Show a progress ``line`` on stderr: in place of the last one on a terminal, as a
+    plain line otherwise (a log file)."""
+    if sys.stderr.isatty():
+        print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
+    else:
+        print(line, file=sys.stderr, flush=True)
+
+
+def end_progress() -> None:
+    """End the in-place progress line (on a terminal; nothing otherwise)."""
+    if sys.stderr.isatty():
+        print(file=sys.stderr)
+
+
 class LoopClock:
     """When a training loop checkpoints, keeps snapshots and prints progress.
 
@@ -199,7 +214,6 @@ class LoopClock:
         self.trainer = trainer
         train = trainer.config.train
         self.progress = progress and train.progress_seconds > 0
-        self.in_place = sys.stderr.isatty()
         self.next_checkpoint = (trainer.episodes // train.checkpoint_every + 1) * train.checkpoint_every
         self.snapshots = sorted(e for e in set(train.snapshot_episodes) if e > trainer.episodes)
         self.started = self.last_print = time.perf_counter()
@@ -247,16 +261,12 @@ class LoopClock:
         )
 
     def _say(self, line: str) -> None:
-        if not self.progress:
-            return
-        if self.in_place:
-            print(f"\r\033[K{line}", end="", file=sys.stderr, flush=True)
-        else:
-            print(line, file=sys.stderr, flush=True)
+        if self.progress:
+            say_progress(line)
 
     def close(self) -> None:
-        if self.progress and self.in_place:
-            print(file=sys.stderr)
+        if self.progress:
+            end_progress()
 
 
 def run_summary(run_dir: Path) -> tuple[list[str], str | None]:

@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import json
 import math
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -52,9 +51,12 @@ from pavrl.training.episodes import (
     LoopClock,
     accumulate,
     checkpoint_evaluation,
+    end_progress,
     episode_accumulators,
     episode_row,
+    format_duration,
     restore_visit_counts,
+    say_progress,
 )
 from pavrl.training.memory import check_deep_run_memory
 from pavrl.training.metrics import MetricsLogger
@@ -587,16 +589,14 @@ class LockstepTrainer:
             if progress and now - last_print >= progress:
                 done = sum(s is not None for s in self.finished_seconds)
                 rate = steps_done * k * e / (now - started)
-                print(
-                    f"\r[lockstep {k} slots] runs started {self.next_run}/{len(self.runs)}  "
-                    f"live {int(self.live.sum())}  {rate:,.0f} env-steps/s  finished {done}",
-                    end="",
-                    file=sys.stderr,
-                    flush=True,
+                say_progress(
+                    f"[lockstep {k} slots, {self.shard_dir.name}] runs started {self.next_run}/"
+                    f"{len(self.runs)}  live {int(self.live.sum())}  finished {done}  "
+                    f"{rate:,.0f} env-steps/s  elapsed {format_duration(now - started)}"
                 )
                 last_print = now
         if cfg.train.progress_seconds:
-            print(file=sys.stderr)
+            end_progress()
         return [run.run_dir for run in self.runs]
 
     def _update(self, active: torch.Tensor) -> None:
