@@ -169,11 +169,14 @@ class Trainer:
         """Hold the run folder's lock (RunLockedError when another process has it)."""
         if not self.lock.held:
             self.lock.acquire()
-            if self.lock.took_over:
-                print(
-                    f"{self.run_dir}: took over the lock left by {self.lock.took_over}, which has ended",
-                    file=sys.stderr,
-                )
+            self._report_takeover()
+
+    def _report_takeover(self) -> None:
+        if self.lock.took_over:
+            print(
+                f"{self.run_dir}: took over the lock left by {self.lock.took_over}, which has ended",
+                file=sys.stderr,
+            )
 
     def _close_run(self, logger: MetricsLogger, clock: LoopClock) -> None:
         try:
@@ -256,8 +259,7 @@ class Trainer:
             lock.release()
             raise
         trainer.lock = lock
-        if lock.took_over:
-            print(f"{run_dir}: took over the lock left by {lock.took_over}, which has ended", file=sys.stderr)
+        trainer._report_takeover()
         return trainer
 
     @classmethod
