@@ -1,4 +1,4 @@
-# The 128 x 128 recipe of the count-bonus studies (RESULTS.md, "A count bonus"): the paper's
+# The 128 x 128 recipe of the count-bonus studies (experiments/count_bonus/README.md): the paper's
 # condition (i) (configs/paper_instrumental.yaml: Dueling Double DQN, w_P = 0) on the generated
 # 128 x 128 map, episodes of at most 2048 steps with a cost of 0.1 per step, 7 octaves of
 # Fourier position features, a count bonus of 0.5 fading at 0.995 per episode, and the

@@ -34,17 +34,32 @@ def test_invalid_values_are_rejected():
 
 
 def test_every_shipped_config_loads():
-    """Every training config and study file in configs/ is valid (study files resolve every run)."""
+    """Every training config and study file in configs/ and experiments/ is valid (study files
+    resolve every run), and each recorded study writes beside its own file."""
     from pathlib import Path
 
     from pavrl.study.config import is_study_file, load_study
     from pavrl.training.config import load_config
 
-    root = Path(__file__).resolve().parents[1] / "configs"
-    paths = sorted(root.glob("*.yaml"))
-    assert len(paths) >= 10
+    root = Path(__file__).resolve().parents[1]
+    paths = sorted(root.glob("configs/*.yaml"))
+    studies = sorted(root.glob("experiments/*/*.yaml"))
+    assert len(paths) >= 10 and len(studies) >= 10
     for path in paths:
         if is_study_file(path):
             assert load_study(path)[1], path
         else:
             load_config(path)
+    for path in studies:
+        settings, runs = load_study(path)
+        assert runs, path
+        assert Path(settings.out_dir) == path.relative_to(root).with_suffix(""), path
+
+
+def test_configs_holds_only_the_curated_configs():
+    """configs/ keeps at most 20 files at its top level; studies are records in experiments/."""
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parents[1] / "configs"
+    files = [p for p in root.iterdir() if p.is_file()]
+    assert len(files) <= 20, sorted(p.name for p in files)

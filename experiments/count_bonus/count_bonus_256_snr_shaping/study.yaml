@@ -1,0 +1,29 @@
+study:
+  out_dir: experiments/count_bonus/count_bonus_256_snr_shaping
+  seeds:
+  - 0
+  conditions:
+  - name: deep_fourier_bonus_05_decay_256_floor002_buffer_200k_snr10_target_argmax
+    config: count_bonus_128.yaml
+    overrides:
+    - env.map=generated:256x256:0
+    - env.task.max_steps=4096
+    - train.buffer_size=200000
+    - env.task.snr_progress_weight=10
+    - train.eval_network=target
+    - train.eval_temperature=0
+    - train.keep_checkpoints=40
+  episodes: 900
+  eval_every: 25
+  eval_episodes: 16
+  competent_success: 0.9
+  threads: 1
+  launcher: processes
+  workers: 1
+  ray_address: ''
+  ray_retries: 2
+  lockstep: true
+  lockstep_slots: 16
+  shard_runs: 1
+  smoothing_window: 10
+  bootstrap_resamples: 2000

@@ -1,0 +1,29 @@
+study:
+  out_dir: experiments/generalization/generalization
+  seeds:
+  - 0
+  - 1
+  - 2
+  conditions:
+  - name: instrumental
+    config: generalize_16.yaml
+    overrides: []
+  - name: pavlovian
+    config: generalize_16.yaml
+    overrides:
+    - agent.pavlovian.weight=1.0
+    - agent.pavlovian.cues.mode=learned
+  episodes: null
+  eval_every: 25
+  eval_episodes: 4
+  competent_success: 0.9
+  threads: 1
+  launcher: serial
+  workers: 1
+  ray_address: ''
+  ray_retries: 2
+  lockstep: true
+  lockstep_slots: 16
+  shard_runs: 0
+  smoothing_window: 10
+  bootstrap_resamples: 2000
