@@ -90,6 +90,77 @@ def test_gymnasium_teammates_walk_shortest_paths(paper_map):
     assert terminated and info["success"] and t < 35
 
 
+def _episode(env, learner, seed=0):
+    """Play one episode of the single-agent env with ``learner(engine) -> action``."""
+    env.reset(seed=seed)
+    while True:
+        _, _, terminated, truncated, info = env.step(learner(env.unwrapped.engine))
+        if terminated or truncated:
+            return info["success"], info
+
+
+def test_the_default_single_agent_task_needs_the_learner_and_is_solvable(paper_map):
+    # "helpers": the fewest teammates walk (on the paper map one, agent 3, for learner 0),
+    # so a learner that hovers fails every episode and one that walks succeeds.
+    env = gymnasium.make("pavrl/UAVLocalization-v0")
+    assert env.unwrapped.walking_teammates.tolist() == [False, False, False, True]
+    walk = ShortestPathPolicy(paper_map)
+    assert _episode(env, lambda engine: int(walk(engine.cell)[0, 0]))[0]
+    assert not _episode(env, lambda engine: 4)[0]
+    # The other choices: every teammate walks (the learner is not needed), or none does.
+    trivial = gymnasium.make("pavrl/UAVLocalization-v0", teammates="shortest_path")
+    assert _episode(trivial, lambda engine: 4)[0]
+    alone = gymnasium.make("pavrl/UAVLocalization-v0", teammates="hover", max_steps=100)
+    assert not _episode(alone, lambda engine: int(walk(engine.cell)[0, 0]))[0]
+    for learner in range(4):  # every learner has a helper set, whatever the episode limit
+        env = gymnasium.make("pavrl/UAVLocalization-v0", agent_index=learner, max_steps=5)
+        walking = env.unwrapped.walking_teammates
+        assert not walking[learner] and 0 < int(walking.sum()) < 3
+
+
+def test_make_vec_builds_the_batched_vector_env():
+    from pavrl.envs.gym_env import UAVLocalizationVectorEnv
+
+    for mode in (None, "vector_entry_point"):
+        env = gymnasium.make_vec("pavrl/UAVLocalization-v0", num_envs=3, vectorization_mode=mode)
+        assert isinstance(env.unwrapped, UAVLocalizationVectorEnv)
+    observation, info = env.reset(seed=0)
+    assert observation["patch"].shape == (3, 4, 11, 11) and observation["patch"].dtype == np.uint8
+    assert observation["vector"].shape == (3, 20)
+    assert env.observation_space.contains(observation)
+    observation, reward, terminated, truncated, info = env.step(env.action_space.sample())
+    assert reward.shape == terminated.shape == truncated.shape == (3,)
+    assert INFO_KEYS <= set(info) and info["position"].shape == (3, 2)
+    with pytest.raises(ValueError, match="integer dtype"):
+        env.step(np.zeros(3, dtype=np.float32))
+    with pytest.raises(ValueError, match=r"shape \(3,\)"):
+        env.step(np.zeros(2, dtype=np.int64))
+    with pytest.raises(ValueError, match="must lie in 0..4"):
+        env.step(np.array([0, 5, 1]))
+
+
+def test_the_vector_env_plays_the_single_env_and_resets_finished_envs_in_the_same_step():
+    single = gymnasium.make("pavrl/UAVLocalization-v0", max_steps=7)
+    vector = gymnasium.make_vec("pavrl/UAVLocalization-v0", num_envs=1, max_steps=7)
+    rng = np.random.default_rng(0)
+    actions = rng.integers(0, 5, size=7)
+    obs_single, _ = single.reset(seed=3)
+    obs_vector, _ = vector.reset(seed=3)
+    for t, action in enumerate(actions):
+        assert np.array_equal(obs_vector["vector"][0], obs_single["vector"])
+        assert np.array_equal(obs_vector["patch"][0], obs_single["patch"])
+        obs_single, reward, terminated, truncated, info = single.step(int(action))
+        obs_vector, rewards, terminateds, truncateds, infos = vector.step(np.array([action]))
+        assert rewards[0] == reward
+        assert (terminateds[0], truncateds[0]) == (terminated, truncated)
+        assert infos["peb"][0] == pytest.approx(info["peb"])
+    assert truncated and infos["_final_obs"][0]
+    assert np.array_equal(infos["final_obs"][0]["vector"], obs_single["vector"])
+    assert infos["final_info"]["peb"][0] == pytest.approx(info["peb"])
+    first, _ = single.reset()
+    assert np.array_equal(obs_vector["vector"][0], first["vector"])  # the new episode's first
+
+
 @pytest.mark.parametrize(
     "options", [{}, {"observe_visits": True, "new_cell_reward": 0.1}], ids=["plain", "visits"]
 )

@@ -55,9 +55,10 @@ def team_actions(actions: Mapping[str, Any], agents: Iterable[str]) -> list[int]
     return [action_index(actions[a], a) for a in agents]
 
 
-def check_action_tensor(actions: Any, shape: tuple[int, int], num_actions: int = NUM_ACTIONS) -> torch.Tensor:
-    """``actions`` as a tensor of integers of ``shape`` [E, A] in 0..num_actions-1; raise
-    ValueError saying what is wrong (a float or bool dtype, a shape, a value out of range)."""
+def check_action_tensor(actions: Any, shape: tuple[int, ...], num_actions: int = NUM_ACTIONS) -> torch.Tensor:
+    """``actions`` as a tensor of integers of ``shape`` (e.g. [E, A]) in 0..num_actions-1;
+    raise ValueError saying what is wrong (a float or bool dtype, a shape, a value out of
+    range, with its index)."""
     if not isinstance(actions, torch.Tensor):
         array = np.asarray(actions)
         if array.dtype.kind not in "iu":
@@ -73,6 +74,6 @@ def check_action_tensor(actions: Any, shape: tuple[int, int], num_actions: int =
             bad = ((actions < 0) | (actions >= num_actions)).nonzero()[0].tolist()
             raise ValueError(
                 f"actions must lie in 0..{num_actions - 1}, got {int(actions[tuple(bad)])} "
-                f"at [env, agent] {bad}"
+                f"at {'[env, agent]' if len(shape) == 2 else 'index'} {bad}"
             )
     return actions

@@ -5,9 +5,14 @@ They act on the engine's true positions (not on observations), batched over envs
 
 from __future__ import annotations
 
+import dataclasses
+import itertools
+
 import numpy as np
 import torch
 
+from pavrl.envs.config import LocalizationConfig
+from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS, distance_field
 from pavrl.envs.maps import GridMap
 
@@ -104,3 +109,60 @@ class RandomPolicy:
 
     def __call__(self, cell: torch.Tensor) -> torch.Tensor:
         return torch.randint(0, NUM_ACTIONS, cell.shape, generator=self.generator).to(cell.device)
+
+
+def helper_teammates(
+    grid_map: GridMap,
+    config: LocalizationConfig,
+    learner: int,
+    seed: int = 0,
+    patience: int = 20,
+) -> tuple[int, ...]:
+    """The fewest teammates of ``learner`` who, walking their shortest paths (the others
+    hovering at their starts), localize the target with the learner and not without it.
+
+    Every subset of teammates is played out at once in one batched engine, twice: the
+    learner hovering and the learner walking its own shortest path. A subset qualifies when
+    the team fails in the first and succeeds in the second; among the smallest qualifying
+    subsets the one whose team finishes soonest wins. An episode whose team stands still for
+    ``patience`` steps is judged by then. The episodes are as long as any shortest path can
+    be, whatever ``config.max_steps``: the choice is the map's, not the episode limit's.
+    Raises ValueError when no subset qualifies (the learner's move never decides the task
+    on this map).
+    """
+    horizon = grid_map.width * grid_map.height + patience
+    config = dataclasses.replace(config, max_steps=max(config.max_steps, horizon))
+    others = [k for k in range(grid_map.num_agents) if k != learner]
+    subsets = [s for r in range(len(others) + 1) for s in itertools.combinations(others, r)]
+    walking = torch.zeros(2 * len(subsets), grid_map.num_agents, dtype=torch.bool)
+    for row, subset in enumerate(subsets):
+        walking[2 * row, list(subset)] = True  # the learner hovers
+        walking[2 * row + 1, [*subset, learner]] = True  # the learner walks
+    engine = BatchedLocalization(grid_map, walking.shape[0], seed=seed, config=config, auto_reset=False)
+    engine.reset()
+    walk = ShortestPathPolicy(grid_map)
+    success = torch.zeros(walking.shape[0], dtype=torch.bool)
+    finish = torch.full((walking.shape[0],), config.max_steps + 1)
+    still = 0
+    for t in range(1, config.max_steps + 1):
+        before = engine.cell.clone()
+        out = engine.step(torch.where(walking, walk(engine.cell), HOVER))["next"]
+        newly = out["info", "success"] & ~success
+        finish[newly] = t
+        success |= out["info", "success"]
+        still = still + 1 if torch.equal(before, engine.cell) else 0
+        if bool(out["done"].all()) or still >= patience:
+            break
+    best = None
+    for row, subset in enumerate(subsets):
+        if not success[2 * row] and success[2 * row + 1]:
+            key = (len(subset), int(finish[2 * row + 1]))
+            if best is None or key < best[0]:
+                best = (key, subset)
+    if best is None:
+        raise ValueError(
+            f"no teammates of agent {learner} make the learner's move decide the task on this map "
+            "(it is solved without the learner, or not even with it); use teammates "
+            "'shortest_path' or 'hover'"
+        )
+    return best[1]

@@ -51,6 +51,63 @@ def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
     return policy
 
 
+#: Where torchrl's front end keeps the team's observation and action (TorchRLLocalization).
+TORCHRL_OBSERVATION = ("uav", "observation")
+TORCHRL_ACTION = ("uav", "action")
+
+
+def team_observation(observation: Any) -> tuple[TensorDict, list[str] | None]:
+    """A team's observation as the engine's TensorDict [E] (``patch`` [E, A, C, P, P],
+    ``vector`` [E, A, F]), and the PettingZoo agent names when it came as their dict.
+
+    Accepts what every front end hands out: the engine's observation (or a step's output,
+    which holds one under ``"observation"``), a torchrl TensorDict with
+    ``("uav", "observation")``, a PettingZoo dict ``{"uav_k": {"patch", "vector"}}`` of NumPy
+    arrays, or a mapping of ``patch`` / ``vector`` arrays with the env and agent axes.
+    """
+    if isinstance(observation, TensorDict):
+        if TORCHRL_OBSERVATION in observation.keys(True):
+            observation = observation[TORCHRL_OBSERVATION]
+        elif "observation" in observation.keys():
+            observation = observation["observation"]
+        return _check_team_axes(observation), None
+    if (
+        isinstance(observation, dict)
+        and observation
+        and all(isinstance(v, dict) for v in observation.values())
+    ):
+        names = [f"uav_{k}" for k in range(len(observation))]
+        if sorted(observation) != sorted(names):
+            raise ValueError(f"a PettingZoo observation names agents {names}, got {sorted(observation)}")
+        stacked = {
+            key: torch.as_tensor(np.stack([np.asarray(observation[name][key]) for name in names]))[None]
+            for key in ("patch", "vector")
+        }
+        return TensorDict(stacked, [1]), names
+    if isinstance(observation, dict) and {"patch", "vector"} <= set(observation):
+        parts = {key: torch.as_tensor(np.asarray(observation[key])) for key in ("patch", "vector")}
+        _check_team_axes(parts)
+        return TensorDict(parts, [parts["vector"].shape[0]]), None
+    raise ValueError(
+        "observation must be the engine's or torchrl's TensorDict, a PettingZoo dict {agent: observation} "
+        f"or a mapping of 'patch' and 'vector' arrays, got {type(observation).__name__}"
+    )
+
+
+def _check_team_axes(observation: Any) -> Any:
+    """``observation`` itself when its patch and vector have the env and agent axes."""
+    patch, vector = observation.get("patch", None), observation.get("vector", None)
+    if patch is None or vector is None:
+        raise ValueError(f"observation must hold 'patch' and 'vector', got {sorted(observation.keys())}")
+    if patch.ndim != 5 or vector.ndim != 3:
+        raise ValueError(
+            "a team's observation has the env and agent axes: patch [E, A, C, P, P] and vector [E, A, F], "
+            f"got patch {list(patch.shape)} and vector {list(vector.shape)} (a single agent's view, e.g. "
+            "Gymnasium's, is not enough for the team's policy)"
+        )
+    return observation
+
+
 class InferenceAgent:
     """A trained team's greedy policy: argmax over Q (or Q_hyb) + w_P * B_P, Q from the
     network :func:`load_agent` put in ``agent.network`` (the online or the target one).
@@ -77,16 +134,75 @@ class InferenceAgent:
     @torch.no_grad()
     def act(
         self,
-        observation: TensorDict,
+        observation: Any,
         successors: TensorDict | None = None,
         pavlovian_weight: float | None = None,
-    ) -> torch.Tensor:
-        """Greedy actions [E, A] for observations [E] (and successor observations [E, 5, A])."""
-        return self.agent.act(observation, successors, None, pavlovian_weight=pavlovian_weight)
+        env: Any = None,
+    ) -> Any:
+        """Greedy team actions for ``observation`` in any front end's format (see
+        :func:`team_observation`): LongTensor [E, A], or ``{"uav_k": int}`` for a PettingZoo dict.
+
+        The Pavlovian bias (w_P != 0) and the tabular agent need each agent's successor
+        observations [E, 5, A]: give ``successors`` (``engine.successor_observations()``), or
+        ``env``, the env (engine, PettingZoo, Gymnasium vector or torchrl front end) the
+        observation came from, and they are computed from its state. Without either such a
+        policy is a ValueError, never a silently different one; ``pavlovian_weight=0`` acts
+        on the instrumental values alone.
+        """
+        team, names = team_observation(observation)
+        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
+        if successors is None and (weight or getattr(self.agent, "needs_state", False)):
+            successors = self.agent.successors(
+                team, _engine_of(env, "the Pavlovian bias" if weight else "a tabular agent")
+            )
+        actions = self.agent.act(team, successors, None, pavlovian_weight=pavlovian_weight)
+        if names is not None:
+            return {name: int(actions[0, k]) for k, name in enumerate(names)}
+        return actions
 
     @property
     def uses_successors(self) -> bool:
         return bool(self.pavlovian_weight) or getattr(self.agent, "needs_state", False)
+
+    def policy_module(self, env: Any = None) -> Any:
+        """The greedy policy as a ``tensordict.nn.TensorDictModule`` for torchrl rollouts:
+        reads ``("uav", "observation", "patch" | "vector")``, writes ``("uav", "action")``
+        (int64 [E, A]). ``env`` (the TorchRLLocalization it acts in) supplies the successor
+        observations when the policy needs them, as in :meth:`act`."""
+        from tensordict.nn import TensorDictModule
+
+        return TensorDictModule(
+            _TeamPolicy(self, env),
+            in_keys=[(*TORCHRL_OBSERVATION, "patch"), (*TORCHRL_OBSERVATION, "vector")],
+            out_keys=[TORCHRL_ACTION],
+        )
+
+
+class _TeamPolicy(torch.nn.Module):
+    """:meth:`InferenceAgent.act` as a module of (patch, vector) tensors."""
+
+    def __init__(self, agent: InferenceAgent, env: Any) -> None:
+        super().__init__()
+        self.agent, self.env = agent, env
+
+    def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
+        observation = TensorDict({"patch": patch, "vector": vector}, list(patch.shape[:1]))
+        return self.agent.act(observation, env=self.env)
+
+
+def _engine_of(env: Any, needs: str) -> BatchedLocalization:
+    """The batched engine behind ``env`` (itself, or a front end's ``engine``)."""
+    engine = (
+        env
+        if isinstance(env, BatchedLocalization)
+        else getattr(getattr(env, "unwrapped", env), "engine", None)
+    )
+    if engine is None:
+        raise ValueError(
+            f"{needs} needs each agent's successor observations: pass successors= or env= (the env the "
+            "observation came from), or pavlovian_weight=0 for the instrumental values alone"
+        )
+    return engine
 
 
 def load_agent(
