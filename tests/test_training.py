@@ -61,6 +61,7 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["train.eval_network=better", "train.eval_episodes=0"], "train.eval_episodes = 0 runs none"),
         (["agent.kind=tabular", "train.eval_network=target"], "the tabular agent has no target network"),
         (["agent.dqn.advantage_learning_start=300"], "needs agent.dqn.advantage_learning > 0"),
+        (["agent.arbitration.mb_to_mf_at_one=0.9"], "mb_to_mf_at_one = 0.9 must lie in (0, "),
     ],
 )
 def test_bad_configs_are_named(overrides, message):

@@ -259,13 +259,14 @@ class DynaPlanner:
                 },
                 batch_size=observation.batch_size,
             )[keep]
-            if transitions.numel():
+            # len(), not numel(): tensordict counts an empty batch as one element.
+            if len(transitions):
                 self.buffer.extend(transitions)
-                self.generated += transitions.numel()
+                self.generated += len(transitions)
             observation = next_observation[~stop]
             if state is not None:
                 state = outcome["state"][~stop]
-            if observation.numel() == 0:
+            if len(observation) == 0:
                 break
 
     def _learned_step(

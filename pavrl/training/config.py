@@ -242,6 +242,15 @@ def validate(config: Config, where: str) -> Config:
             f"{where}: agent.arbitration.mode = {config.agent.arbitration.mode!r} needs "
             "agent.model.enabled = true (Q_MB looks ahead through the learned model)"
         )
+    arbitration = config.agent.arbitration
+    for rate in ("mf_to_mb", "mb_to_mf"):
+        amplitude, at_one = getattr(arbitration, f"{rate}_amplitude"), getattr(arbitration, f"{rate}_at_one")
+        if not 0 < at_one < amplitude:
+            # Lee's rate A / (1 + exp(log(A / a - 1) chi)) equals a at chi = 1 only for 0 < a < A.
+            raise ConfigError(
+                f"{where}: agent.arbitration.{rate}_at_one = {at_one} must lie in (0, "
+                f"agent.arbitration.{rate}_amplitude = {amplitude})"
+            )
     dqn = config.agent.dqn
     if dqn.advantage_learning_start > 0 and not dqn.advantage_learning > 0:
         raise ConfigError(
