@@ -127,3 +127,25 @@ def _coerce(value: Any, hint: Any, where: str, path: str) -> Any:
         pairs = enumerate(zip(value, args, strict=True))
         return tuple(_coerce(v, a, where, f"{path}[{k}]") for k, (v, a) in pairs)
     return value
+
+
+def ranged(default: Any, low: float, high: float) -> Any:
+    """A dataclass field with ``default`` whose value must lie in [``low``, ``high``]; the
+    range stands beside the field it bounds and :func:`out_of_range` checks it."""
+    return dataclasses.field(default=default, metadata={"range": (low, high)})
+
+
+def out_of_range(config: Any, prefix: str = "") -> tuple[str, Any, float, float] | None:
+    """The first (dotted key, value, low, high) of ``config`` (a dataclass tree) whose value
+    lies outside its field's :func:`ranged` bounds, or None when every value is inside."""
+    for field in dataclasses.fields(config):
+        value = getattr(config, field.name)
+        if dataclasses.is_dataclass(value):
+            found = out_of_range(value, f"{prefix}{field.name}.")
+            if found:
+                return found
+        elif "range" in field.metadata:
+            low, high = field.metadata["range"]
+            if not low <= value <= high:
+                return f"{prefix}{field.name}", value, low, high
+    return None

@@ -11,6 +11,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+from pavrl.config import ranged
+
 
 @dataclass(frozen=True)
 class NetworkConfig:
@@ -19,9 +21,9 @@ class NetworkConfig:
     #: Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
     conv_channels: tuple[int, int] = (8, 16)
     #: Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
-    hidden: int = 64
+    hidden: int = ranged(64, 1, 65536)
     #: Size of the latent shared by the instrumental and Pavlovian heads.
-    latent: int = 64
+    latent: int = ranged(64, 1, 65536)
     #: One set of parameters for all agents (the agent id is in the observation), or one each.
     share_parameters: bool = True
     #: Octaves of Fourier features of the observed position: sin and cos of 2^k * pi * u
@@ -29,7 +31,8 @@ class NetworkConfig:
     #: position as its two numbers only). A network reads cells 1 / side apart as nearly the
     #: same input; with k octaves, cells down to about 2^-k of a side apart look different
     #: (Tancik et al. 2020). The size of the input does not depend on the map's.
-    position_octaves: int = 0
+    #: At most 16: past 2^16 cells per side a float32 position has no finer digits to encode.
+    position_octaves: int = ranged(0, 0, 16)
 
 
 @dataclass(frozen=True)
@@ -37,31 +40,32 @@ class DQNConfig:
     """Dueling Double DQN on the instrumental reward."""
 
     #: Discount of the instrumental return.
-    gamma: float = 0.99
+    gamma: float = ranged(0.99, 0.0, 1.0)
     #: n-step returns (1: one-step TD).
-    n_step: int = 3
+    n_step: int = ranged(3, 1, 100)
     #: Adam learning rate.
-    lr: float = 5e-4
+    lr: float = ranged(5e-4, 1e-8, 1.0)
     #: Gradient-norm clip of each update (0: no clipping).
-    grad_clip: float = 10.0
+    grad_clip: float = ranged(10.0, 0.0, 1e9)
     #: Huber loss threshold.
-    huber_delta: float = 1.0
+    huber_delta: float = ranged(1.0, 1e-6, 1e9)
     #: "soft": Polyak averaging after every update with ``tau``; "hard": copy every ``target_period`` updates.
     target_update: Literal["soft", "hard"] = "soft"
     #: Polyak rate of soft target updates.
-    tau: float = 0.005
+    tau: float = ranged(0.005, 1e-6, 1.0)
     #: Updates between hard target copies.
-    target_period: int = 1000
+    target_period: int = ranged(1000, 1, 10**9)
     #: Advantage learning's alpha (Bellemare et al. 2016, "Increasing the action gap"): the
     #: target of Q(s, a) loses alpha * (max_b Qbar(s, b) - Qbar(s, a)), which leaves the
     #: greedy action's value as it is and widens each other action's gap to it by up to
     #: 1 / (1 - alpha), so that an argmax policy is less at the mercy of approximation error
     #: where the true gaps are small. 0: Double DQN's own target; 0.9 in the paper's Atari runs.
-    advantage_learning: float = 0.0
+    #: Below 1: alpha = 1 would drop the Bellman backup's contraction (Bellemare et al. 2016).
+    advantage_learning: float = ranged(0.0, 0.0, 0.99)
     #: Finished training episodes before advantage learning applies (0: from the first update);
     #: until then the targets are Double DQN's. Switched on once the softmax has found the
     #: target, the widening cannot lock the policy onto an untrained network's arbitrary gaps.
-    advantage_learning_start: int = 0
+    advantage_learning_start: int = ranged(0, 0, 10**9)
 
 
 @dataclass(frozen=True)
@@ -74,17 +78,17 @@ class CueConfig:
     #: The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
     fixed_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
     #: Fraction of the training episodes during which cue values are learned (then frozen).
-    learning_fraction: float = 0.1
+    learning_fraction: float = ranged(0.1, 0.0, 1.0)
     #: Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H steps.
-    horizon: int = 20
+    horizon: int = ranged(20, 1, 10_000)
     #: Rescorla-Wagner learning rate.
-    learning_rate: float = 0.05
+    learning_rate: float = ranged(0.05, 1e-8, 1.0)
     #: Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
-    baseline_rate: float = 0.05
+    baseline_rate: float = ranged(0.05, 1e-8, 1.0)
     #: Cue value = clip(scale * association, -max_abs, max_abs).
     scale: float = 1.0
     #: Bound on a learned cue value's magnitude.
-    max_abs: float = 5.0
+    max_abs: float = ranged(5.0, 0.0, 1e6)
 
 
 @dataclass(frozen=True)
@@ -92,11 +96,11 @@ class PavlovianConfig:
     """The Pavlovian value network V_P and its bias on action selection."""
 
     #: Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
-    weight: float = 1.0
+    weight: float = ranged(1.0, 0.0, 1e6)
     #: Discount of the Pavlovian value (short: the system is reflexive).
-    gamma: float = 0.7
+    gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
-    lr: float = 5e-4
+    lr: float = ranged(5e-4, 1e-8, 1.0)
     #: Stop V_P's gradient at the shared encoder's latent.
     detach_encoder: bool = True
     #: Add potential-based shaping gamma * V_P(s') - V_P(s) to the instrumental reward.
@@ -110,20 +114,20 @@ class ExplorationConfig:
     """Exploration: softmax temperature max(floor, start * decay**e) after e episodes, and a count bonus."""
 
     #: Temperature at episode 0.
-    start: float = 1.0
+    start: float = ranged(1.0, 1e-6, 1e6)
     #: Multiplicative decay per finished episode (the paper: 0.999).
-    decay: float = 0.99
+    decay: float = ranged(0.99, 1e-6, 1.0)
     #: Lowest temperature (the paper: 0.08).
-    floor: float = 0.08
+    floor: float = ranged(0.08, 1e-6, 1e6)
     #: Count-based bonus beta (reward per agent-step): each agent's instrumental reward in
     #: replay gains beta / sqrt(N), N the visits so far of the cell it arrived in (by the
     #: whole team, over the run, per training map), so that unvisited cells look worth
     #: visiting (pavrl.agents.novelty). Metrics and cue learning see the env's reward alone.
     #: Deep agent only; 0: no bonus.
-    count_bonus: float = 0.0
+    count_bonus: float = ranged(0.0, 0.0, 1e6)
     #: Multiplicative decay of count_bonus per finished episode (1: none): beta * decay**e,
     #: so that the pull towards unvisited cells fades as the temperature does.
-    count_bonus_decay: float = 1.0
+    count_bonus_decay: float = ranged(1.0, 1e-6, 1.0)
 
 
 @dataclass(frozen=True)
@@ -133,11 +137,11 @@ class ModelConfig:
     #: Learn the model (from real one-step transitions, alongside the Q updates).
     enabled: bool = False
     #: Ensemble members.
-    members: int = 5
+    members: int = ranged(5, 1, 64)
     #: Hidden width of each member's two hidden layers.
-    hidden: int = 128
+    hidden: int = ranged(128, 1, 65536)
     #: Adam learning rate of the model.
-    lr: float = 1e-3
+    lr: float = ranged(1e-3, 1e-8, 1.0)
 
 
 @dataclass(frozen=True)
@@ -151,23 +155,23 @@ class DynaConfig:
     #: can give at best; no warm-up accuracy gate, nothing dropped).
     model: Literal["learned", "oracle"] = "learned"
     #: Imagined transitions per real one (the paper's 4 planning steps).
-    planning_steps: int = 4
+    planning_steps: int = ranged(4, 1, 1000)
     #: Model steps per rollout, branched from replayed real states.
-    depth: int = 1
+    depth: int = ranged(1, 1, 100)
     #: Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
-    imagined_fraction: float = 0.5
+    imagined_fraction: float = ranged(0.5, 0.0, 0.95)
     #: Extra Q updates per real env step on imagined batches alone (Dyna-Q's planning
     #: backups, on top of train.updates_per_step; batches of train.batch_size).
-    planning_updates: float = 0.0
+    planning_updates: float = ranged(0.0, 0.0, 100.0)
     #: Capacity of the imagined buffer (kept apart from the real one), team transitions.
-    buffer_size: int = 50_000
+    buffer_size: int = ranged(50_000, 1, 10**9)
     #: Real env steps before planning starts.
-    warmup_steps: int = 2000
+    warmup_steps: int = ranged(2000, 0, 10**12)
     #: Planning also waits until the model's running move-outcome accuracy reaches this.
-    min_accuracy: float = 0.95
+    min_accuracy: float = ranged(0.95, 0.0, 1.0)
     #: Drop imagined transitions whose members' move predictions disagree more than this
     #: (Jensen-Shannon divergence, nats).
-    max_disagreement: float = 0.1
+    max_disagreement: float = ranged(0.1, 0.0, 10.0)
 
 
 @dataclass(frozen=True)
@@ -177,18 +181,18 @@ class ArbitrationConfig:
     #: "none": model-free only (w = 0); "lee": w = Lee's P_MB, no learning; "learned": a learned w.
     mode: Literal["none", "lee", "learned"] = "none"
     #: Real env steps before the model-based system enters (then P_MB starts at 0.5).
-    warmup_steps: int = 2000
+    warmup_steps: int = ranged(2000, 0, 10**12)
     #: Model steps of the Q_MB lookahead (1: one model step plus the target network's tail;
     #: H > 1 follows the target network's greedy actions through the model, MVE-style).
-    lookahead_steps: int = 1
+    lookahead_steps: int = ranged(1, 1, 20)
     #: Pearce-Hall rate of the model-free reliability.
-    pearce_hall_rate: float = 0.05
+    pearce_hall_rate: float = ranged(0.05, 1e-8, 1.0)
     #: |RPE| at which the model-free system counts as fully surprised.
-    rpe_max: float = 10.0
+    rpe_max: float = ranged(10.0, 1e-8, 1e9)
     #: Bin edges of the state prediction errors (small, medium, large).
     spe_bins: tuple[float, float] = (0.3, 0.7)
     #: Window of the SPE bin counts, in agent transitions (exponential discounting).
-    spe_window: float = 320.0
+    spe_window: float = ranged(320.0, 1.0, 1e12)
     #: Lee dynamics: amplitude of the MF -> MB rate alpha.
     mf_to_mb_amplitude: float = 1.0
     #: alpha at chi_MF = 1.
@@ -198,15 +202,15 @@ class ArbitrationConfig:
     #: beta at chi_MB = 1.
     mb_to_mf_at_one: float = 0.1
     #: Time step of the dynamics per env step.
-    dt: float = 0.1
+    dt: float = ranged(0.1, 1e-8, 1.0)
     #: Learned weight w = sigmoid(kappa (chi_MB - chi_MF) + bias): initial kappa.
     kappa_init: float = 5.0
     #: Initial bias.
     bias_init: float = 0.0
     #: Adam learning rate of kappa and bias.
-    lr: float = 1e-2
+    lr: float = ranged(1e-2, 0.0, 1.0)
     #: Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
-    kl_weight: float = 0.1
+    kl_weight: float = ranged(0.1, 0.0, 1e6)
 
 
 @dataclass(frozen=True)
@@ -217,10 +221,10 @@ class MotivationConfig:
     #: Use the gate.
     enabled: bool = False
     #: w_P is multiplied by 1 + pavlovian_gain * (1 - battery): more reflexive as energy runs out.
-    pavlovian_gain: float = 1.0
+    pavlovian_gain: float = ranged(1.0, 0.0, 1e6)
     #: Learning rates are multiplied by min_learning_scale + (1 - min_learning_scale) * battery
     #: (the batch's mean level).
-    min_learning_scale: float = 0.2
+    min_learning_scale: float = ranged(0.2, 0.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -228,15 +232,15 @@ class TabularConfig:
     """The paper's tabular agent (agent.kind = tabular): tables over each agent's true cell."""
 
     #: Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55).
-    lr_start: float = 0.55
+    lr_start: float = ranged(0.55, 0.0, 1.0)
     #: Its decay per finished episode (the paper: 0.999).
-    lr_decay: float = 0.999
+    lr_decay: float = ranged(0.999, 0.0, 1.0)
     #: Its floor (the paper: 0.08).
-    lr_floor: float = 0.08
+    lr_floor: float = ranged(0.08, 0.0, 1.0)
     #: Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning).
-    planning_steps: int = 4
+    planning_steps: int = ranged(4, 0, 1000)
     #: Refuse maps whose tables would need more memory than this, bytes.
-    max_table_bytes: int = 2**30
+    max_table_bytes: int = ranged(2**30, 1, 2**50)
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from typing import Any, Literal
 
 import yaml
 
-from pavrl.config import build_dataclass
+from pavrl.config import build_dataclass, out_of_range, ranged
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.maps import expand_map_specs
@@ -40,7 +40,7 @@ class EnvConfig:
     #: evaluations (keep it out of this list to measure generalization). Empty: env.map.
     train_maps: tuple[str, ...] = ()
     #: Envs stepped together by the batched engine.
-    num_envs: int = 16
+    num_envs: int = ranged(16, 1, 65536)
     #: Options of the task (rewards, episode length, radio model...).
     task: LocalizationConfig = field(default_factory=LocalizationConfig)
 
@@ -58,23 +58,23 @@ class TrainConfig:
     #: Torch device ("cpu", "cuda", "cuda:1", ...).
     device: str = "cpu"
     #: Finished episodes to train for (over all envs).
-    episodes: int = 200
+    episodes: int = ranged(200, 1, 10**9)
     #: Stop after this many batched env steps as well (0: no step limit).
-    max_env_steps: int = 0
+    max_env_steps: int = ranged(0, 0, 10**12)
     #: Replay capacity, in team transitions (one env step of all agents).
-    buffer_size: int = 50_000
+    buffer_size: int = ranged(50_000, 1, 10**9)
     #: Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.
     prioritized: bool = False
     #: Team transitions per gradient update.
-    batch_size: int = 64
+    batch_size: int = ranged(64, 1, 10**7)
     #: Gradient updates per env step (of all envs).
-    updates_per_step: float = 0.5
+    updates_per_step: float = ranged(0.5, 0.0, 1000.0)
     #: Env steps collected before the first update.
-    learning_starts: int = 500
+    learning_starts: int = ranged(500, 0, 10**12)
     #: Checkpoint every this many finished episodes (and at the end).
-    checkpoint_every: int = 50
+    checkpoint_every: int = ranged(50, 1, 10**9)
     #: Keep this many latest checkpoints (the best by evaluation success is kept apart).
-    keep_checkpoints: int = 3
+    keep_checkpoints: int = ranged(3, 1, 1000)
     #: Also checkpoint at the first moment these many episodes have finished, kept apart from
     #: the rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
     snapshot_episodes: tuple[int, ...] = ()
@@ -82,12 +82,12 @@ class TrainConfig:
     save_buffer: bool = False
     #: Evaluation episodes at each checkpoint (the policy of ``eval_network`` at
     #: ``eval_temperature``), for choosing the best (0: none).
-    eval_episodes: int = 8
+    eval_episodes: int = ranged(8, 0, 10**6)
     #: Softmax temperature of the evaluation policy (checkpoint evaluations, ``--evaluate``,
     #: generalization); 0: the argmax. In a deterministic env an argmax policy repeats any
     #: loop of its values forever, where a little randomness steps off it; DQN's own
     #: protocol evaluates with epsilon = 0.05 for this reason (Mnih et al. 2015).
-    eval_temperature: float = 0.0
+    eval_temperature: float = ranged(0.0, 0.0, 1e6)
     #: The network whose policy evaluations measure and ``load_agent`` serves: "online", the
     #: network being trained, or "target", its Polyak average (agent.dqn.target_update soft),
     #: which moves slower than the online network's policy does between updates; "better":
@@ -96,9 +96,9 @@ class TrainConfig:
     #: agent only.
     eval_network: Literal["online", "target", "better"] = "online"
     #: Print a progress line every this many seconds (0: never).
-    progress_seconds: float = 5.0
+    progress_seconds: float = ranged(5.0, 0.0, 1e9)
     #: Torch intra-op threads (0: torch's default).
-    threads: int = 0
+    threads: int = ranged(0, 0, 1024)
     #: How lockstep training (many runs in one process) evaluates its K runs' observation
     #: encoders: "per_run", one run after another inside torch.vmap (on CPU 1.7x faster at
     #: K = 64 than "vmap", BENCHMARKS.md); "vmap", torch.vmap's own rule, one grouped
@@ -133,88 +133,13 @@ RESUMABLE_KEYS: tuple[str, ...] = (
     "train.threads",
 )
 
-_RANGES: dict[str, tuple[float, float]] = {
-    "env.num_envs": (1, 65536),
-    "agent.dqn.gamma": (0.0, 1.0),
-    "agent.dqn.n_step": (1, 100),
-    "agent.dqn.lr": (1e-8, 1.0),
-    "agent.dqn.grad_clip": (0.0, 1e9),
-    "agent.dqn.huber_delta": (1e-6, 1e9),
-    "agent.dqn.tau": (1e-6, 1.0),
-    "agent.dqn.target_period": (1, 10**9),
-    # alpha = 1 would drop the Bellman backup's contraction (Bellemare et al. 2016 need alpha < 1).
-    "agent.dqn.advantage_learning": (0.0, 0.99),
-    "agent.dqn.advantage_learning_start": (0, 10**9),
-    "agent.pavlovian.gamma": (0.0, 1.0),
-    "agent.pavlovian.lr": (1e-8, 1.0),
-    "agent.pavlovian.weight": (0.0, 1e6),
-    "agent.pavlovian.cues.learning_fraction": (0.0, 1.0),
-    "agent.pavlovian.cues.horizon": (1, 10_000),
-    "agent.pavlovian.cues.learning_rate": (1e-8, 1.0),
-    "agent.pavlovian.cues.baseline_rate": (1e-8, 1.0),
-    "agent.pavlovian.cues.max_abs": (0.0, 1e6),
-    "agent.exploration.start": (1e-6, 1e6),
-    "agent.exploration.decay": (1e-6, 1.0),
-    "agent.exploration.floor": (1e-6, 1e6),
-    "agent.exploration.count_bonus": (0.0, 1e6),
-    "agent.exploration.count_bonus_decay": (1e-6, 1.0),
-    "agent.network.hidden": (1, 65536),
-    "agent.model.members": (1, 64),
-    "agent.model.hidden": (1, 65536),
-    "agent.model.lr": (1e-8, 1.0),
-    "agent.motivation.pavlovian_gain": (0.0, 1e6),
-    "agent.motivation.min_learning_scale": (0.0, 1.0),
-    "agent.arbitration.warmup_steps": (0, 10**12),
-    "agent.arbitration.pearce_hall_rate": (1e-8, 1.0),
-    "agent.arbitration.lookahead_steps": (1, 20),
-    "agent.arbitration.rpe_max": (1e-8, 1e9),
-    "agent.arbitration.spe_window": (1.0, 1e12),
-    "agent.arbitration.dt": (1e-8, 1.0),
-    "agent.arbitration.lr": (0.0, 1.0),
-    "agent.arbitration.kl_weight": (0.0, 1e6),
-    "agent.dyna.planning_steps": (1, 1000),
-    "agent.tabular.lr_start": (0.0, 1.0),
-    "agent.tabular.lr_decay": (0.0, 1.0),
-    "agent.tabular.lr_floor": (0.0, 1.0),
-    "agent.tabular.planning_steps": (0, 1000),
-    "agent.tabular.max_table_bytes": (1, 2**50),
-    "agent.dyna.depth": (1, 100),
-    "agent.dyna.imagined_fraction": (0.0, 0.95),
-    "agent.dyna.planning_updates": (0.0, 100.0),
-    "agent.dyna.buffer_size": (1, 10**9),
-    "agent.dyna.warmup_steps": (0, 10**12),
-    "agent.dyna.min_accuracy": (0.0, 1.0),
-    "agent.dyna.max_disagreement": (0.0, 10.0),
-    "agent.network.latent": (1, 65536),
-    # Past 2^16 cells per side a float32 position has no finer digits to encode.
-    "agent.network.position_octaves": (0, 16),
-    "train.episodes": (1, 10**9),
-    "train.max_env_steps": (0, 10**12),
-    "train.buffer_size": (1, 10**9),
-    "train.batch_size": (1, 10**7),
-    "train.updates_per_step": (0.0, 1000.0),
-    "train.learning_starts": (0, 10**12),
-    "train.checkpoint_every": (1, 10**9),
-    "train.keep_checkpoints": (1, 1000),
-    "train.eval_episodes": (0, 10**6),
-    "train.eval_temperature": (0.0, 1e6),
-    "train.progress_seconds": (0.0, 1e9),
-    "train.threads": (0, 1024),
-}
-
-
-def _get(config: Any, dotted: str) -> Any:
-    for part in dotted.split("."):
-        config = getattr(config, part)
-    return config
-
 
 def validate(config: Config, where: str) -> Config:
     """Check value ranges; raise ConfigError showing the value and the allowed range."""
-    for key, (lo, hi) in _RANGES.items():
-        value = _get(config, key)
-        if not lo <= value <= hi:
-            raise ConfigError(f"{where}: {key} = {value!r} is outside the allowed range [{lo}, {hi}]")
+    outside = out_of_range(config)
+    if outside:
+        key, value, lo, hi = outside
+        raise ConfigError(f"{where}: {key} = {value!r} is outside the allowed range [{lo}, {hi}]")
     for channels in config.agent.network.conv_channels:
         if channels < 1:
             raise ConfigError(
