@@ -36,7 +36,7 @@ from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator, hybrid_q
 from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
-from pavrl.agents.model_free import double_dqn_targets, td_loss
+from pavrl.agents.model_free import double_dqn_targets, select_actions, td_loss
 from pavrl.agents.motivation import MotivationalGate
 from pavrl.agents.pavlovian import pavlovian_preferences, pavlovian_target
 from pavrl.config.agent import AgentConfig
@@ -51,20 +51,6 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
     if isinstance(episode, torch.Tensor):
         return (start * decay ** episode.float()).clamp(min=floor)
     return max(floor, start * decay**episode)
-
-
-def select_actions(
-    preference: torch.Tensor, tau: float | torch.Tensor | None, generator: torch.Generator | None = None
-) -> torch.Tensor:
-    """Actions [...] from preferences [..., 5]: their argmax when ``tau`` is None, else a
-    draw from softmax(preference / tau) (``tau`` a number or one per leading index [E])."""
-    if tau is None:
-        return preference.argmax(dim=-1)
-    if isinstance(tau, torch.Tensor):
-        tau = tau.view(-1, *([1] * (preference.dim() - 1)))
-    probs = torch.softmax(preference / tau, dim=-1)
-    flat = probs.reshape(-1, NUM_ACTIONS)
-    return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])
 
 
 class PavlovianAgent(nn.Module):

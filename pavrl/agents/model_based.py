@@ -22,6 +22,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer
 
+from pavrl.agents.model_free import select_actions
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models.world_model import model_inputs
 
@@ -49,7 +50,11 @@ def shift_patch(patch: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor
 
 @torch.no_grad()
 def imagine(
-    agent, observation: TensorDict, action: torch.Tensor, latent: torch.Tensor | None = None
+    agent,
+    observation: TensorDict,
+    action: torch.Tensor,
+    latent: torch.Tensor | None = None,
+    member: int | None = None,
 ) -> dict[str, torch.Tensor]:
     """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...].
 
@@ -57,7 +62,9 @@ def imagine(
     successor, ``reward``, ``done`` probability, ``cues`` probabilities, ``probs`` of the
     displacement, and ``disagreement`` [...] (Jensen-Shannon divergence of the members'
     displacement distributions, max over agents). ``latent``: the encoder's output for
-    ``observation`` when the caller has it already.
+    ``observation`` when the caller has it already. ``member``: only that member's
+    successor patch is rendered (``patch`` [...] without the member dim), for a caller that
+    uses one member's successor: the shifted patches are most of the cost.
     """
     if latent is None:
         latent = agent.network.encoder(observation["patch"], observation["vector"])
@@ -66,7 +73,10 @@ def imagine(
     probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
     displacement = probs.argmax(dim=-1)
     members = probs.shape[0]
-    patch = shift_patch(observation["patch"].expand(members, *observation["patch"].shape), displacement)
+    if member is None:
+        patch = shift_patch(observation["patch"].expand(members, *observation["patch"].shape), displacement)
+    else:
+        patch = shift_patch(observation["patch"], displacement[member])
     vector = observation["vector"] + pred["next_vector_delta"]
     mean = probs.mean(dim=0)
     entropy = lambda p: -(p * torch.log(p.clamp_min(1e-8))).sum(-1)  # noqa: E731
@@ -238,13 +248,17 @@ class DynaPlanner:
         for _ in range(depth):
             # The model-free softmax: a model lookahead inside imagined rollouts would cost 25
             # target-network passes per imagined state.
-            action = agent.act(observation, None, tau, generator, model_free=True)
             if self.oracle is None:
+                # One encoder pass serves the policy (agent.act's model-free softmax without
+                # successors: the online Q alone) and the model.
+                latent = agent.network.encoder(observation["patch"], observation["vector"])
+                action = select_actions(agent.network.q_values(latent), tau, generator)
                 reward, next_observation, terminated, keep = self._learned_step(
-                    agent, observation, action, generator
+                    agent, observation, action, generator, latent
                 )
                 stop = terminated
             else:
+                action = agent.act(observation, None, tau, generator, model_free=True)
                 outcome = self.oracle.simulate(state, action, generator)
                 reward, next_observation = outcome["reward", "instrumental"], outcome["observation"]
                 terminated, stop = outcome["terminated"], outcome["terminated"] | outcome["truncated"]
@@ -270,19 +284,26 @@ class DynaPlanner:
                 break
 
     def _learned_step(
-        self, agent, observation: TensorDict, action: torch.Tensor, generator: torch.Generator
+        self,
+        agent,
+        observation: TensorDict,
+        action: torch.Tensor,
+        generator: torch.Generator,
+        latent: torch.Tensor,
     ) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor]:
         """One imagined step through a randomly drawn ensemble member: reward [N, A], next
-        observation [N], team termination [N] and which transitions to keep [N]."""
-        outcome = imagine(agent, observation, action)
-        members = outcome["patch"].shape[0]
+        observation [N], team termination [N] and which transitions to keep [N]. ``latent``:
+        the encoder's output for ``observation``."""
+        members = agent.model.members
+        # Drawn first (imagine draws nothing), so that only this member's patch is rendered.
         member = int(torch.randint(0, members, (1,), generator=generator, device=generator.device))
+        outcome = imagine(agent, observation, action, latent=latent, member=member)
         # The team terminates when the agents' predicted termination says so on average.
         terminated = outcome["done"][member].mean(dim=-1) > 0.5
         keep = outcome["disagreement"] <= self.max_disagreement
         self.dropped += int((~keep).sum())
         next_observation = TensorDict(
-            {"patch": outcome["patch"][member], "vector": outcome["vector"][member]},
+            {"patch": outcome["patch"], "vector": outcome["vector"][member]},
             batch_size=observation.batch_size,
         )
         return outcome["reward"][member], next_observation, terminated, keep

@@ -1,5 +1,5 @@
-"""Model-free instrumental values: Double DQN targets (with advantage learning and shaping)
-and the Huber TD loss of the dueling Q head.
+"""Model-free instrumental values: Double DQN targets (with advantage learning and shaping),
+the Huber TD loss of the dueling Q head, and the softmax (or argmax) policy over values.
 
 * Double DQN: y = R + gamma^K Qbar(s', argmax_a' Q(s', a')): the online network chooses
   the next action, the target network (its Polyak average) values it;
@@ -15,6 +15,8 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDict
 from torch import nn
+
+from pavrl.envs.geometry import NUM_ACTIONS
 
 
 def advantage_alpha(alpha: float, start: int, episode: int | torch.Tensor) -> float | torch.Tensor:
@@ -62,3 +64,17 @@ def td_loss(
     q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)  # [B, A]
     loss = nn.functional.huber_loss(q_taken, target, delta=huber_delta, reduction="none")
     return loss.mean(-1), (q_taken - target).detach().abs()
+
+
+def select_actions(
+    preference: torch.Tensor, tau: float | torch.Tensor | None, generator: torch.Generator | None = None
+) -> torch.Tensor:
+    """Actions [...] from preferences [..., 5]: their argmax when ``tau`` is None, else a
+    draw from softmax(preference / tau) (``tau`` a number or one per leading index [E])."""
+    if tau is None:
+        return preference.argmax(dim=-1)
+    if isinstance(tau, torch.Tensor):
+        tau = tau.view(-1, *([1] * (preference.dim() - 1)))
+    probs = torch.softmax(preference / tau, dim=-1)
+    flat = probs.reshape(-1, NUM_ACTIONS)
+    return torch.multinomial(flat, 1, generator=generator).view(probs.shape[:-1])

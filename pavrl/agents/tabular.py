@@ -25,7 +25,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from pavrl.agents.agent import select_actions
+from pavrl.agents.model_free import select_actions
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 

@@ -18,7 +18,8 @@ import numpy as np
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, select_actions
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.model_free import select_actions
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
