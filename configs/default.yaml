@@ -11,7 +11,7 @@ env:
   # stays the map of the greedy evaluations (keep it out of this list to measure generalization).
   # Empty: env.map.
   train_maps: []
-  # Envs stepped together by the batched engine.
+  # Envs stepped together by the batched engine. Allowed: [1, 65536].
   num_envs: 16
   # Options of the task (rewards, episode length, radio model...).
   task:
@@ -96,23 +96,25 @@ agent:
   kind: deep
   # The paper's tabular agent (agent.kind = tabular): tables over each agent's true cell.
   tabular:
-    # Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55).
+    # Learning rate of Q and of the Pavlovian critic at episode 0 (the paper: 0.55). Allowed: [0, 1].
     lr_start: 0.55
-    # Its decay per finished episode (the paper: 0.999).
+    # Its decay per finished episode (the paper: 0.999). Allowed: [0, 1].
     lr_decay: 0.999
-    # Its floor (the paper: 0.08).
+    # Its floor (the paper: 0.08). Allowed: [0, 1].
     lr_floor: 0.08
-    # Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning).
+    # Dyna-Q planning updates per real step, env and agent (the paper: 4; 0: Q-learning). Allowed: [0,
+    # 1000].
     planning_steps: 4
-    # Refuse maps whose tables would need more memory than this, bytes.
+    # Refuse maps whose tables would need more memory than this, bytes. Allowed: [1, 1.1259e+15].
     max_table_bytes: 1073741824
   # The shared observation encoder and the heads on its latent.
   network:
     # Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
     conv_channels: [8, 16]
     # Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
+    # Allowed: [1, 65536].
     hidden: 64
-    # Size of the latent shared by the instrumental and Pavlovian heads.
+    # Size of the latent shared by the instrumental and Pavlovian heads. Allowed: [1, 65536].
     latent: 64
     # One set of parameters for all agents (the agent id is in the observation), or one each.
     share_parameters: true
@@ -120,44 +122,48 @@ agent:
     # u = x / width and y / height, added to the encoder's input (0: the position as its two numbers
     # only). A network reads cells 1 / side apart as nearly the same input; with k octaves, cells down
     # to about 2^-k of a side apart look different (Tancik et al. 2020). The size of the input does
-    # not depend on the map's.
+    # not depend on the map's. At most 16: past 2^16 cells per side a float32 position has no finer
+    # digits to encode. Allowed: [0, 16].
     position_octaves: 0
   # Dueling Double DQN on the instrumental reward.
   dqn:
-    # Discount of the instrumental return.
+    # Discount of the instrumental return. Allowed: [0, 1].
     gamma: 0.99
-    # n-step returns (1: one-step TD).
+    # n-step returns (1: one-step TD). Allowed: [1, 100].
     n_step: 3
-    # Adam learning rate.
+    # Adam learning rate. Allowed: [1e-08, 1].
     lr: 0.0005
-    # Gradient-norm clip of each update (0: no clipping).
+    # Gradient-norm clip of each update (0: no clipping). Allowed: [0, 1e+09].
     grad_clip: 10.0
-    # Huber loss threshold.
+    # Huber loss threshold. Allowed: [1e-06, 1e+09].
     huber_delta: 1.0
     # "soft": Polyak averaging after every update with ``tau``; "hard": copy every ``target_period``
     # updates.
     target_update: soft
-    # Polyak rate of soft target updates.
+    # Polyak rate of soft target updates. Allowed: [1e-06, 1].
     tau: 0.005
-    # Updates between hard target copies.
+    # Updates between hard target copies. Allowed: [1, 1e+09].
     target_period: 1000
     # Advantage learning's alpha (Bellemare et al. 2016, "Increasing the action gap"): the target of
     # Q(s, a) loses alpha * (max_b Qbar(s, b) - Qbar(s, a)), which leaves the greedy action's value as
     # it is and widens each other action's gap to it by up to 1 / (1 - alpha), so that an argmax
     # policy is less at the mercy of approximation error where the true gaps are small. 0: Double
-    # DQN's own target; 0.9 in the paper's Atari runs.
+    # DQN's own target; 0.9 in the paper's Atari runs. Below 1: alpha = 1 would drop the Bellman
+    # backup's contraction (Bellemare et al. 2016). Allowed: [0, 0.99].
     advantage_learning: 0.0
     # Finished training episodes before advantage learning applies (0: from the first update); until
     # then the targets are Double DQN's. Switched on once the softmax has found the target, the
-    # widening cannot lock the policy onto an untrained network's arbitrary gaps.
+    # widening cannot lock the policy onto an untrained network's arbitrary gaps. Allowed: [0, 1e+09].
     advantage_learning_start: 0
   # The Pavlovian value network V_P and its bias on action selection.
   pavlovian:
-    # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
+    # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition. Allowed:
+    # [0, 1e+06].
     weight: 1.0
-    # Discount of the Pavlovian value (short: the system is reflexive).
+    # Discount of the Pavlovian value (short: the system is reflexive). Allowed: [0, 1].
     gamma: 0.7
-    # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
+    # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups). Allowed:
+    # [1e-08, 1].
     lr: 0.0005
     # Stop V_P's gradient at the shared encoder's latent.
     detach_encoder: true
@@ -170,44 +176,46 @@ agent:
       mode: learned
       # The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
       fixed_values: [5.0, -5.0, -2.0]
-      # Fraction of the training episodes during which cue values are learned (then frozen).
+      # Fraction of the training episodes during which cue values are learned (then frozen). Allowed:
+      # [0, 1].
       learning_fraction: 0.1
       # Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H
-      # steps.
+      # steps. Allowed: [1, 10000].
       horizon: 20
-      # Rescorla-Wagner learning rate.
+      # Rescorla-Wagner learning rate. Allowed: [1e-08, 1].
       learning_rate: 0.05
       # Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
+      # Allowed: [1e-08, 1].
       baseline_rate: 0.05
       # Cue value = clip(scale * association, -max_abs, max_abs).
       scale: 1.0
-      # Bound on a learned cue value's magnitude.
+      # Bound on a learned cue value's magnitude. Allowed: [0, 1e+06].
       max_abs: 5.0
   # Exploration: softmax temperature max(floor, start * decay**e) after e episodes, and a count bonus.
   exploration:
-    # Temperature at episode 0.
+    # Temperature at episode 0. Allowed: [1e-06, 1e+06].
     start: 1.0
-    # Multiplicative decay per finished episode (the paper: 0.999).
+    # Multiplicative decay per finished episode (the paper: 0.999). Allowed: [1e-06, 1].
     decay: 0.99
-    # Lowest temperature (the paper: 0.08).
+    # Lowest temperature (the paper: 0.08). Allowed: [1e-06, 1e+06].
     floor: 0.08
     # Count-based bonus beta (reward per agent-step): each agent's instrumental reward in replay gains
     # beta / sqrt(N), N the visits so far of the cell it arrived in (by the whole team, over the run,
     # per training map), so that unvisited cells look worth visiting (pavrl.agents.novelty). Metrics
-    # and cue learning see the env's reward alone. Deep agent only; 0: no bonus.
+    # and cue learning see the env's reward alone. Deep agent only; 0: no bonus. Allowed: [0, 1e+06].
     count_bonus: 0.0
     # Multiplicative decay of count_bonus per finished episode (1: none): beta * decay**e, so that the
-    # pull towards unvisited cells fades as the temperature does.
+    # pull towards unvisited cells fades as the temperature does. Allowed: [1e-06, 1].
     count_bonus_decay: 1.0
   # The learned transition model (an ensemble on the encoder's latent and the action).
   model:
     # Learn the model (from real one-step transitions, alongside the Q updates).
     enabled: false
-    # Ensemble members.
+    # Ensemble members. Allowed: [1, 64].
     members: 5
-    # Hidden width of each member's two hidden layers.
+    # Hidden width of each member's two hidden layers. Allowed: [1, 65536].
     hidden: 128
-    # Adam learning rate of the model.
+    # Adam learning rate of the model. Allowed: [1e-08, 1].
     lr: 0.001
   # Dyna-style planning: imagined transitions from the model, mixed into the Q updates.
   dyna:
@@ -217,40 +225,45 @@ agent:
     # from the stored true state: a perfect model, for measuring what planning can give at best; no
     # warm-up accuracy gate, nothing dropped).
     model: learned
-    # Imagined transitions per real one (the paper's 4 planning steps).
+    # Imagined transitions per real one (the paper's 4 planning steps). Allowed: [1, 1000].
     planning_steps: 4
-    # Model steps per rollout, branched from replayed real states.
+    # Model steps per rollout, branched from replayed real states. Allowed: [1, 100].
     depth: 1
-    # Fraction of each Q batch that is imagined (the real part keeps train.batch_size).
+    # Fraction of each Q batch that is imagined (the real part keeps train.batch_size). Allowed: [0,
+    # 0.95].
     imagined_fraction: 0.5
     # Extra Q updates per real env step on imagined batches alone (Dyna-Q's planning backups, on top
-    # of train.updates_per_step; batches of train.batch_size).
+    # of train.updates_per_step; batches of train.batch_size). Allowed: [0, 100].
     planning_updates: 0.0
-    # Capacity of the imagined buffer (kept apart from the real one), team transitions.
+    # Capacity of the imagined buffer (kept apart from the real one), team transitions. Allowed: [1,
+    # 1e+09].
     buffer_size: 50000
-    # Real env steps before planning starts.
+    # Real env steps before planning starts. Allowed: [0, 1e+12].
     warmup_steps: 2000
-    # Planning also waits until the model's running move-outcome accuracy reaches this.
+    # Planning also waits until the model's running move-outcome accuracy reaches this. Allowed: [0,
+    # 1].
     min_accuracy: 0.95
     # Drop imagined transitions whose members' move predictions disagree more than this (Jensen-
-    # Shannon divergence, nats).
+    # Shannon divergence, nats). Allowed: [0, 10].
     max_disagreement: 0.1
   # How much the model-based values count: Q_hyb = w Q_MB + (1 - w) Q_MF (algorithm_notes 1).
   arbitration:
     # "none": model-free only (w = 0); "lee": w = Lee's P_MB, no learning; "learned": a learned w.
     mode: none
-    # Real env steps before the model-based system enters (then P_MB starts at 0.5).
+    # Real env steps before the model-based system enters (then P_MB starts at 0.5). Allowed: [0,
+    # 1e+12].
     warmup_steps: 2000
     # Model steps of the Q_MB lookahead (1: one model step plus the target network's tail; H > 1
-    # follows the target network's greedy actions through the model, MVE-style).
+    # follows the target network's greedy actions through the model, MVE-style). Allowed: [1, 20].
     lookahead_steps: 1
-    # Pearce-Hall rate of the model-free reliability.
+    # Pearce-Hall rate of the model-free reliability. Allowed: [1e-08, 1].
     pearce_hall_rate: 0.05
-    # |RPE| at which the model-free system counts as fully surprised.
+    # |RPE| at which the model-free system counts as fully surprised. Allowed: [1e-08, 1e+09].
     rpe_max: 10.0
     # Bin edges of the state prediction errors (small, medium, large).
     spe_bins: [0.3, 0.7]
-    # Window of the SPE bin counts, in agent transitions (exponential discounting).
+    # Window of the SPE bin counts, in agent transitions (exponential discounting). Allowed: [1,
+    # 1e+12].
     spe_window: 320.0
     # Lee dynamics: amplitude of the MF -> MB rate alpha.
     mf_to_mb_amplitude: 1.0
@@ -260,24 +273,25 @@ agent:
     mb_to_mf_amplitude: 0.5
     # beta at chi_MB = 1.
     mb_to_mf_at_one: 0.1
-    # Time step of the dynamics per env step.
+    # Time step of the dynamics per env step. Allowed: [1e-08, 1].
     dt: 0.1
     # Learned weight w = sigmoid(kappa (chi_MB - chi_MF) + bias): initial kappa.
     kappa_init: 5.0
     # Initial bias.
     bias_init: 0.0
-    # Adam learning rate of kappa and bias.
+    # Adam learning rate of kappa and bias. Allowed: [0, 1].
     lr: 0.01
-    # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
+    # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss. Allowed: [0, 1e+06].
     kl_weight: 0.1
   # The motivational gate: the internal state (the battery, env.task.battery_capacity > 0)
   motivation:
     # Use the gate.
     enabled: false
     # w_P is multiplied by 1 + pavlovian_gain * (1 - battery): more reflexive as energy runs out.
+    # Allowed: [0, 1e+06].
     pavlovian_gain: 1.0
     # Learning rates are multiplied by min_learning_scale + (1 - min_learning_scale) * battery (the
-    # batch's mean level).
+    # batch's mean level). Allowed: [0, 1].
     min_learning_scale: 0.2
 # Budgets, replay and bookkeeping.
 train:
@@ -289,23 +303,24 @@ train:
   seed: 0
   # Torch device ("cpu", "cuda", "cuda:1", ...).
   device: cpu
-  # Finished episodes to train for (over all envs).
+  # Finished episodes to train for (over all envs). Allowed: [1, 1e+09].
   episodes: 200
-  # Stop after this many batched env steps as well (0: no step limit).
+  # Stop after this many batched env steps as well (0: no step limit). Allowed: [0, 1e+12].
   max_env_steps: 0
-  # Replay capacity, in team transitions (one env step of all agents).
+  # Replay capacity, in team transitions (one env step of all agents). Allowed: [1, 1e+09].
   buffer_size: 50000
   # Prioritized replay (alpha 0.6, beta 0.4) instead of uniform.
   prioritized: false
-  # Team transitions per gradient update.
+  # Team transitions per gradient update. Allowed: [1, 1e+07].
   batch_size: 64
-  # Gradient updates per env step (of all envs).
+  # Gradient updates per env step (of all envs). Allowed: [0, 1000].
   updates_per_step: 0.5
-  # Env steps collected before the first update.
+  # Env steps collected before the first update. Allowed: [0, 1e+12].
   learning_starts: 500
-  # Checkpoint every this many finished episodes (and at the end).
+  # Checkpoint every this many finished episodes (and at the end). Allowed: [1, 1e+09].
   checkpoint_every: 50
-  # Keep this many latest checkpoints (the best by evaluation success is kept apart).
+  # Keep this many latest checkpoints (the best by evaluation success is kept apart). Allowed: [1,
+  # 1000].
   keep_checkpoints: 3
   # Also checkpoint at the first moment these many episodes have finished, kept apart from the
   # rotation as checkpoints/snapshot_<episodes>.pt (e.g. for the Pavlovian value maps).
@@ -313,12 +328,12 @@ train:
   # Save the replay buffer in checkpoints (large; resume then continues exactly).
   save_buffer: false
   # Evaluation episodes at each checkpoint (the policy of ``eval_network`` at ``eval_temperature``),
-  # for choosing the best (0: none).
+  # for choosing the best (0: none). Allowed: [0, 1e+06].
   eval_episodes: 8
   # Softmax temperature of the evaluation policy (checkpoint evaluations, ``--evaluate``,
   # generalization); 0: the argmax. In a deterministic env an argmax policy repeats any loop of its
   # values forever, where a little randomness steps off it; DQN's own protocol evaluates with epsilon
-  # = 0.05 for this reason (Mnih et al. 2015).
+  # = 0.05 for this reason (Mnih et al. 2015). Allowed: [0, 1e+06].
   eval_temperature: 0.0
   # The network whose policy evaluations measure and ``load_agent`` serves: "online", the network
   # being trained, or "target", its Polyak average (agent.dqn.target_update soft), which moves slower
@@ -326,9 +341,9 @@ train:
   # and serves the one that scores higher (twice the evaluation episodes; which one acts better
   # differs between maps, RESULTS.md). Deep agent only.
   eval_network: online
-  # Print a progress line every this many seconds (0: never).
+  # Print a progress line every this many seconds (0: never). Allowed: [0, 1e+09].
   progress_seconds: 5.0
-  # Torch intra-op threads (0: torch's default).
+  # Torch intra-op threads (0: torch's default). Allowed: [0, 1024].
   threads: 0
   # How lockstep training (many runs in one process) evaluates its K runs' observation encoders:
   # "per_run", one run after another inside torch.vmap (on CPU 1.7x faster at K = 64 than "vmap",

@@ -358,6 +358,9 @@ def render_defaults(cls: type = Config, indent: int = 0) -> str:
     pad = " " * indent
     for f in dataclasses.fields(cls):
         doc = comments.get(f.name) or (hints[f.name].__doc__ or "").strip().splitlines()[0]
+        if "range" in f.metadata:
+            low, high = f.metadata["range"]
+            doc += f" Allowed: [{low:g}, {high:g}]."
         for chunk in _wrap(doc, 100 - indent):
             lines.append(f"{pad}# {chunk}")
         value = getattr(instance, f.name)
