@@ -53,7 +53,6 @@ class _LearnerTask:
         if not 0 <= agent_index < self.grid_map.num_agents:
             raise ValueError(f"agent_index={agent_index} but the map has {self.grid_map.num_agents} agents")
         self.agent_index = agent_index
-        self.teammates = teammates
         self.engine = BatchedLocalization(
             self.grid_map,
             num_envs=num_envs,

@@ -24,6 +24,7 @@ from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap
+from pavrl.envs.torchrl_env import GROUP
 from pavrl.files import atomic_write_text
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import Config, ConfigError, config_from_dict
@@ -53,8 +54,8 @@ def policy_of(agent: PavlovianAgent, network: str) -> PavlovianAgent:
 
 
 #: Where torchrl's front end keeps the team's observation and action (TorchRLLocalization).
-TORCHRL_OBSERVATION = ("uav", "observation")
-TORCHRL_ACTION = ("uav", "action")
+TORCHRL_OBSERVATION = (GROUP, "observation")
+TORCHRL_ACTION = (GROUP, "action")
 
 
 def team_observation(observation: Any) -> tuple[TensorDict, list[str] | None]:
@@ -152,7 +153,7 @@ class InferenceAgent:
         """
         team, names = team_observation(observation)
         weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
-        if successors is None and (weight or getattr(self.agent, "needs_state", False)):
+        if successors is None and self.needs_successors(weight):
             successors = self.agent.successors(
                 team, _engine_of(env, "the Pavlovian bias" if weight else "a tabular agent")
             )
@@ -161,9 +162,15 @@ class InferenceAgent:
             return {name: int(actions[0, k]) for k, name in enumerate(names)}
         return actions
 
+    def needs_successors(self, pavlovian_weight: float | None = None) -> bool:
+        """Whether acting needs successor observations: the bias at ``pavlovian_weight`` (None:
+        the agent's w_P) is on, or the agent is tabular (it acts on the true cells)."""
+        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
+        return bool(weight) or getattr(self.agent, "needs_state", False)
+
     @property
     def uses_successors(self) -> bool:
-        return bool(self.pavlovian_weight) or getattr(self.agent, "needs_state", False)
+        return self.needs_successors()
 
     def policy_module(self, env: Any = None) -> Any:
         """The greedy policy as a ``tensordict.nn.TensorDictModule`` for torchrl rollouts:
