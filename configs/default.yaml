@@ -47,6 +47,9 @@ env:
     battery_capacity: 0.0
     # Battery drained by a hovering step, relative to a move.
     battery_hover_drain: 0.5
+    # Steps after leaving a GPS-denied cell during which an agent's position error stays that of a
+    # GPS-denied cell (its GPS fix is being regained); 0: the error ends on leaving (the paper).
+    gps_reacquire_steps: 0
     # Side of the egocentric observation patch, cells (odd).
     patch_size: 11
     # Add a fifth patch channel, the cells any agent of the team has stood on this episode: an

@@ -293,10 +293,10 @@ def test_battery_drains_is_observed_and_empty_agents_hover():
     assert make(CORRIDOR).num_vector_features == len(VECTOR_FEATURES)
 
 
-@pytest.mark.parametrize("battery", [0.0, 40.0])
-def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery):
+@pytest.mark.parametrize(("battery", "reacquire"), [(0.0, 0), (40.0, 0), (0.0, 6)])
+def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery, reacquire):
     """simulate() from state() gives exactly what step() gives, for any batch of states."""
-    config = LocalizationConfig(battery_capacity=battery)
+    config = LocalizationConfig(battery_capacity=battery, gps_reacquire_steps=reacquire)
     engine = BatchedLocalization(paper_map, num_envs=6, seed=3, config=config, auto_reset=False)
     engine.reset()
     draw = torch.Generator().manual_seed(0)
@@ -316,6 +316,8 @@ def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery):
             assert torch.equal(simulated[key], real[key]), key
         assert torch.equal(simulated["state", "cell"], engine.state()["cell"])
         assert torch.equal(simulated["state", "battery"], engine.battery)
+        if reacquire:
+            assert torch.equal(simulated["state", "gps_lost"], engine.gps_lost)
     # Any number of states, independent of num_envs: rows of a bigger batch match row by row.
     states = torch.cat([engine.state()] * 3)
     actions = torch.randint(0, 5, (18, engine.num_agents), generator=draw)
@@ -379,3 +381,62 @@ def test_an_engine_of_several_maps_plays_each_as_its_own_engine(monkeypatch, pat
         together.step(actions)
     with pytest.raises(ValueError, match="share the agent count"):
         BatchedLocalization([maps[0], generate_map(24, 16, 0, num_agents=3)])
+
+
+HAZARD = """\
+##########
+#1~~.....#
+#2.......#
+#.......T#
+##########
+"""
+GPS, PEB = VECTOR_FEATURES.index("gps_available"), VECTOR_FEATURES.index("log10_team_peb")
+
+
+def test_the_gps_fix_comes_back_only_k_steps_after_leaving_a_gps_denied_cell():
+    """gps_reacquire_steps = 3: an agent that crossed a GPS-denied patch has no fix, a
+    GPS-denied range error (a larger team PEB) and a noisy position for 3 steps after
+    leaving it, then all three are back; without the option they end on leaving."""
+    lasting, plain = make(HAZARD, gps_reacquire_steps=3), make(HAZARD)
+    gps, peb_gap, noisy = [], [], []
+    for move in [RIGHT, RIGHT, RIGHT, HOVER, HOVER, HOVER, HOVER]:
+        a, b = step(lasting, move, HOVER), step(plain, move, HOVER)
+        assert torch.equal(a["info", "cue_events"], b["info", "cue_events"]), "the cues are the cells'"
+        gps.append((int(a["observation", "vector"][0, 0, GPS]), int(b["observation", "vector"][0, 0, GPS])))
+        peb_gap.append(float(a["info", "peb"][0]) > float(b["info", "peb"][0]))
+        x = float(a["observation", "vector"][0, 0, 0]) * lasting.width
+        noisy.append(abs(x - float(a["info", "position"][0, 0, 0])) > 1e-4)
+    # Steps 1-2 in the patch, step 3 out (x = 4), steps 3-5 without the fix, 6-7 with it.
+    assert gps == [(0, 0), (0, 0), (0, 1), (0, 1), (0, 1), (1, 1), (1, 1)]
+    assert peb_gap == [False, False, True, True, True, False, False]
+    assert noisy == [True, True, True, True, True, False, False]
+    assert lasting.gps_lost[0].tolist() == [0, 0]
+    lasting.reset()
+    assert lasting.gps_lost[0].tolist() == [0, 0]
+
+
+def test_a_successor_observation_carries_the_gps_loss_of_the_move():
+    """The one-step model's GPS feature and team PEB equal what each move really gives."""
+    config = LocalizationConfig(gps_reacquire_steps=4)
+    engine = BatchedLocalization("paper", num_envs=4, seed=1, config=config, auto_reset=False)
+    draw = torch.Generator().manual_seed(5)
+    lost_seen = False
+    for _ in range(30):
+        engine.step(torch.randint(0, 5, (4, engine.num_agents), generator=draw))
+        lost_seen |= bool(((engine.gps_lost > 0) & (engine.gps_lost <= 4)).any())
+        successors = engine.successor_observations()
+        state = engine.state().clone()
+        for k in range(engine.num_agents):
+            for action in range(5):
+                actions = torch.full((4, engine.num_agents), HOVER)
+                actions[:, k] = action
+                real = engine.simulate(state, actions)["observation", "vector"][:, k]
+                predicted = successors["vector"][:, action, k]
+                # (The model predicts no collision, so that column is left out.)
+                torch.testing.assert_close(predicted[:, [GPS, PEB]], real[:, [GPS, PEB]])
+    assert lost_seen, "no agent left a GPS-denied cell: the test saw nothing"
+    copy = BatchedLocalization("paper", num_envs=4, config=config)
+    copy.load_state_dict(engine.state_dict())
+    assert torch.equal(copy.gps_lost, engine.gps_lost)
+    with pytest.raises(ValueError, match="gps_reacquire_steps"):
+        copy.load_state_dict(BatchedLocalization("paper", num_envs=4).state_dict())

@@ -158,6 +158,7 @@ def _fake_run(run_dir: Path, steps: list[int], competent_at: int | None, seconds
                 "success",
                 "steps_to_mission",
                 "gps_denied_steps",
+                "gps_denied_entries",
                 "collisions",
                 "arbitration_weight",
             ]
@@ -166,7 +167,7 @@ def _fake_run(run_dir: Path, steps: list[int], competent_at: int | None, seconds
         for k, s in enumerate(steps):
             total += s
             success = s < 60  # the synthetic episode limit
-            writer.writerow([k + 1, total, s, int(success), s if success else "", 2, 1, ""])
+            writer.writerow([k + 1, total, s, int(success), s if success else "", 2, k + 3, 1, ""])
     with (run_dir / "evaluations.csv").open("w", newline="") as handle:
         writer = csv.writer(handle)
         writer.writerow(
@@ -213,6 +214,8 @@ def test_aggregation_on_synthetic_metrics(tmp_path):
     with (out / "runs.csv").open() as handle:
         runs = list(csv.DictReader(handle))
     assert [r["episodes_to_competence"] for r in runs] == ["2", "4", "6", "", "", "6"]
+    # GPS-denied entries 3, 4, ... per episode: the first quarter of 6 episodes is the first.
+    assert [r["hazard_entries_first_quarter"] for r in runs] == ["3"] * 6
     plain, biased = summary["conditions"]
     assert plain["competent_runs"] == 3 and plain["median_episodes_to_competence"] == 4
     assert biased["competent_runs"] == 1 and plain["final_greedy_steps_mean"] == 20.0

@@ -555,6 +555,15 @@ def test_better_network_evaluates_both_and_serves_the_higher_score(tmp_path):
     served_last = next(r for r in by_episode[last_episode] if r["served"] == "1")
     assert record["final_success_rate"] == float(served_last["success_rate"])
     assert record["final_greedy_steps"] == float(served_last["mean_steps"])
+    # Entries into GPS-denied cells: one per stint in them at most, at least one per stint
+    # that began after the start (the starts have GPS).
+    with (run_dir / "metrics.csv").open() as handle:
+        metrics = list(csv.DictReader(handle))
+    entries = [int(r["gps_denied_entries"]) for r in metrics]
+    inside = [int(r["gps_denied_steps"]) for r in metrics]
+    assert all(0 < e <= s or e == s == 0 for e, s in zip(entries, inside, strict=True))
+    quarter = config.train.episodes // 4
+    assert record["hazard_entries_first_quarter"] == sum(entries[:quarter])
 
 
 def test_evaluations_use_the_configured_network_and_temperature(tmp_path):

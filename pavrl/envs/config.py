@@ -27,6 +27,12 @@ class LocalizationConfig:
     of finishing. Cue reward of agent i: ``gate_cue_value`` on entering a gate cell from a
     non-gate cell, ``gps_denied_cue_value`` on entering a GPS-denied cell from a cell with
     GPS, ``nlos_cue_value`` on every step that ends out of line of sight of the target.
+
+    With ``gps_reacquire_steps`` = K > 0 a GPS-denied cell has a lasting cost (the
+    ``hazard`` regime of experiments/claims): an agent keeps the GPS-denied position error
+    for K steps after it leaves one, as a receiver needs time to regain its fix. Meanwhile
+    it observes no GPS (``gps_available`` 0) and a noisy position, and its range adds the
+    GPS-denied variance, so the team's PEB, and with it the mission, waits for the fix.
     """
 
     #: Episode length limit (truncation), steps.
@@ -61,6 +67,10 @@ class LocalizationConfig:
     battery_capacity: float = 0.0
     #: Battery drained by a hovering step, relative to a move.
     battery_hover_drain: float = 0.5
+    #: Steps after leaving a GPS-denied cell during which an agent's position error stays
+    #: that of a GPS-denied cell (its GPS fix is being regained); 0: the error ends on
+    #: leaving (the paper).
+    gps_reacquire_steps: int = 0
     #: Side of the egocentric observation patch, cells (odd).
     patch_size: int = 11
     #: Add a fifth patch channel, the cells any agent of the team has stood on this
@@ -82,6 +92,8 @@ class LocalizationConfig:
             raise ValueError(f"patch_size must be a positive odd number, got {self.patch_size}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if self.gps_reacquire_steps < 0:
+            raise ValueError(f"gps_reacquire_steps must be >= 0, got {self.gps_reacquire_steps}")
         if self.battery_capacity < 0 or self.battery_hover_drain < 0:
             raise ValueError("battery_capacity and battery_hover_drain must be >= 0")
         if self.new_cell_reward != 0 and not self.observe_visits:

@@ -25,6 +25,8 @@ Layout of what :meth:`BatchedLocalization.step` returns (a TensorDict, batch [nu
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import torch
 from tensordict import TensorDict
@@ -167,6 +169,10 @@ class BatchedLocalization:
         self.num_vector_features = len(vector_features(self.config))
         self.num_patch_channels = len(patch_channels(self.config))
         self.has_battery = self.config.battery_capacity > 0
+        #: With ``gps_reacquire_steps``: long [E, A], each agent's GPS-loss counter, K + 1 in
+        #: a GPS-denied cell, then one less per step outside until 0; the agent's position
+        #: error is a GPS-denied cell's while it is > 0. None without (the error is the cell's).
+        self.gps_lost: torch.Tensor | None = None
         self._build_static_tables()
         self.generator = torch.Generator(device=self.device)
         self.seed(seed)
@@ -182,6 +188,8 @@ class BatchedLocalization:
         self._features = torch.zeros(*shape, 9, device=self.device)
         self._contribution = torch.zeros(shape, device=self.device)
         self.battery = torch.ones(shape, device=self.device)  # level, 1 full .. 0 empty
+        if self.config.gps_reacquire_steps > 0:
+            self.gps_lost = torch.zeros(shape, dtype=torch.long, device=self.device)
         self.env_map = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
         #: With ``observe_visits``: uint8 [E, visit grid], 1 where an agent of the env's team
         #: has stood this episode, over the map padded like the patch source (see
@@ -240,6 +248,13 @@ class BatchedLocalization:
         self._cell_features = torch.from_numpy(np.concatenate(features)).float().to(dev)
         # Components first, (J_xx, J_xy, J_yy) x cells, so sums over agents are contiguous.
         self._fisher = torch.from_numpy(np.concatenate(fisher).T.copy()).to(dev)
+        if cfg.gps_reacquire_steps > 0:
+            # An agent without its fix: every cell's information with the GPS-denied error.
+            no_fix = dataclasses.replace(cfg.radio, gps_position_var_m2=cfg.radio.gps_denied_position_var_m2)
+            self._fisher_no_fix = torch.from_numpy(
+                np.concatenate([cell_tables(each, no_fix).fisher.reshape(-1, 3) for each in grids]).T.copy()
+            ).to(dev)
+            self._no_fix_std = float(np.sqrt(cfg.radio.gps_denied_position_var_m2))
         self._successor = torch.from_numpy(np.concatenate(successor).ravel()).to(dev)
         self._blocked = torch.from_numpy(np.concatenate(blocked).ravel()).to(dev)
         # Patch source: the static channels (obstacle, GPS-denied, gate) and an all-zero
@@ -358,9 +373,10 @@ class BatchedLocalization:
             self.battery,
             actions.long(),
             visited=self.visited,
+            gps_lost=self.gps_lost,
         )
         self.cell, self._features, self._contribution = t["cell"], t["features"], t["contribution"]
-        self.steps, self.battery = t["steps"], t["battery"]
+        self.steps, self.battery, self.gps_lost = t["steps"], t["battery"], t["gps_lost"]
         done = t["terminated"] | t["truncated"]
         next_observation = t["observation"]
         n, dev = self.num_envs, self.device
@@ -402,21 +418,26 @@ class BatchedLocalization:
 
     def state(self) -> TensorDict:
         """The envs' true state, TensorDict [E]: ``cell`` [E, A] (flat index y * width + x),
-        ``steps`` [E], ``battery`` [E, A] and, with ``observe_visits``, ``visited`` [E, G]
-        (the visit grid); what :meth:`simulate` starts from."""
+        ``steps`` [E], ``battery`` [E, A], with ``observe_visits`` ``visited`` [E, G] (the
+        visit grid) and with ``gps_reacquire_steps`` ``gps_lost`` [E, A] (the GPS-loss
+        counters); what :meth:`simulate` starts from."""
         state = {"cell": self.cell, "steps": self.steps, "battery": self.battery}
         if self.visited is not None:
             state["visited"] = self.visited
+        if self.gps_lost is not None:
+            state["gps_lost"] = self.gps_lost
         return _tensordict(state, self.num_envs, self.device)
 
     def observe(self, state: TensorDict) -> TensorDict:
         """Noise-free observations [N] of arbitrary states [N] (see :meth:`state`), as right
         after a reset there (no cue events, no collision; with ``observe_visits`` and no
-        ``visited`` in ``state``, only the agents' own cells visited); the envs are not
-        touched."""
+        ``visited`` in ``state``, only the agents' own cells visited; with
+        ``gps_reacquire_steps`` and no ``gps_lost``, a fix everywhere but in GPS-denied
+        cells); the envs are not touched."""
         cell = state["cell"]
-        features = self._gather_rows(self._cell_features, cell)
-        peb = self._peb_and_contribution(cell)[0]
+        lost = self._gps_lost_of(state)
+        features = self._features_at(cell, lost)
+        peb = self._peb_and_contribution(cell, lost)[0]
         collided, events = self._no_events(cell.shape[0])
         visited = state.get("visited") if self.visited is not None else None
         observation = self._observe(
@@ -451,18 +472,21 @@ class BatchedLocalization:
         """
         cell, steps, battery = state["cell"], state["steps"], state["battery"]
         n = cell.shape[0]
-        features = self._gather_rows(self._cell_features, cell)
-        contribution = self._peb_and_contribution(cell)[1]
+        lost = self._gps_lost_of(state)
+        features = self._features_at(cell, lost)
+        contribution = self._peb_and_contribution(cell, lost)[1]
         if generator is None:
             generator = torch.Generator(device=self.device)
         visited = state["visited"].clone() if self.visited is not None else None
         t = self._transition(
-            cell, features, contribution, steps, battery, actions.long(), generator, visited=visited
+            cell, features, contribution, steps, battery, actions.long(), generator, visited, lost
         )
         dev = self.device
         next_state = {"cell": t["cell"], "steps": t["steps"], "battery": t["battery"]}
         if visited is not None:
             next_state["visited"] = visited
+        if lost is not None:
+            next_state["gps_lost"] = t["gps_lost"]
         return _tensordict(
             {
                 "observation": t["observation"],
@@ -486,7 +510,8 @@ class BatchedLocalization:
 
         The one-step model of known kinematics: agent k's successor cell under action a is
         exact (a blocked move stays, like hovering), and its observation there is rendered
-        from the map, with the arrival's cue events, the team PEB with k moved, and the mean
+        from the map, with the arrival's cue events, the team PEB with k moved (and, with
+        ``gps_reacquire_steps``, every agent's GPS-loss counter one step on), and the mean
         position estimate (no noise is drawn, so the env's random stream is untouched).
 
         Returns:
@@ -501,6 +526,12 @@ class BatchedLocalization:
         worlds[:, :, mover, mover] = successor.permute(0, 2, 1)
         flat = worlds.reshape(-1, a)
         features = self._gather_rows(self._cell_features, flat)
+        lost = None
+        if self.gps_lost is not None:
+            # A step passes for every agent: the others' counters step on as they hover.
+            now = self.gps_lost[:, None, None, :].expand(e, n, a, a).reshape(-1, a)
+            lost = self._gps_lost_after(features, now)
+            self._lose_fix_(features, lost)
         # Agent k's own features in its world, [E, 5, A].
         own = features.view(e, n, a, a, -1)[:, :, mover, mover]
         now = self._features[:, None, :, :]
@@ -514,7 +545,7 @@ class BatchedLocalization:
             features,
             torch.zeros(e * n * a, 1, dtype=torch.bool, device=self.device),
             events.view(-1, 1, 3),
-            self._peb_and_contribution(flat)[0],
+            self._peb_and_contribution(flat, lost)[0],
             (self.steps + 1).repeat_interleave(n * a),
             noise=False,
             battery=self.battery[:, None, :].expand(e, n, a).reshape(-1, 1),
@@ -541,6 +572,7 @@ class BatchedLocalization:
             "battery": self.battery,
             "env_map": self.env_map,
             **({"visited": self.visited} if self.visited is not None else {}),
+            **({"gps_lost": self.gps_lost} if self.gps_lost is not None else {}),
             "generator": self.generator.get_state(),
             **({"noise_streams": self.noise_streams.state_dict()} if self.noise_streams else {}),
         }
@@ -559,6 +591,13 @@ class BatchedLocalization:
                     "env.task.observe_visits, which this engine has"
                 )
             self.visited = state["visited"].to(self.device)
+        if self.gps_lost is not None:
+            if "gps_lost" not in state:
+                raise ValueError(
+                    "the saved env state has no GPS-loss counters: it was saved without "
+                    "env.task.gps_reacquire_steps, which this engine has"
+                )
+            self.gps_lost = state["gps_lost"].to(self.device)
         self.generator.set_state(state["generator"])
         if self.noise_streams is not None:
             self.noise_streams.load_state_dict(state["noise_streams"])
@@ -568,6 +607,38 @@ class BatchedLocalization:
     def _gather_rows(table: torch.Tensor, cell: torch.Tensor) -> torch.Tensor:
         """``table[cell]`` for a (cells, k) table, as one contiguous-row gather."""
         return torch.index_select(table, 0, cell.reshape(-1)).view(*cell.shape, table.shape[-1])
+
+    def _gps_lost_after(self, features: torch.Tensor, lost: torch.Tensor) -> torch.Tensor:
+        """GPS-loss counters [N, A] of agents arriving where their cell ``features``
+        [N, A, 9] are, from counters ``lost``: K + 1 in a GPS-denied cell, else one less."""
+        denied = features[..., _GPS_DENIED] > 0.5
+        return torch.where(denied, self.config.gps_reacquire_steps + 1, (lost - 1).clamp(min=0))
+
+    def _lose_fix_(self, features: torch.Tensor, lost: torch.Tensor) -> None:
+        """In place: the agents whose counter ``lost`` is > 0 observe no GPS and carry the
+        GPS-denied position error (their cell's own values where it is GPS-denied)."""
+        no_fix = lost > 0
+        features[..., _GPS_AVAILABLE].masked_fill_(no_fix, 0.0)
+        features[..., _POSITION_STD].masked_fill_(no_fix, self._no_fix_std)
+
+    def _features_at(self, cell: torch.Tensor, lost: torch.Tensor | None) -> torch.Tensor:
+        """Features [N, A, 9] of agents in ``cell`` [N, A] with GPS-loss counters ``lost``
+        (None: without ``gps_reacquire_steps``)."""
+        features = self._gather_rows(self._cell_features, cell)
+        if lost is not None:
+            self._lose_fix_(features, lost)
+        return features
+
+    def _gps_lost_of(self, state: TensorDict) -> torch.Tensor | None:
+        """The GPS-loss counters of ``state`` (as right after a reset where it has none;
+        None without ``gps_reacquire_steps``)."""
+        if self.gps_lost is None:
+            return None
+        lost = state.get("gps_lost")
+        if lost is None:
+            cell = state["cell"]
+            lost = self._gps_lost_after(self._gather_rows(self._cell_features, cell), torch.zeros_like(cell))
+        return lost
 
     def _reset_state(self, env_mask: torch.Tensor) -> None:
         if len(self.maps) > 1:
@@ -584,7 +655,11 @@ class BatchedLocalization:
         self.cell = torch.where(env_mask[:, None], self._start_cells[self.env_map], self.cell)
         self.steps = torch.where(env_mask, torch.zeros_like(self.steps), self.steps)
         self._features = self._gather_rows(self._cell_features, self.cell)
-        contribution = self._peb_and_contribution(self.cell)[1]
+        if self.gps_lost is not None:
+            fresh = self._gps_lost_after(self._features, torch.zeros_like(self.gps_lost))
+            self.gps_lost = torch.where(env_mask[:, None], fresh, self.gps_lost)
+            self._lose_fix_(self._features, self.gps_lost)
+        contribution = self._peb_and_contribution(self.cell, self.gps_lost)[1]
         self._contribution = torch.where(env_mask[:, None], contribution, self._contribution)
         if self.visited is not None:
             # Forget the finished episodes' visits; the start cells are visited.
@@ -599,7 +674,7 @@ class BatchedLocalization:
     def _first_observation(self, rows: torch.Tensor) -> tuple[TensorDict, torch.Tensor]:
         """Observation and PEB of envs ``rows`` right after their reset."""
         cell = self.cell[rows]
-        peb = self._peb_and_contribution(cell)[0]
+        peb = self._peb_and_contribution(cell, None if self.gps_lost is None else self.gps_lost[rows])[0]
         observation = self._observe(
             cell,
             self._features[rows],
@@ -624,9 +699,11 @@ class BatchedLocalization:
         actions: torch.Tensor,
         generator: torch.Generator | None = None,
         visited: torch.Tensor | None = None,
+        gps_lost: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step of N envs from the given state (no env state is read or written, except
-        ``visited``, the N envs' visit grids, which are updated in place): moves, battery,
+        ``visited``, the N envs' visit grids, which are updated in place; ``gps_lost``: the
+        GPS-loss counters [N, A], None without ``gps_reacquire_steps``): moves, battery,
         cue events, rewards, termination and the next observation."""
         cfg = self.config
         if self.has_battery:
@@ -636,6 +713,9 @@ class BatchedLocalization:
             battery = (battery - drain / cfg.battery_capacity).clamp_(min=0.0)
         cell, collided = self._move(cell, actions)
         features = self._gather_rows(self._cell_features, cell)  # [N, A, 9]
+        if gps_lost is not None:
+            gps_lost = self._gps_lost_after(features, gps_lost)
+            self._lose_fix_(features, gps_lost)
         steps = steps + 1
         new_cell = None
         if visited is not None:
@@ -649,7 +729,7 @@ class BatchedLocalization:
         events = torch.cat([entered, features[..., _LOS : _LOS + 1] < 0.5], dim=-1)
         cue_reward = events.float() @ self._cue_values
 
-        peb, contribution = self._peb_and_contribution(cell)
+        peb, contribution = self._peb_and_contribution(cell, gps_lost)
         success = peb <= cfg.peb_threshold_m
         instrumental = (
             (cfg.snr_progress_weight / 10.0) * (features[..., _SNR_DB] - prev_features[..., _SNR_DB])
@@ -678,6 +758,7 @@ class BatchedLocalization:
             "contribution": contribution,
             "steps": steps,
             "battery": battery,
+            "gps_lost": gps_lost,
             "collided": collided,
             "events": events,
             "peb": peb,
@@ -716,12 +797,20 @@ class BatchedLocalization:
             target = torch.where(moving, target, cell)
         return target, collided
 
-    def _peb_and_contribution(self, cell: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """Team PEB [E] in metres and each agent's contribution c_i [E, A].
+    def _peb_and_contribution(
+        self, cell: torch.Tensor, gps_lost: torch.Tensor | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Team PEB [E] in metres and each agent's contribution c_i [E, A], of agents in
+        ``cell`` [E, A] (an agent whose GPS-loss counter in ``gps_lost`` is > 0 ranges with
+        the GPS-denied position error).
 
         c_i = clip(log PEB_without_i - log PEB, 0, contribution_clip).
         """
-        per_agent = torch.index_select(self._fisher, 1, cell.reshape(-1)).view(3, *cell.shape)
+        flat = cell.reshape(-1)
+        per_agent = torch.index_select(self._fisher, 1, flat).view(3, *cell.shape)
+        if gps_lost is not None:
+            no_fix = torch.index_select(self._fisher_no_fix, 1, flat).view(3, *cell.shape)
+            per_agent = torch.where(gps_lost > 0, no_fix, per_agent)
         team = per_agent.sum(dim=-1, keepdim=True)  # [3, E, 1], float64
         # Column 0: the team; column 1 + i: the team without agent i.
         fisher = torch.cat([team, team - per_agent], dim=-1)  # [3, E, 1 + A]

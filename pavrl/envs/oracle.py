@@ -328,8 +328,13 @@ BOUND_OPTIONS = ("radio", "peb_threshold_m", "max_steps", "battery_capacity", "b
 
 
 def bound_options(config: LocalizationConfig) -> dict:
-    """The options of ``config`` that :func:`oracle_bound` reads (:data:`BOUND_OPTIONS`)."""
-    return {name: getattr(config, name) for name in BOUND_OPTIONS}
+    """The options of ``config`` that :func:`oracle_bound` reads (:data:`BOUND_OPTIONS`, and
+    ``gps_reacquire_steps``, which slows the play, where it is on: absent at 0, so that the
+    bounds cached before the option keep their keys)."""
+    options = {name: getattr(config, name) for name in BOUND_OPTIONS}
+    if config.gps_reacquire_steps:
+        options["gps_reacquire_steps"] = config.gps_reacquire_steps
+    return options
 
 
 def oracle_record(

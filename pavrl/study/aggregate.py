@@ -41,6 +41,9 @@ RUN_COLUMNS: tuple[str, ...] = (
     "episodes_to_competence_no_bias",  # the same judged with w_P = 0 (empty: never, or w_P = 0 already)
     "final_greedy_steps_no_bias",
     "gps_denied_steps_per_episode",  # agent-steps in GPS-denied cells, mean over training episodes
+    # entries into GPS-denied cells in the first quarter of the training episodes, summed over
+    # agents (empty: a run logged before metrics.csv had gps_denied_entries)
+    "hazard_entries_first_quarter",
     "collisions_per_episode",  # mean over training episodes
     "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
     "training_success_tail",  # fraction of the last TRAINING_TAIL training episodes (softmax) that succeeded
@@ -93,6 +96,9 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "episodes_to_competence_no_bias": first_competent("success_rate_no_bias") if has_no_bias else None,
         "final_greedy_steps_no_bias": float(last["mean_steps_no_bias"]) if has_no_bias else None,
         "gps_denied_steps_per_episode": statistics.mean(int(r["gps_denied_steps"]) for r in rows),
+        "hazard_entries_first_quarter": sum(int(r["gps_denied_entries"]) for r in rows[: episodes // 4])
+        if rows[0].get("gps_denied_entries")
+        else None,
         "collisions_per_episode": statistics.mean(int(r["collisions"]) for r in rows),
         "final_arbitration_weight": float(weight) if weight else None,
         "training_success_tail": len(succeeded) / len(tail),

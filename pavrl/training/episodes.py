@@ -20,10 +20,13 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.novelty import VisitCounts
+from pavrl.envs import CUE_EVENTS
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager
 from pavrl.training.config import Config
 from pavrl.training.evaluate import evaluate_greedy, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
+
+_ENTERED_GPS_DENIED = CUE_EVENTS.index("entered_gps_denied")
 
 
 def best_logged_score(run_dir: Path, state: dict) -> float | None:
@@ -54,7 +57,16 @@ def restore_visit_counts(visits: VisitCounts | None, state: dict, source: str | 
 
 def episode_accumulators(num_envs: int, device: torch.device) -> dict[str, torch.Tensor]:
     """Per-env sums over the running episode, zeroed at each episode's end."""
-    names = ("spe", "instrumental", "cue", "novelty", "collisions", "gps_denied_steps", "nlos_steps")
+    names = (
+        "spe",
+        "instrumental",
+        "cue",
+        "novelty",
+        "collisions",
+        "gps_denied_steps",
+        "gps_denied_entries",
+        "nlos_steps",
+    )
     return {name: torch.zeros(num_envs, device=device) for name in names}
 
 
@@ -66,6 +78,7 @@ def accumulate(acc: dict[str, torch.Tensor], nxt: TensorDict, novelty: torch.Ten
     acc["cue"] += nxt["reward", "cue"].sum(-1)
     acc["collisions"] += nxt["info", "collision"].sum(-1)
     acc["gps_denied_steps"] += nxt["info", "gps_denied"].sum(-1)
+    acc["gps_denied_entries"] += nxt["info", "cue_events"][..., _ENTERED_GPS_DENIED].sum(-1)
     acc["nlos_steps"] += (~nxt["info", "los"]).sum(-1)
 
 
@@ -97,6 +110,7 @@ def episode_row(
             "final_peb_m": float(nxt["info", "peb"][env]),
             "collisions": int(acc["collisions"]),
             "gps_denied_steps": int(acc["gps_denied_steps"]),
+            "gps_denied_entries": int(acc["gps_denied_entries"]),
             "nlos_steps": int(acc["nlos_steps"]),
             "temperature": tau,
             "cue_value_gate": cue_values[0],

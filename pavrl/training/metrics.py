@@ -22,6 +22,7 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "final_peb_m",  # team PEB at the last step, metres
     "collisions",  # agent collisions
     "gps_denied_steps",  # agent-steps in GPS-denied cells
+    "gps_denied_entries",  # entries into GPS-denied cells (from a cell with GPS), summed over agents
     "nlos_steps",  # agent-steps out of line of sight
     "temperature",  # softmax temperature of the episode's last step
     "loss_instrumental",  # mean instrumental loss since the previous row (empty: no update since)
