@@ -163,6 +163,14 @@ agent:
     # Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition. Allowed:
     # [0, 1e+06].
     weight: 1.0
+    # w_P fades linearly from ``weight`` to 0 over this fraction of the training episodes, a prior
+    # that the instrumental system outgrows (0: constant, the paper). The greedy evaluations during
+    # training, and a checkpoint's policy, act with the w_P of their episode. Allowed: [0, 1].
+    fade_fraction: 0.0
+    # "none": B_P as it is (the paper); "q_spread": where an agent's largest |B_P(s, .)| exceeds the
+    # spread max_a Q(s, a) - min_a Q(s, a) of its instrumental values, B_P is scaled down to that
+    # spread, so that w_P = 1 reorders the actions at most as far as Q separates them.
+    bias_limit: none
     # Discount of the Pavlovian value (short: the system is reflexive). Allowed: [0, 1].
     gamma: 0.7
     # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups). Allowed:
@@ -187,8 +195,14 @@ agent:
       horizon: 20
       # Rescorla-Wagner learning rate. Allowed: [1e-08, 1].
       learning_rate: 0.05
-      # Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
-      # Allowed: [1e-08, 1].
+      # What an exposure's outcome is compared with: "running_mean", a running mean of the outcomes of
+      # all steps (the paper's, algorithm_notes section 3); "state_value", the instrumental value of
+      # the state the agent moved from, max_a Q(s, a) of the online network, with the outcome
+      # bootstrapped on gamma^H max_a Q of the state H steps later: a cue's value is then the
+      # advantage that follows it, which fades as Q learns to expect it.
+      baseline: running_mean
+      # Rate of the running mean of outcomes over all steps (``baseline`` "running_mean"). Allowed:
+      # [1e-08, 1].
       baseline_rate: 0.05
       # Cue value = clip(scale * association, -max_abs, max_abs).
       scale: 1.0

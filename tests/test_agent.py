@@ -7,7 +7,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.nstep import NStepWindow
-from pavrl.agents.pavlovian import CueAssociation, pavlovian_bias
+from pavrl.agents.pavlovian import CueAssociation, bias_term, fade_factor, faded_weight, pavlovian_bias
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
@@ -310,8 +310,9 @@ def test_cue_outcomes_are_discounted_returns_cut_at_episode_end():
     assert float(fresh.weights[0, 0]) == pytest.approx(2.0)
 
 
-def test_cue_learner_of_several_runs_equals_one_learner_per_run():
-    config = CueConfig(mode="learned", horizon=2, learning_rate=0.1, baseline_rate=0.1)
+@pytest.mark.parametrize("baseline", ["running_mean", "state_value"])
+def test_cue_learner_of_several_runs_equals_one_learner_per_run(baseline):
+    config = CueConfig(mode="learned", horizon=2, learning_rate=0.1, baseline_rate=0.1, baseline=baseline)
     cpu = torch.device("cpu")
     together = CueAssociation(config, num_envs=6, num_agents=2, gamma=0.9, device=cpu, num_runs=3)
     alone = [CueAssociation(config, num_envs=2, num_agents=2, gamma=0.9, device=cpu) for _ in range(3)]
@@ -320,16 +321,17 @@ def test_cue_learner_of_several_runs_equals_one_learner_per_run():
         cues = (torch.rand(6, 2, 3, generator=generator) < 0.3).float()
         reward = torch.randn(6, 2, generator=generator)
         done = torch.rand(6, generator=generator) < 0.2
+        values = torch.randn(6, 2, generator=generator) if baseline == "state_value" else None
         if step == 20:  # run 1 leaves its cue phase; run 2 starts afresh
             together.freeze(torch.tensor([False, True, False]))
             alone[1].freeze()
             together.restart(torch.tensor([False, False, True]))
             alone[2] = CueAssociation(config, num_envs=2, num_agents=2, gamma=0.9, device=cpu)
             alone[2].slot = together.slot
-        together.observe(cues, reward, done)
+        together.observe(cues, reward, done, values)
         for run, learner in enumerate(alone):
             rows = slice(2 * run, 2 * run + 2)
-            learner.observe(cues[rows], reward[rows], done[rows])
+            learner.observe(cues[rows], reward[rows], done[rows], None if values is None else values[rows])
     expected = torch.stack([learner.values() for learner in alone])
     assert torch.allclose(together.values(), expected, atol=1e-6)
     assert expected.abs().sum() > 0
@@ -391,3 +393,43 @@ def test_motivational_gate_scales_bias_and_learning_rate():
     )
     agent.update(batch, torch.tensor([5.0, -5.0, -2.0]))
     assert agent.optimizer.param_groups[0]["lr"] == pytest.approx(0.2 * agent.config.dqn.lr)
+
+
+def test_the_state_value_cue_baseline_is_the_advantage_that_follows_the_cue():
+    """O + gamma^H V(s_(t+H)) - V(s_t), bootstrapped on the state acted on H steps later,
+    and cut without a bootstrap where the episode ends first."""
+    config = CueConfig(mode="learned", horizon=2, learning_rate=1.0, baseline="state_value")
+    cpu = torch.device("cpu")
+    no, gate = torch.zeros(1, 1, 3), torch.tensor([[[1.0, 0.0, 0.0]]])
+    going = torch.tensor([False])
+    learner = CueAssociation(config, num_envs=1, num_agents=1, gamma=0.5, device=cpu)
+    learner.observe(gate, torch.tensor([[1.0]]), going, torch.tensor([[3.0]]))  # V(s_t) = 3
+    learner.observe(no, torch.tensor([[2.0]]), going, torch.tensor([[4.0]]))
+    assert float(learner.weights[0, 0]) == 0.0  # two rewards in, its end state not yet valued
+    learner.observe(no, torch.tensor([[8.0]]), going, torch.tensor([[6.0]]))  # V(s_(t+2)) = 6
+    assert float(learner.weights[0, 0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 6 - 3)
+    assert float(learner.baseline) == 0.0
+    cut = CueAssociation(config, num_envs=1, num_agents=1, gamma=0.5, device=cpu)
+    cut.observe(gate, torch.tensor([[1.0]]), going, torch.tensor([[3.0]]))
+    cut.observe(no, torch.tensor([[2.0]]), torch.tensor([True]), torch.tensor([[4.0]]))
+    assert float(cut.weights[0, 0]) == pytest.approx(1 + 0.5 * 2 - 3)
+    with pytest.raises(ValueError, match="state values"):
+        cut.observe(no, torch.tensor([[2.0]]), going)
+
+
+def test_the_bias_limited_to_the_q_spread_reorders_no_further_than_q():
+    bias = torch.tensor([[0.0, 4.0, -2.0, 1.0, 0.0], [0.0, 0.5, -0.5, 0.0, 0.0]])
+    q = torch.tensor([[1.0, 2.0, 3.0, 1.0, 1.0], [0.0, 1.0, 2.0, 0.0, 0.0]])
+    limited = bias_term(bias, q, 2.0, "q_spread")
+    # Row 0: |B_P| up to 4 against a spread of 2, halved; row 1: within its spread, kept.
+    assert limited.tolist() == [[0.0, 4.0, -2.0, 1.0, 0.0], [0.0, 1.0, -1.0, 0.0, 0.0]]
+    assert torch.equal(bias_term(bias, q, 2.0), 2.0 * bias)
+
+
+def test_the_pavlovian_weight_fades_linearly_over_its_fraction_of_training():
+    config = PavlovianConfig(weight=2.0, fade_fraction=0.5)
+    episodes = [0, 25, 50, 80]
+    assert [faded_weight(config, e, 100) for e in episodes] == [2.0, 1.0, 0.0, 0.0]
+    per_run = fade_factor(config, torch.tensor(episodes), torch.tensor([100, 100, 100, 200]))
+    assert per_run.tolist() == pytest.approx([1.0, 0.5, 0.0, 0.2])
+    assert faded_weight(PavlovianConfig(weight=2.0), 80, 100) == 2.0

@@ -93,8 +93,14 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
         [],
         ["agent.exploration.count_bonus=0.5", "agent.exploration.count_bonus_decay=0.9"],
         ["env.task.observe_visits=true", "env.task.new_cell_reward=0.1"],
+        [
+            "agent.pavlovian.fade_fraction=0.5",
+            "agent.pavlovian.bias_limit=q_spread",
+            "agent.pavlovian.cues.baseline=state_value",
+            "agent.pavlovian.cues.learning_fraction=1.0",
+        ],
     ],
-    ids=["plain", "count bonus", "visit memory"],
+    ids=["plain", "count bonus", "visit memory", "fading prior"],
 )
 def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)

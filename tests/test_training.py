@@ -647,3 +647,35 @@ def test_tensorboard_has_the_config_as_hparams_and_reports_name_their_units(tmp_
     assert code == 0, err
     units = json.loads((tmp_path / "smoke" / "eval.json").read_text())["units"]
     assert units["mean_gps_denied_steps"].endswith("summed over agents")
+
+
+def test_a_fading_pavlovian_prior_trains_evaluates_and_serves_its_weight_of_the_moment(tmp_path):
+    """agent.pavlovian.fade_fraction: the training policy, each evaluation and each
+    checkpoint's policy act with w_P of their episode; the state-value cue baseline and the
+    bias limit run in the same loop."""
+    config = smoke_config(
+        tmp_path,
+        "train.episodes=16",
+        "train.checkpoint_every=4",
+        "train.keep_checkpoints=8",
+        "env.task.max_steps=40",
+        "agent.pavlovian.weight=2.0",
+        "agent.pavlovian.fade_fraction=0.5",
+        "agent.pavlovian.bias_limit=q_spread",
+        "agent.pavlovian.cues.baseline=state_value",
+        "agent.pavlovian.cues.learning_fraction=1.0",
+    )
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    with (run_dir / "evaluations.csv").open() as handle:
+        rows = [r for r in csv.DictReader(handle) if r["served"] == "1"]
+    # w_P = 2 (1 - episode / 8), down to 0 at episode 8 of 16.
+    weights = [float(r["pavlovian_weight"]) for r in rows]
+    assert weights == [pytest.approx(max(0.0, 2.0 * (1 - int(r["episode"]) / 8))) for r in rows]
+    assert weights[0] > 0.0 and weights[-1] == 0.0
+    assert rows[0]["success_rate_no_bias"] != "" and rows[-1]["success_rate_no_bias"] == ""
+    assert trainer.agent.pavlovian_weight == 0.0
+    assert load_agent(run_dir / "checkpoints" / "last.pt").pavlovian_weight == 0.0
+    first = sorted((run_dir / "checkpoints").glob("ckpt_*.pt"))[0]
+    assert load_agent(first).pavlovian_weight == pytest.approx(weights[0])
+    assert trainer.cues.weights.abs().sum() > 0, "the cues learned nothing"

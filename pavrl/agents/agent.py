@@ -106,6 +106,9 @@ class PavlovianAgent(nn.Module):
             self.arbitrator = Arbitrator(config.arbitration, num_agents)
             groups.append({"params": list(self.arbitrator.parameters()), "lr": config.arbitration.lr})
         self.gate = MotivationalGate(config.motivation)
+        #: w_P now: ``pavlovian.weight``, faded by the training loop as episodes pass
+        #: (:func:`~pavrl.agents.pavlovian.faded_weight`).
+        self.pavlovian_weight = config.pavlovian.weight
         # Inference needs no optimizer (nor replay, nor cue learner).
         self.optimizer = None if for_inference else torch.optim.Adam(groups)
         self._base_lrs = [group["lr"] for group in groups]
@@ -136,7 +139,7 @@ class PavlovianAgent(nn.Module):
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Q [E, A, 5] (Q_hyb when arbitration is on, unless ``model_free``) and w_P * B_P
         [E, A, 5] (zeros without successors or with w_P = 0); ``pavlovian_weight`` overrides
-        the configured w_P."""
+        the agent's w_P now (:attr:`pavlovian_weight`)."""
         q, _ = self.network(observation["patch"], observation["vector"])
         w = None if model_free else self.arbitration_weight()
         if w is not None and bool((w > 0).any()):
@@ -144,12 +147,19 @@ class PavlovianAgent(nn.Module):
                 self, observation, self.config.dqn.gamma, self.config.arbitration.lookahead_steps
             )
             q = hybrid_q(q_mb, q, w)
-        weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
+        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
         if successors is None or weight == 0.0:
             return q, torch.zeros_like(q)
         # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
         gain = self.gate.pavlovian_gain(observation["vector"])
-        return q, pavlovian_preferences(self.network, successors, weight, gain)
+        limit = self.config.pavlovian.bias_limit
+        return q, pavlovian_preferences(self.network, successors, weight, gain, q, limit)
+
+    @torch.no_grad()
+    def state_values(self, observation: TensorDict) -> torch.Tensor:
+        """max_a Q(s, a) [E, A] of the online network: the instrumental state value (the
+        state-value cue baseline's V)."""
+        return self.network(observation["patch"], observation["vector"])[0].amax(-1)
 
     @torch.no_grad()
     def successors(self, observation: TensorDict, engine) -> TensorDict:

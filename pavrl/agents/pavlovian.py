@@ -22,7 +22,14 @@ at the episode's end. With b a running mean of all outcomes, the association w m
 
 so w_c tends to the average benefit E[O - b | cue c]: positive for a cue that predicts
 better localization than usual, negative for one that predicts worse. The Pavlovian cue
-values are v_c = clip(scale * w_c, -max_abs, max_abs).
+values are v_c = clip(scale * w_c, -max_abs, max_abs). With the state-value baseline
+(``cues.baseline`` "state_value") the comparison is per exposure instead:
+O + gamma^H V(s_(t+H)) - V(s_t), the advantage that followed the cue, with V = max_a Q of
+the instrumental values (not bootstrapped where the episode ended first).
+
+The fading prior (options of :class:`~pavrl.config.agent.PavlovianConfig`): w_P may fade
+to 0 over training (:func:`faded_weight`), and B_P may be limited to the spread of Q
+(:func:`bias_term`).
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ import math
 import torch
 from tensordict import TensorDict
 
-from pavrl.config.agent import CueConfig
+from pavrl.config.agent import CueConfig, PavlovianConfig
 from pavrl.envs.geometry import HOVER
 
 NUM_CUES = 3
@@ -43,11 +50,43 @@ def cue_phase_episodes(config: CueConfig, episodes: int) -> int:
     return math.ceil(config.learning_fraction * episodes)
 
 
+def fade_factor(
+    config: PavlovianConfig, episodes: int | torch.Tensor, total: int | torch.Tensor
+) -> float | torch.Tensor:
+    """What w_P is multiplied by after ``episodes`` of ``total`` training episodes: 1, or
+    falling linearly to 0 over the first ``fade_fraction`` of them when that is > 0
+    (tensors [R]: per run)."""
+    tensor = isinstance(episodes, torch.Tensor)
+    if config.fade_fraction == 0:
+        return torch.ones_like(episodes, dtype=torch.float32) if tensor else 1.0
+    span = config.fade_fraction * total
+    if tensor:
+        return (1.0 - episodes.float() / span).clamp(min=0.0)
+    return max(0.0, 1.0 - episodes / span)
+
+
+def faded_weight(config: PavlovianConfig, episodes: int, total: int) -> float:
+    """w_P after ``episodes`` of ``total`` training episodes (:func:`fade_factor`)."""
+    return config.weight * fade_factor(config, episodes, total)
+
+
+def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") -> torch.Tensor:
+    """w_P B_P [..., A, 5] from ``bias`` B_P and the instrumental values ``q`` [..., A, 5];
+    ``limit`` "q_spread" scales B_P down, per agent and state, where its largest |B_P|
+    exceeds max_a Q - min_a Q (``weight``: a number or a tensor that broadcasts)."""
+    if limit == "q_spread":
+        spread = q.amax(-1, keepdim=True) - q.amin(-1, keepdim=True)
+        largest = bias.abs().amax(-1, keepdim=True)
+        bias = bias * torch.where(largest > spread, spread / largest.clamp(min=1e-30), 1.0)
+    return weight * bias
+
+
 class CueAssociation:
     """Batched Rescorla-Wagner cue learner over E envs x A agents, with an H-step window.
 
     With ``num_runs`` = R, the envs are R independent runs of E / R envs each (run-major, as
     in lockstep training): every run has its own association, baseline and freeze flag.
+    With ``config.baseline`` "state_value", :meth:`observe` takes the state values too.
     """
 
     def __init__(
@@ -72,6 +111,11 @@ class CueAssociation:
         self.outcome = torch.zeros(h, num_envs, num_agents, device=device)
         self.count = torch.zeros(h, num_envs, dtype=torch.long, device=device)  # rewards summed
         self.open = torch.zeros(h, num_envs, dtype=torch.bool, device=device)
+        #: With the state-value baseline: V(s_t) of the state each exposure's move left.
+        self.state_baseline = config.baseline == "state_value"
+        self.start_value = (
+            torch.zeros(h, num_envs, num_agents, device=device) if self.state_baseline else None
+        )
         self.slot = 0
         self.frozen = torch.full((runs,), config.mode == "fixed", device=device)
 
@@ -96,15 +140,31 @@ class CueAssociation:
         envs = runs.repeat_interleave(self.open.shape[1] // runs.numel())
         self.open[:, envs] = False
 
-    def observe(self, cues: torch.Tensor, reward: torch.Tensor, done: torch.Tensor) -> None:
-        """One batched step: ``cues`` [E, A, 3] of the arrival, its ``reward`` [E, A], ``done`` [E]."""
+    def observe(
+        self,
+        cues: torch.Tensor,
+        reward: torch.Tensor,
+        done: torch.Tensor,
+        values: torch.Tensor | None = None,
+    ) -> None:
+        """One batched step: ``cues`` [E, A, 3] of the arrival, its ``reward`` [E, A], ``done``
+        [E]; with the state-value baseline, ``values`` [E, A]: V of the state acted on."""
         if bool(self.frozen.all()):
             return
+        if self.state_baseline and values is None:
+            raise ValueError("the state-value cue baseline needs the state values of each step")
         h = self.config.horizon
+        discount = (self.gamma ** self.count.float())[..., None]
+        if self.state_baseline:
+            # Exposures that hold H rewards end in the state acted on now: bootstrap on its value.
+            complete = self.open & (self.count >= h)
+            self.outcome += complete[..., None] * discount * values
+            self._close(complete)
         # Open exposures collect this reward, discounted by how many they already hold.
-        self.outcome += self.open[..., None] * (self.gamma ** self.count.float())[..., None] * reward
+        self.outcome += self.open[..., None] * discount * reward
         self.count += self.open.long()
-        self._close(self.open & (self.count >= h))
+        if not self.state_baseline:
+            self._close(self.open & (self.count >= h))
         # This arrival is a new exposure; its outcome starts with the arriving step's reward.
         # Exposures close after at most H steps, so the slot written H steps ago is free.
         self.slot = (self.slot + 1) % h
@@ -112,6 +172,11 @@ class CueAssociation:
         self.outcome[self.slot] = reward
         self.count[self.slot] = 1
         self.open[self.slot] = True
+        if self.state_baseline:
+            self.start_value[self.slot] = values
+            # At an episode's end, every exposure of that env, truncated (nothing to bootstrap).
+            self._close(self.open & done[None, :])
+            return
         # Complete ones (H = 1) and, at an episode's end, every exposure of that env, truncated.
         self._close(self.open & ((self.count >= h) | done[None, :]))
 
@@ -128,7 +193,10 @@ class CueAssociation:
         mask = closing[..., None].expand(h, num_envs, num_agents).reshape(h, runs, -1).float()
         outcome = self.outcome.reshape(h, runs, -1)
         exposure = self.exposure.reshape(h, runs, -1, NUM_CUES)
-        advantage = outcome - self.baseline[:, None]
+        if self.state_baseline:
+            advantage = outcome - self.start_value.reshape(h, runs, -1)
+        else:
+            advantage = outcome - self.baseline[:, None]
         error = (advantage - (exposure * self.weights[:, None, :]).sum(-1)) * mask
         counts = (exposure * mask[..., None]).sum(dim=(0, 2))  # [R, 3]
         step = (exposure * error[..., None]).sum(dim=(0, 2)) / counts.clamp(min=1.0)
@@ -136,8 +204,9 @@ class CueAssociation:
         self.weights += (self.config.learning_rate * learning)[:, None] * step
         closed = mask.sum(dim=(0, 2))
         mean_outcome = (outcome * mask).sum(dim=(0, 2)) / closed.clamp(min=1.0)
-        moves = learning * (closed > 0).float()
-        self.baseline += self.config.baseline_rate * moves * (mean_outcome - self.baseline)
+        if not self.state_baseline:
+            moves = learning * (closed > 0).float()
+            self.baseline += self.config.baseline_rate * moves * (mean_outcome - self.baseline)
 
     def state_dict(self) -> dict:
         return {
@@ -149,10 +218,12 @@ class CueAssociation:
             "open": self.open,
             "slot": self.slot,
             "frozen": self.frozen,
+            **({"start_value": self.start_value} if self.state_baseline else {}),
         }
 
     def load_state_dict(self, state: dict) -> None:
-        for key in ("weights", "baseline", "exposure", "outcome", "count", "open", "frozen"):
+        keys = ("weights", "baseline", "exposure", "outcome", "count", "open", "frozen")
+        for key in keys + (("start_value",) if self.state_baseline else ()):
             getattr(self, key).copy_(torch.as_tensor(state[key]).view_as(getattr(self, key)))
         self.slot = int(state["slot"])
 
@@ -169,8 +240,15 @@ def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
     return values - values[..., HOVER : HOVER + 1]
 
 
-def pavlovian_preferences(network, successors: TensorDict, weight: float, gain: torch.Tensor | float = 1.0):
+def pavlovian_preferences(
+    network,
+    successors: TensorDict,
+    weight: float,
+    gain: torch.Tensor | float = 1.0,
+    q: torch.Tensor | None = None,
+    limit: str = "none",
+):
     """w_P * gain * B_P [..., A, 5] of ``network`` over ``successors`` [..., 5, A] (``gain``:
-    the motivational gate's factor, [..., A, 1] or 1)."""
+    the motivational gate's factor, [..., A, 1] or 1; ``q`` and ``limit``: see :func:`bias_term`)."""
     latent = network.encoder(successors["patch"], successors["vector"])
-    return weight * gain * pavlovian_bias(network.pavlovian_value(latent))
+    return bias_term(pavlovian_bias(network.pavlovian_value(latent)), q, weight * gain, limit)

@@ -26,6 +26,7 @@ from tensordict import TensorDict
 from torch import nn
 
 from pavrl.agents.model_free import select_actions
+from pavrl.agents.pavlovian import bias_term
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.geometry import HOVER, NUM_ACTIONS
 
@@ -52,6 +53,8 @@ class TabularAgent(nn.Module):
     def __init__(self, num_agents: int, num_cells: int, successor: torch.Tensor, config: AgentConfig) -> None:
         super().__init__()
         self.config = config
+        #: w_P now (the training loop fades it; see PavlovianAgent.pavlovian_weight).
+        self.pavlovian_weight = config.pavlovian.weight
         self.num_agents, self.num_cells = num_agents, num_cells
         shape = (num_agents, num_cells, NUM_ACTIONS)
         self.register_buffer("successor", successor.reshape(num_cells, NUM_ACTIONS).clone())
@@ -93,12 +96,13 @@ class TabularAgent(nn.Module):
         """Q + w_P B_P [E, A, 5] at the cells ``successors["cell"]`` [E, A] (the tables are
         model-free; ``model_free`` is accepted for the deep agent's signature)."""
         cell = successors["cell"]
-        weight = self.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
+        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
         agents = torch.arange(self.num_agents, device=cell.device)
         preference = self.q[agents, cell]  # [E, A, 5]
         if weight:
             after = self.v[agents[:, None], self.successor[cell]]  # V at each action's successor
-            preference = preference + weight * (after - after[..., HOVER : HOVER + 1])
+            bias = after - after[..., HOVER : HOVER + 1]
+            preference = preference + bias_term(bias, preference, weight, self.config.pavlovian.bias_limit)
         return preference
 
     # ------------------------------------------------------------------ learning

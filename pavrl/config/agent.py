@@ -83,7 +83,13 @@ class CueConfig:
     horizon: int = ranged(20, 1, 10_000)
     #: Rescorla-Wagner learning rate.
     learning_rate: float = ranged(0.05, 1e-8, 1.0)
-    #: Rate of the running mean of outcomes over all steps, the baseline outcomes are compared with.
+    #: What an exposure's outcome is compared with: "running_mean", a running mean of the
+    #: outcomes of all steps (the paper's, algorithm_notes section 3); "state_value", the
+    #: instrumental value of the state the agent moved from, max_a Q(s, a) of the online
+    #: network, with the outcome bootstrapped on gamma^H max_a Q of the state H steps later:
+    #: a cue's value is then the advantage that follows it, which fades as Q learns to expect it.
+    baseline: Literal["running_mean", "state_value"] = "running_mean"
+    #: Rate of the running mean of outcomes over all steps (``baseline`` "running_mean").
     baseline_rate: float = ranged(0.05, 1e-8, 1.0)
     #: Cue value = clip(scale * association, -max_abs, max_abs).
     scale: float = 1.0
@@ -97,6 +103,15 @@ class PavlovianConfig:
 
     #: Weight w_P of the bias B_P(s, a) in the policy; 0 is the instrumental-only condition.
     weight: float = ranged(1.0, 0.0, 1e6)
+    #: w_P fades linearly from ``weight`` to 0 over this fraction of the training episodes, a
+    #: prior that the instrumental system outgrows (0: constant, the paper). The greedy
+    #: evaluations during training, and a checkpoint's policy, act with the w_P of their episode.
+    fade_fraction: float = ranged(0.0, 0.0, 1.0)
+    #: "none": B_P as it is (the paper); "q_spread": where an agent's largest |B_P(s, .)|
+    #: exceeds the spread max_a Q(s, a) - min_a Q(s, a) of its instrumental values, B_P is
+    #: scaled down to that spread, so that w_P = 1 reorders the actions at most as far as Q
+    #: separates them.
+    bias_limit: Literal["none", "q_spread"] = "none"
     #: Discount of the Pavlovian value (short: the system is reflexive).
     gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).

@@ -157,6 +157,11 @@ def validate(config: Config, where: str) -> Config:
             "applies to the deep agent; the tabular agent explores by its zero-initialized "
             "tables (set it to 0)"
         )
+    if config.agent.kind == "tabular" and config.agent.pavlovian.cues.baseline == "state_value":
+        raise ConfigError(
+            f"{where}: agent.pavlovian.cues.baseline = state_value needs the deep agent's Q "
+            "network; the tabular agent's cues use the running mean (set it to running_mean)"
+        )
     if config.agent.motivation.enabled and not config.env.task.battery_capacity > 0:
         raise ConfigError(
             f"{where}: agent.motivation.enabled = true needs env.task.battery_capacity > 0 "

@@ -20,6 +20,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.novelty import VisitCounts
+from pavrl.agents.pavlovian import faded_weight
 from pavrl.envs import CUE_EVENTS
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager
 from pavrl.training.config import Config
@@ -147,6 +148,8 @@ def checkpoint_evaluation(
     train = config.train
     if not train.eval_episodes:
         return None, train.eval_network
+    # The policy at this episode: with the w_P it trains with now.
+    agent.pavlovian_weight = faded_weight(config.agent.pavlovian, episodes, train.episodes)
 
     def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
         return evaluate_greedy(
@@ -165,7 +168,7 @@ def checkpoint_evaluation(
     for network in networks:
         policy = policy_of(agent, network)
         report = evaluate(policy)
-        if config.agent.pavlovian.weight > 0:
+        if agent.pavlovian_weight > 0:
             # Also without the Pavlovian bias: what the instrumental values alone achieve.
             plain = evaluate(policy, pavlovian_weight=0.0)
             report["success_rate_no_bias"] = plain["success_rate"]

@@ -20,6 +20,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.model_free import select_actions
+from pavrl.agents.pavlovian import faded_weight
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import BatchedLocalization
@@ -131,7 +132,7 @@ class InferenceAgent:
         self.network = getattr(agent, "network", None)  # the tabular agent has tables instead
         self.config = config
         self.observation_shapes = observation_shapes
-        self.pavlovian_weight = agent.config.pavlovian.weight
+        self.pavlovian_weight = agent.pavlovian_weight
 
     @torch.no_grad()
     def act(
@@ -244,6 +245,7 @@ def load_agent(
         tables = state["agent"]["tables"]
         agent = TabularAgent(num_agents, tables["successor"].shape[0], tables["successor"], config.agent)
         agent.load_training_state(state["agent"])
+        agent.pavlovian_weight = _checkpoint_pavlovian_weight(config, state)
         return InferenceAgent(agent.to(device), config, shapes, network)
     agent = PavlovianAgent(
         num_agents,
@@ -262,7 +264,13 @@ def load_agent(
             agent.arbitrator.load_state_dict(state["agent"]["arbitrator"])
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
+    agent.pavlovian_weight = _checkpoint_pavlovian_weight(config, state)
     return InferenceAgent(agent.to(device), config, shapes, network)
+
+
+def _checkpoint_pavlovian_weight(config: Config, state: dict) -> float:
+    """The w_P a checkpoint's policy acted with when it was saved (agent.pavlovian.fade_fraction)."""
+    return faded_weight(config.agent.pavlovian, int(state["counters"]["episodes"]), config.train.episodes)
 
 
 def check_tables_fit(successor: torch.Tensor | None, engine: BatchedLocalization, source: str) -> None:
@@ -329,7 +337,7 @@ def evaluate_greedy(
     if temperature is not None and not temperature > 0:
         raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
     learner = agent.agent if isinstance(agent, InferenceAgent) else agent
-    weight = learner.config.pavlovian.weight if pavlovian_weight is None else pavlovian_weight
+    weight = learner.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
     was_training = learner.training
     learner.eval()
     engine = BatchedLocalization(

@@ -39,7 +39,7 @@ from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import NStepWindow
-from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes, pavlovian_bias
+from pavrl.agents.pavlovian import CueAssociation, bias_term, cue_phase_episodes, fade_factor, pavlovian_bias
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.envs.maps import map_from_spec
@@ -299,6 +299,7 @@ class LockstepTrainer:
         self.next_run = 0
         zeros = lambda dtype=torch.float32: torch.zeros(k, dtype=dtype, device=self.device)  # noqa: E731
         self.pavlovian_weight = zeros()
+        self.episode_budget = zeros(torch.long)  # each run's train.episodes
         self.slot_steps = zeros(torch.long)
         self.episodes = zeros(torch.long)
         self.cue_learning_episodes = zeros(torch.long)
@@ -349,6 +350,7 @@ class LockstepTrainer:
         if self.visits is not None:
             self.visits.restart(slot)
         self.pavlovian_weight[slot] = run.config.agent.pavlovian.weight
+        self.episode_budget[slot] = run.config.train.episodes
         self.slot_steps[slot] = 0
         self.episodes[slot] = 0
         self.cue_learning_episodes[slot] = state.cue_learning_episodes
@@ -415,6 +417,7 @@ class LockstepTrainer:
             },
             "slots": {
                 "pavlovian_weight": self.pavlovian_weight,
+                "episode_budget": self.episode_budget,
                 "slot_steps": self.slot_steps,
                 "episodes": self.episodes,
                 "cue_learning_episodes": self.cue_learning_episodes,
@@ -506,7 +509,7 @@ class LockstepTrainer:
     def _train(self) -> list[Path]:
         cfg = self.config
         k, e = self.num_slots, self.envs_per_run
-        exploration = cfg.agent.exploration
+        exploration, pav = cfg.agent.exploration, cfg.agent.pavlovian
         n_step = cfg.agent.dqn.n_step
         step_limits = any(run.config.train.max_env_steps for run in self.runs)
         if self.observation is None:  # a fresh shard (a resumed one has its slots filled)
@@ -520,7 +523,8 @@ class LockstepTrainer:
             # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
             tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
             observation = self.observation.reshape(k, e)
-            preference = self.stacked.q_values(observation)
+            q = self.stacked.q_values(observation)
+            preference = q
             # V_P at the 5 x A successors of every env (most of acting's cost), only for the
             # runs whose w_P is not 0.
             biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
@@ -528,8 +532,10 @@ class LockstepTrainer:
                 successors = self.engine.successor_observations()
                 successors = successors.reshape(k, e, *successors.batch_size[1:])[biased]
                 values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
-                weight = self.pavlovian_weight[biased].view(-1, 1, 1, 1)
-                preference = preference.index_add(0, biased, weight * pavlovian_bias(values))
+                fade = fade_factor(pav, self.episodes[biased], self.episode_budget[biased])
+                weight = self.pavlovian_weight[biased] * fade
+                bias = bias_term(pavlovian_bias(values), q[biased], weight.view(-1, 1, 1, 1), pav.bias_limit)
+                preference = preference.index_add(0, biased, bias)
             probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
             uniform = self.action_streams.uniform((e, self.engine.num_agents))
             actions = sample_categorical(probs, uniform).view(k * e, -1)
@@ -551,7 +557,8 @@ class LockstepTrainer:
             # 4. Cue association, in each run's cue phase.
             self.cues.freeze(~(self.live & (self.episodes < self.cue_learning_episodes)))
             cues = nxt["observation", "vector"][..., CUE_COLUMNS]
-            self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
+            values = q.amax(-1).view(k * e, -1) if self.cues.state_baseline else None  # V(s) acted on
+            self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
             # 5. Episode bookkeeping, per run.
             accumulate(self._episode, nxt, bonus)
             ended = self._log_finished_episodes(nxt, tau)

@@ -53,6 +53,7 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     # distinct cells per agent over the last 64 steps of the failed episodes (1-2: it hovered
     # or stepped back and forth; empty when every episode succeeded)
     "failed_cells_last_steps",
+    "pavlovian_weight",  # w_P the evaluation policy acted with (agent.pavlovian.fade_fraction fades it)
     "success_rate_no_bias",  # the same evaluation with w_P = 0 (empty when w_P = 0 already)
     "mean_steps_no_bias",
     "temperature",  # the evaluation policy's softmax temperature (empty: the argmax)

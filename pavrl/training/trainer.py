@@ -19,7 +19,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.novelty import make_visit_counts
-from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes
+from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes, faded_weight
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec
@@ -103,14 +103,16 @@ class Trainer:
         """Train until ``train.episodes`` episodes have finished; return the run folder."""
         cfg = self.config
         logger = self._open_run()
-        exploration = cfg.agent.exploration
+        exploration, pav = cfg.agent.exploration, cfg.agent.pavlovian
         learner = self.learner
         clock = LoopClock(self)
         try:
             step_limit = cfg.train.max_env_steps or float("inf")
             while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
-                # 1. Act: softmax over Q plus the Pavlovian bias, at this episode's temperature.
+                # 1. Act: softmax over Q plus the Pavlovian bias (w_P fading where it does), at
+                # this episode's temperature.
                 tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
+                self.agent.pavlovian_weight = faded_weight(pav, self.episodes, cfg.train.episodes)
                 actions, acting_state = learner.act(self.observation, tau)
                 # 2. Step every env; finished envs restart on their own.
                 out = self.engine.step(actions)
@@ -125,7 +127,9 @@ class Trainer:
                 # 4. Associate cues with what follows them, during the cue phase.
                 if self.episodes < self.cue_learning_episodes:
                     cues = nxt["observation", "vector"][..., CUE_COLUMNS]
-                    self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
+                    # (The state-value baseline's V: of the state acted on, self.observation.)
+                    values = self.agent.state_values(self.observation) if self.cues.state_baseline else None
+                    self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
                 else:
                     self.cues.freeze()
                 # 5. Bookkeeping of finished episodes.
