@@ -4,10 +4,12 @@ Usage: python bench/lockstep_throughput.py [--slots 16 64 240] [--steps 600] [--
                                           [--device cpu] [--encoders auto] [--kernels]
                                           [--kernel-slots 16]
                                           [--config configs/paper_pavlovian.yaml]
+                                          [--set agent.network.encoder=mlp ...]
 
 Every run is the paper's condition (ii) by default (configs/paper_pavlovian.yaml: paper map,
 16 envs x 4 agents, w_P = 0.5 with the successor evaluation, learned cue values; ``--config``
-names another run config, e.g. configs/paper_instrumental.yaml, condition (i)), with a smaller
+names another run config, e.g. configs/paper_instrumental.yaml, condition (i); ``--set`` adds
+overrides to every run, baseline included, e.g. the MLP encoder), with a smaller
 replay (train.buffer_size, default 2000 team transitions, so that 240 runs' buffers fit in
 memory) and no greedy evaluations; each run trains for ``--steps`` batched env steps
 (updates from step 100 on, 0.5 per step). A run-step is one batched env step of one run
@@ -50,6 +52,10 @@ ROOT = Path(__file__).resolve().parents[1]
 DEFAULT_CONFIG = ROOT / "configs" / "paper_pavlovian.yaml"
 
 
+#: Overrides of every run (``--set``).
+OVERRIDES: list[str] = []
+
+
 def config(
     base: Path, seed: int, folder: Path, steps: int, buffer: int, device: str = "cpu", encoder: str = "auto"
 ):
@@ -57,6 +63,7 @@ def config(
     return load_config(
         base,
         [
+            *OVERRIDES,
             f"train.seed={seed}",
             f"train.name=seed{seed}",
             f"train.runs_dir={folder}",
@@ -159,7 +166,9 @@ def main() -> None:
         "--kernel-slots", type=int, default=16, help="runs of the lockstep shard --kernels profiles"
     )
     parser.add_argument("--config", type=Path, default=DEFAULT_CONFIG, help="the run config of every run")
+    parser.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE", help="overrides of every run")
     args = parser.parse_args()
+    OVERRIDES[:] = args.set
     if not args.config.is_file():
         parser.error(f"--config {args.config}: no such file")
     if args.kernel_slots < 1:
@@ -170,8 +179,8 @@ def main() -> None:
         torch.set_num_threads(args.threads)
     threads = torch.get_num_threads()
     print(
-        f"{args.config.name}, device {args.device}, torch threads {threads}, {args.steps} batched steps "
-        f"per run, buffer {args.buffer}"
+        f"{args.config.name} {' '.join(args.set)}, device {args.device}, torch threads {threads}, "
+        f"{args.steps} batched steps per run, buffer {args.buffer}"
     )
     plain = one_at_a_time(
         args.config, args.baseline_runs, args.steps, args.buffer, lockstep=False, device=args.device

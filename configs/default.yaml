@@ -112,7 +112,13 @@ agent:
     max_table_bytes: 1073741824
   # The shared observation encoder and the heads on its latent.
   network:
-    # Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
+    # How the encoder reads the patch: "conv", two 3x3 convolutions (the second of stride 2) before
+    # its MLP; "mlp", the patch flattened straight into the MLP. Under lockstep's vmap the MLP's K
+    # runs are one batched matmul per layer on any device, where a convolution's per-run weights cost
+    # as much as K separate runs on a CPU (BENCHMARKS.md).
+    encoder: conv
+    # Output channels of the two 3x3 convolutions over the patch (the second has stride 2; ``encoder``
+    # "conv").
     conv_channels: [8, 16]
     # Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
     # Allowed: [1, 65536].
@@ -365,6 +371,6 @@ train:
   # How lockstep training (many runs in one process) evaluates its K runs' observation encoders:
   # "per_run", one run after another inside torch.vmap (on CPU 1.7x faster at K = 64 than "vmap",
   # BENCHMARKS.md); "vmap", torch.vmap's own rule, one grouped convolution for the K runs (few kernel
-  # launches, meant for GPUs); "auto": "per_run" on CPU, "vmap" on other devices. Both compute the
-  # same values.
+  # launches, meant for GPUs); "auto": "per_run" for a convolutional encoder on CPU, else "vmap"
+  # (agent.network.encoder "mlp" is batched matmuls under vmap). Both compute the same values.
   lockstep_encoder: auto

@@ -10,7 +10,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.config.agent import AgentConfig, NetworkConfig
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
-from pavrl.training.config import TrainConfig
+from pavrl.training.config import Config, TrainConfig
 from pavrl.training.lockstep import per_run_encoder
 
 RUNS = 3
@@ -24,9 +24,13 @@ def agents(config: AgentConfig):
     return out[0], out[1:]
 
 
-@pytest.mark.parametrize("per_run_encoder", [True, False], ids=["per_run", "vmap"])
-def test_stacked_acting_equals_each_agent_alone(per_run_encoder):
-    template, alone = agents(AgentConfig())
+@pytest.mark.parametrize(
+    ("per_run_encoder", "encoder"),
+    [(True, "conv"), (False, "conv"), (False, "mlp")],
+    ids=["per_run", "vmap", "mlp encoder"],
+)
+def test_stacked_acting_equals_each_agent_alone(per_run_encoder, encoder):
+    template, alone = agents(AgentConfig(network=NetworkConfig(encoder=encoder)))
     stacked = StackedAgents(template, alone, per_run_encoder=per_run_encoder)
     obs = torch.stack([observations(5, seed=k) for k in range(RUNS)])  # [K, 5]
     q = stacked.q_values(obs)
@@ -40,9 +44,13 @@ def test_stacked_acting_equals_each_agent_alone(per_run_encoder):
         torch.testing.assert_close(values[row], expected, rtol=1e-5, atol=1e-6)
 
 
-@pytest.mark.parametrize("per_run_encoder", [True, False], ids=["per_run", "vmap"])
-def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_encoder):
-    template, alone = agents(AgentConfig(network=NetworkConfig(hidden=32, latent=16)))
+@pytest.mark.parametrize(
+    ("per_run_encoder", "encoder"),
+    [(True, "conv"), (False, "conv"), (False, "mlp")],
+    ids=["per_run", "vmap", "mlp encoder"],
+)
+def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_encoder, encoder):
+    template, alone = agents(AgentConfig(network=NetworkConfig(hidden=32, latent=16, encoder=encoder)))
     stacked = StackedAgents(template, alone, per_run_encoder=per_run_encoder)
     cue_values = torch.tensor([[5.0, -5.0, -2.0], [1.0, 0.0, -1.0], [2.0, -3.0, 0.5]])
     schedule = [torch.tensor([True, False, True]), torch.tensor([True, True, True])]
@@ -100,8 +108,13 @@ def test_a_per_run_forward_outside_vmap_is_the_module_with_its_gradients():
         torch.testing.assert_close(b, a)
 
 
-def test_lockstep_encoder_auto_is_per_run_on_cpu_and_vmap_elsewhere():
+def test_lockstep_encoder_auto_is_per_run_for_convolutions_on_cpu_and_vmap_elsewhere():
     cpu, cuda = torch.device("cpu"), torch.device("cuda")
-    assert per_run_encoder(TrainConfig(), cpu) and not per_run_encoder(TrainConfig(), cuda)
-    assert per_run_encoder(TrainConfig(lockstep_encoder="per_run"), cuda)
-    assert not per_run_encoder(TrainConfig(lockstep_encoder="vmap"), cpu)
+
+    def config(encoder="conv", **train):
+        return Config(train=TrainConfig(**train), agent=AgentConfig(network=NetworkConfig(encoder=encoder)))
+
+    assert per_run_encoder(config(), cpu) and not per_run_encoder(config(), cuda)
+    assert not per_run_encoder(config("mlp"), cpu)
+    assert per_run_encoder(config(lockstep_encoder="per_run"), cuda)
+    assert not per_run_encoder(config(lockstep_encoder="vmap"), cpu)

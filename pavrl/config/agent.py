@@ -18,7 +18,13 @@ from pavrl.config import ranged
 class NetworkConfig:
     """The shared observation encoder and the heads on its latent."""
 
-    #: Output channels of the two 3x3 convolutions over the patch (the second has stride 2).
+    #: How the encoder reads the patch: "conv", two 3x3 convolutions (the second of stride 2)
+    #: before its MLP; "mlp", the patch flattened straight into the MLP. Under lockstep's
+    #: vmap the MLP's K runs are one batched matmul per layer on any device, where a
+    #: convolution's per-run weights cost as much as K separate runs on a CPU (BENCHMARKS.md).
+    encoder: Literal["conv", "mlp"] = "conv"
+    #: Output channels of the two 3x3 convolutions over the patch (the second has stride 2;
+    #: ``encoder`` "conv").
     conv_channels: tuple[int, int] = (8, 16)
     #: Width of the encoder's MLP over [patch features, vector] and of every head's hidden layer.
     hidden: int = ranged(64, 1, 65536)

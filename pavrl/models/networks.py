@@ -66,8 +66,9 @@ def agent_mlp(inputs: int, outputs: int, num_agents: int, config: NetworkConfig)
 
 class ObservationEncoder(nn.Module):
     """CNN over the local patch plus an MLP over [CNN features, vector, Fourier features of
-    the position (``config.position_octaves``)]: one latent per agent. ``patch_channels``:
-    the patch's channel count (:func:`pavrl.envs.patch_channels`)."""
+    the position (``config.position_octaves``)]: one latent per agent. With
+    ``config.encoder`` "mlp" there is no CNN: the flattened patch is the MLP's patch input.
+    ``patch_channels``: the patch's channel count (:func:`pavrl.envs.patch_channels`)."""
 
     def __init__(
         self,
@@ -78,16 +79,21 @@ class ObservationEncoder(nn.Module):
         patch_channels: int = len(PATCH_CHANNELS),
     ) -> None:
         super().__init__()
-        layers = conv_layers(config, patch_channels)
-        if config.share_parameters:
-            self.conv = ConvNet(**layers)
+        self.conv: nn.Module | None = None
+        if config.encoder == "mlp":
+            patch_inputs = patch_channels * patch_size * patch_size
         else:
-            self.conv = MultiAgentConvNet(
-                n_agents=num_agents, centralized=False, share_params=False, **layers
-            )
-        side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
+            layers = conv_layers(config, patch_channels)
+            if config.share_parameters:
+                self.conv = ConvNet(**layers)
+            else:
+                self.conv = MultiAgentConvNet(
+                    n_agents=num_agents, centralized=False, share_params=False, **layers
+                )
+            side = (patch_size + 2 - 3) // 2 + 1  # after the stride-2 convolution
+            patch_inputs = config.conv_channels[1] * side * side
         self.position_octaves = config.position_octaves
-        inputs = config.conv_channels[1] * side * side + num_vector_features + 4 * config.position_octaves
+        inputs = patch_inputs + num_vector_features + 4 * config.position_octaves
         self.mlp = agent_mlp(inputs, config.latent, num_agents, config)
         self.latent_size = config.latent
 
@@ -96,7 +102,10 @@ class ObservationEncoder(nn.Module):
 
     def patch_features(self, patch: torch.Tensor) -> torch.Tensor:
         """The convolutions' flat output [..., A, F] for patches [..., A, C, P, P] (the
-        encoder's first half: callers with repeated patches run it once per distinct one)."""
+        encoder's first half: callers with repeated patches run it once per distinct one);
+        without convolutions, the flattened patch."""
+        if self.conv is None:
+            return patch.flatten(-3).float()
         lead = patch.shape[:-4]
         num_agents = patch.shape[-4]
         # MultiAgentConvNet wants exactly [B, A, C, H, W] (ConvNet takes any leading dims).

@@ -103,7 +103,8 @@ class TrainConfig:
     #: encoders: "per_run", one run after another inside torch.vmap (on CPU 1.7x faster at
     #: K = 64 than "vmap", BENCHMARKS.md); "vmap", torch.vmap's own rule, one grouped
     #: convolution for the K runs (few kernel launches, meant for GPUs); "auto": "per_run"
-    #: on CPU, "vmap" on other devices. Both compute the same values.
+    #: for a convolutional encoder on CPU, else "vmap" (agent.network.encoder "mlp" is
+    #: batched matmuls under vmap). Both compute the same values.
     lockstep_encoder: Literal["auto", "per_run", "vmap"] = "auto"
 
 

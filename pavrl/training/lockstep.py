@@ -46,7 +46,7 @@ from pavrl.envs.maps import map_from_spec
 from pavrl.files import atomic_write_text
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint, save_checkpoint
-from pavrl.training.config import Config, ConfigError, TrainConfig, flat_options, save_config, to_dict
+from pavrl.training.config import Config, ConfigError, flat_options, save_config, to_dict
 from pavrl.training.episodes import (
     LoopClock,
     accumulate,
@@ -95,10 +95,12 @@ def lockstep_unsupported(config: Config) -> str | None:
     return "; ".join(found) if found else None
 
 
-def per_run_encoder(train: TrainConfig, device: torch.device) -> bool:
-    """Whether lockstep evaluates the encoders one run at a time (``train.lockstep_encoder``)."""
+def per_run_encoder(config: Config, device: torch.device) -> bool:
+    """Whether lockstep evaluates the encoders one run at a time (``train.lockstep_encoder``;
+    "auto": a convolutional encoder on the CPU)."""
+    train = config.train
     if train.lockstep_encoder == "auto":
-        return device.type == "cpu"
+        return device.type == "cpu" and config.agent.network.encoder == "conv"
     return train.lockstep_encoder == "per_run"
 
 
@@ -293,7 +295,7 @@ class LockstepTrainer:
         # own initial networks when the runs start.
         self.template = self.fresh_agent(base)
         self.stacked = StackedAgents(
-            self.template, [self.template] * k, per_run_encoder=per_run_encoder(base.train, self.device)
+            self.template, [self.template] * k, per_run_encoder=per_run_encoder(base, self.device)
         )
         self.slots: list[_SlotRun | None] = [None] * k
         self.next_run = 0
