@@ -50,6 +50,13 @@ env:
     # Steps after leaving a GPS-denied cell during which an agent's position error stays that of a
     # GPS-denied cell (its GPS fix is being regained); 0: the error ends on leaving (the paper).
     gps_reacquire_steps: 0
+    # Other cells (x, y) the target can stand on (sites 1, 2, ...; site 0 is the map's own target);
+    # empty: the target never moves (the paper).
+    target_sites: []
+    # Probability that a move slips where slipping is on (set_site): the agent then goes to one of the
+    # two cells beside the one it meant, or stays, each a third (hovering never slips). 0: moves are
+    # exact (the paper).
+    slip_probability: 0.0
     # Side of the egocentric observation patch, cells (odd).
     patch_size: 11
     # Add a fifth patch channel, the cells any agent of the team has stood on this episode: an
@@ -92,6 +99,14 @@ env:
       gps_position_var_m2: 0.0
       # PEB reported when the team's information matrix is singular, metres.
       max_peb_m: 1000.0
+  # The nonstationary regime (with env.task.target_sites): the target moves on to the next site every
+  # this many training episodes of a run, and the greedy evaluations follow it (0: it stays at the
+  # map's own target). Allowed: [0, 1e+09].
+  target_switch_episodes: 0
+  # With env.task.slip_probability and target_switch_episodes: moves slip only in every other block of
+  # target_switch_episodes episodes (blocks 1, 3, ...), so that blocks with and without transition
+  # noise alternate (false: they always slip).
+  slip_in_alternate_blocks: false
 # The learning agent.
 agent:
   # "deep": the networks below; "tabular": the paper's tables (agent.tabular; uses agent.dqn.gamma,

@@ -293,11 +293,16 @@ def test_battery_drains_is_observed_and_empty_agents_hover():
     assert make(CORRIDOR).num_vector_features == len(VECTOR_FEATURES)
 
 
-@pytest.mark.parametrize(("battery", "reacquire"), [(0.0, 0), (40.0, 0), (0.0, 6)])
-def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery, reacquire):
+@pytest.mark.parametrize(
+    ("battery", "reacquire", "slip"), [(0.0, 0, 0.0), (40.0, 0, 0.0), (0.0, 6, 0.0), (0.0, 0, 0.5)]
+)
+def test_simulate_is_the_step_without_touching_the_envs(paper_map, battery, reacquire, slip):
     """simulate() from state() gives exactly what step() gives, for any batch of states."""
-    config = LocalizationConfig(battery_capacity=battery, gps_reacquire_steps=reacquire)
+    config = LocalizationConfig(
+        battery_capacity=battery, gps_reacquire_steps=reacquire, slip_probability=slip
+    )
     engine = BatchedLocalization(paper_map, num_envs=6, seed=3, config=config, auto_reset=False)
+    engine.set_site(0, slipping=torch.tensor([True, False] * 3))
     engine.reset()
     draw = torch.Generator().manual_seed(0)
     for _ in range(40):
@@ -440,3 +445,72 @@ def test_a_successor_observation_carries_the_gps_loss_of_the_move():
     assert torch.equal(copy.gps_lost, engine.gps_lost)
     with pytest.raises(ValueError, match="gps_reacquire_steps"):
         copy.load_state_dict(BatchedLocalization("paper", num_envs=4).state_dict())
+
+
+SITES = """\
+##########
+#1.......#
+#2.......#
+#.......T#
+##########
+"""
+
+
+def test_a_target_site_takes_effect_at_each_envs_next_episode():
+    config = LocalizationConfig(target_sites=((8, 3), (1, 1)))
+    engine = BatchedLocalization(parse_map(SITES), num_envs=3, config=config, auto_reset=False)
+    assert engine.num_sites == 3
+    start = engine.reset()
+    engine.set_site(torch.tensor([2, 1]), rows=torch.tensor([1, 2]))
+    out = engine.step(torch.full((3, 2), HOVER))["next"]
+    assert out["info", "map_index"].tolist() == [0, 0, 0], "the running episodes keep their target"
+    again = engine.reset()
+    assert again["info", "map_index"].tolist() == [0, 2, 1]
+    peb = again["info", "peb"]
+    assert float(peb[0]) == float(start["info", "peb"][0]) and len(set(peb.tolist())) == 3
+    # The SNR the agents observe is the moved target's (the target itself is never observed).
+    snr = again["observation", "vector"][:, 0, VECTOR_FEATURES.index("snr")]
+    assert len(set(snr.tolist())) == 3
+    with pytest.raises(ValueError, match="3 target sites"):
+        engine.set_site(3)
+    for site, why in (((0, 0), "obstacle"), ((1, 3), "start"), ((20, 1), "off the")):
+        with pytest.raises(ValueError, match=why):
+            BatchedLocalization(parse_map(SITES), config=LocalizationConfig(target_sites=(site,)))
+
+
+OPEN = """\
+#######
+#.....#
+#.....#
+#..1..#
+#.....#
+#..T..#
+#######
+"""
+
+
+def test_a_slipping_move_goes_sideways_or_nowhere_each_a_third_and_only_where_slipping():
+    """slip_probability 0.3 on n = 3000 UP moves: slips ~ Binomial(n, 0.3) and, of them,
+    hover, left and right ~ a third each; every bound is 5 standard deviations."""
+    n = 3000
+    engine = BatchedLocalization(
+        parse_map(OPEN), num_envs=n, seed=0, config=LocalizationConfig(slip_probability=0.3), auto_reset=False
+    )
+    engine.set_site(0, slipping=torch.arange(n) < n // 2)  # the first half slips
+    engine.reset()
+    before = engine.positions.clone()
+    moved = (engine.step(torch.full((n, 1), UP))["next", "info", "position"] - before)[:, 0]
+    assert bool((moved[n // 2 :] == torch.tensor([0, 1])).all()), "moves slipped where slipping is off"
+    slipping = moved[: n // 2]
+    outcomes = {
+        "up": int((slipping == torch.tensor([0, 1])).all(-1).sum()),
+        "hover": int((slipping == torch.tensor([0, 0])).all(-1).sum()),
+        "left": int((slipping == torch.tensor([-1, 0])).all(-1).sum()),
+        "right": int((slipping == torch.tensor([1, 0])).all(-1).sum()),
+    }
+    m = n // 2
+    assert sum(outcomes.values()) == m
+    slips = m - outcomes["up"]
+    assert abs(slips - 0.3 * m) <= 5 * math.sqrt(m * 0.3 * 0.7)
+    for way in ("hover", "left", "right"):
+        assert abs(outcomes[way] - slips / 3) <= 5 * math.sqrt(slips * (1 / 3) * (2 / 3)), outcomes

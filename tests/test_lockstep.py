@@ -99,8 +99,14 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "agent.pavlovian.cues.baseline=state_value",
             "agent.pavlovian.cues.learning_fraction=1.0",
         ],
+        [
+            "env.task.target_sites=[[30, 21], [30, 4]]",
+            "env.target_switch_episodes=2",
+            "env.task.slip_probability=0.2",
+            "env.slip_in_alternate_blocks=true",
+        ],
     ],
-    ids=["plain", "count bonus", "visit memory", "fading prior"],
+    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target"],
 )
 def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)

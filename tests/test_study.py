@@ -426,3 +426,22 @@ def test_runs_added_to_a_finished_lockstep_study_train_in_a_new_shard(tmp_path):
     for name, text in first.items():
         assert (out / "runs" / name / "metrics.csv").read_text() == text  # untouched
     assert [c["condition"] for c in summary["conditions"]] == ["plain", "biased"]
+
+
+def test_recompetence_and_the_rise_of_w_are_measured_at_each_move_of_the_target():
+    from pavrl.study.aggregate import after_switches
+
+    # Moves at episodes 10 and 20 of 30. Competent again 4 episodes after the first move,
+    # never in the second block (its length, 10, a lower bound).
+    evaluations = [
+        {"episode": str(e), "success_rate": str(1.0 if e in (8, 14, 18) else 0.0)} for e in range(2, 31, 2)
+    ]
+    weight = {e: 0.1 for e in range(1, 31)}
+    weight.update({12: 0.5, 13: 0.7, 22: 0.3})  # rises of 0.6 and 0.2 within 5 episodes
+    rows = [{"episode": str(e), "arbitration_weight": str(weight[e])} for e in range(1, 31)]
+    recompetence, rise = after_switches(rows, evaluations, 10, competent=0.9)
+    assert recompetence == pytest.approx((4 + 10) / 2)
+    assert rise == pytest.approx((0.6 + 0.2) / 2)
+    no_arbitration = [{**r, "arbitration_weight": ""} for r in rows]
+    assert after_switches(no_arbitration, evaluations, 10, 0.9) == (pytest.approx(7.0), None)
+    assert after_switches(rows, evaluations, 0, 0.9) == (None, None)

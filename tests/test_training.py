@@ -679,3 +679,37 @@ def test_a_fading_pavlovian_prior_trains_evaluates_and_serves_its_weight_of_the_
     first = sorted((run_dir / "checkpoints").glob("ckpt_*.pt"))[0]
     assert load_agent(first).pavlovian_weight == pytest.approx(weights[0])
     assert trainer.cues.weights.abs().sum() > 0, "the cues learned nothing"
+
+
+NONSTATIONARY = [
+    "env.task.target_sites=[[30, 21], [30, 4]]",
+    "env.target_switch_episodes=4",
+    "env.task.slip_probability=0.2",
+    "env.slip_in_alternate_blocks=true",
+]
+
+
+def test_the_target_moves_every_switch_episodes_and_the_evaluations_follow_it(tmp_path):
+    """The nonstationary regime: block b of 4 episodes plays site b mod 3, its moves slipping
+    in odd blocks; the greedy evaluations play the site and slips of their episode."""
+    config = smoke_config(
+        tmp_path, "train.episodes=16", "train.checkpoint_every=4", "env.task.max_steps=30", *NONSTATIONARY
+    )
+    run_dir = Trainer(config).train()
+    with (run_dir / "evaluations.csv").open() as handle:
+        evaluations = list(csv.DictReader(handle))
+    assert len(evaluations) >= 3
+    for row in evaluations:
+        block = int(row["episode"]) // 4
+        assert (int(row["target_site"]), int(row["slipping"])) == (block % 3, block % 2), row
+    with (run_dir / "metrics.csv").open() as handle:
+        metrics = list(csv.DictReader(handle))
+    sites = [int(r["map_index"]) for r in metrics]
+    assert sites[:4] == [0] * 4 and {1, 2} <= set(sites)
+
+
+def test_a_moving_target_or_slips_without_their_schedule_are_refused(tmp_path):
+    with pytest.raises(ConfigError, match="target_switch_episodes = 4 moves the target"):
+        smoke_config(tmp_path, "env.target_switch_episodes=4")
+    with pytest.raises(ConfigError, match="slip_in_alternate_blocks needs"):
+        smoke_config(tmp_path, "env.slip_in_alternate_blocks=true", "env.target_switch_episodes=0")

@@ -33,6 +33,12 @@ class LocalizationConfig:
     for K steps after it leaves one, as a receiver needs time to regain its fix. Meanwhile
     it observes no GPS (``gps_available`` 0) and a noisy position, and its range adds the
     GPS-denied variance, so the team's PEB, and with it the mission, waits for the fix.
+
+    With ``target_sites`` the target can move (the ``nonstationary`` regime): the engine
+    plays the map with its target at its own cell (site 0) or at one of these, and with
+    ``slip_probability`` moves can slip; which site, and whether moves slip, each env's next
+    episode plays is set by :meth:`BatchedLocalization.set_site` (the training loop follows
+    ``env.target_switch_episodes``).
     """
 
     #: Episode length limit (truncation), steps.
@@ -71,6 +77,13 @@ class LocalizationConfig:
     #: that of a GPS-denied cell (its GPS fix is being regained); 0: the error ends on
     #: leaving (the paper).
     gps_reacquire_steps: int = 0
+    #: Other cells (x, y) the target can stand on (sites 1, 2, ...; site 0 is the map's own
+    #: target); empty: the target never moves (the paper).
+    target_sites: tuple[tuple[int, int], ...] = ()
+    #: Probability that a move slips where slipping is on (set_site): the agent then goes to
+    #: one of the two cells beside the one it meant, or stays, each a third (hovering never
+    #: slips). 0: moves are exact (the paper).
+    slip_probability: float = 0.0
     #: Side of the egocentric observation patch, cells (odd).
     patch_size: int = 11
     #: Add a fifth patch channel, the cells any agent of the team has stood on this
@@ -92,6 +105,8 @@ class LocalizationConfig:
             raise ValueError(f"patch_size must be a positive odd number, got {self.patch_size}")
         if self.max_steps < 1:
             raise ValueError(f"max_steps must be >= 1, got {self.max_steps}")
+        if not 0.0 <= self.slip_probability <= 1.0:
+            raise ValueError(f"slip_probability must be in [0, 1], got {self.slip_probability}")
         if self.gps_reacquire_steps < 0:
             raise ValueError(f"gps_reacquire_steps must be >= 0, got {self.gps_reacquire_steps}")
         if self.battery_capacity < 0 or self.battery_hover_drain < 0:

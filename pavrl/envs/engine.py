@@ -34,7 +34,7 @@ from tensordict import TensorDict
 from pavrl.envs.actions import check_action_tensor
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
-from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map, pad_map
+from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map, pad_map, with_target
 from pavrl.envs.radio import cell_tables, peb_from_information
 from pavrl.streams import CounterStreams
 
@@ -111,6 +111,27 @@ def _tensordict(source: dict, num_envs: int, device: torch.device) -> TensorDict
 _SNR_OBS, _LOS, _GPS_AVAILABLE, _GATE, _GPS_DENIED, _SNR_DB, _POSITION_STD, _X, _Y = range(9)
 
 
+def scheduled_site(episodes, switch_episodes: int, num_sites: int, alternate_slip: bool):
+    """The target site and slipping (for :meth:`BatchedLocalization.set_site`) of a run's
+    episodes once ``episodes`` have finished (an int, or a tensor of one per run): the
+    target moves on to the next of ``num_sites`` sites every ``switch_episodes`` episodes
+    (0: never), and with ``alternate_slip`` moves slip in every other block of them
+    (blocks 1, 3, ...), else always."""
+    block = episodes // switch_episodes if switch_episodes else episodes * 0
+    return block % max(num_sites, 1), (block % 2 == 1) if alternate_slip else block >= 0
+
+
+def _sideways(action: int) -> tuple[int, int]:
+    dx, dy = ACTION_DELTAS[action]
+    turned = [ACTION_DELTAS.index((-dy, dx)), ACTION_DELTAS.index((dy, -dx))]
+    return turned[0], turned[1]
+
+
+#: What a slipping move becomes (a row per action): hovering or one of its two sideways
+#: moves (hovering stays hovering).
+_SLIPS = torch.tensor([[HOVER, *_sideways(a)] if a != HOVER else [HOVER] * 3 for a in range(NUM_ACTIONS)])
+
+
 class BatchedLocalization:
     """``num_envs`` copies of the UAV localization task, stepped together.
 
@@ -148,6 +169,14 @@ class BatchedLocalization:
         if not sources:
             raise ValueError("grid_map: the list of maps is empty")
         self.maps = [m if isinstance(m, GridMap) else load_map(m) for m in sources]
+        sites = (config or LocalizationConfig()).target_sites
+        if sites:
+            # The nonstationary regime: one map per target site, which set_site chooses.
+            if len(self.maps) > 1:
+                raise ValueError("target_sites moves the target of one map; the engine was given several")
+            self.maps += [with_target(self.maps[0], site) for site in sites]
+        #: Target sites (maps chosen by set_site, not drawn): 1 + len(target_sites), or 0.
+        self.num_sites = len(self.maps) if sites else 0
         self.map = self.maps[0]
         for other in self.maps[1:]:
             if other.num_agents != self.map.num_agents:
@@ -191,6 +220,13 @@ class BatchedLocalization:
         if self.config.gps_reacquire_steps > 0:
             self.gps_lost = torch.zeros(shape, dtype=torch.long, device=self.device)
         self.env_map = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+        #: The target site each env's next episode plays, and whether its moves will slip
+        #: (set_site); whether they slip in the running episode.
+        self.next_site = torch.zeros(self.num_envs, dtype=torch.long, device=self.device)
+        self.next_slipping = torch.full(
+            (self.num_envs,), self.config.slip_probability > 0, dtype=torch.bool, device=self.device
+        )
+        self.slipping = torch.zeros(self.num_envs, dtype=torch.bool, device=self.device)
         #: With ``observe_visits``: uint8 [E, visit grid], 1 where an agent of the env's team
         #: has stood this episode, over the map padded like the patch source (see
         #: ``_visit_cell``); None without.
@@ -256,6 +292,7 @@ class BatchedLocalization:
             ).to(dev)
             self._no_fix_std = float(np.sqrt(cfg.radio.gps_denied_position_var_m2))
         self._successor = torch.from_numpy(np.concatenate(successor).ravel()).to(dev)
+        self._slips = _SLIPS.to(dev)
         self._blocked = torch.from_numpy(np.concatenate(blocked).ravel()).to(dev)
         # Patch source: the static channels (obstacle, GPS-denied, gate) and an all-zero
         # channel for the agents, each padded by the patch radius (off-map reads as
@@ -331,6 +368,22 @@ class BatchedLocalization:
         else:
             self.generator.manual_seed(int(seed))
 
+    def set_site(
+        self,
+        site: int | torch.Tensor,
+        slipping: bool | torch.Tensor = False,
+        rows: torch.Tensor | None = None,
+    ) -> None:
+        """From their next episode on, envs ``rows`` (LongTensor; all if None) play target
+        site ``site`` (0: the map's own target, k: ``target_sites[k - 1]``), their moves
+        slipping with ``slip_probability`` where ``slipping``; ints or tensors [len(rows)].
+        Until it is called every env plays site 0, slipping where ``slip_probability`` > 0."""
+        if isinstance(site, int) and not 0 <= site < max(self.num_sites, 1):
+            raise ValueError(f"site {site}: the engine has {max(self.num_sites, 1)} target sites")
+        rows = slice(None) if rows is None else rows
+        self.next_site[rows] = torch.as_tensor(site, device=self.device)
+        self.next_slipping[rows] = torch.as_tensor(slipping, device=self.device)
+
     def reset(self, env_mask: torch.Tensor | None = None) -> TensorDict:
         """Put the envs in ``env_mask`` (bool [E]; all if None) back at the map's starts.
 
@@ -374,6 +427,7 @@ class BatchedLocalization:
             actions.long(),
             visited=self.visited,
             gps_lost=self.gps_lost,
+            slipping=self.slipping,
         )
         self.cell, self._features, self._contribution = t["cell"], t["features"], t["contribution"]
         self.steps, self.battery, self.gps_lost = t["steps"], t["battery"], t["gps_lost"]
@@ -419,13 +473,16 @@ class BatchedLocalization:
     def state(self) -> TensorDict:
         """The envs' true state, TensorDict [E]: ``cell`` [E, A] (flat index y * width + x),
         ``steps`` [E], ``battery`` [E, A], with ``observe_visits`` ``visited`` [E, G] (the
-        visit grid) and with ``gps_reacquire_steps`` ``gps_lost`` [E, A] (the GPS-loss
-        counters); what :meth:`simulate` starts from."""
+        visit grid), with ``gps_reacquire_steps`` ``gps_lost`` [E, A] (the GPS-loss
+        counters) and with ``slip_probability`` ``slipping`` [E]; what :meth:`simulate`
+        starts from."""
         state = {"cell": self.cell, "steps": self.steps, "battery": self.battery}
         if self.visited is not None:
             state["visited"] = self.visited
         if self.gps_lost is not None:
             state["gps_lost"] = self.gps_lost
+        if self.config.slip_probability > 0:
+            state["slipping"] = self.slipping
         return _tensordict(state, self.num_envs, self.device)
 
     def observe(self, state: TensorDict) -> TensorDict:
@@ -478,8 +535,9 @@ class BatchedLocalization:
         if generator is None:
             generator = torch.Generator(device=self.device)
         visited = state["visited"].clone() if self.visited is not None else None
+        slipping = state.get("slipping") if self.config.slip_probability > 0 else None
         t = self._transition(
-            cell, features, contribution, steps, battery, actions.long(), generator, visited, lost
+            cell, features, contribution, steps, battery, actions.long(), generator, visited, lost, slipping
         )
         dev = self.device
         next_state = {"cell": t["cell"], "steps": t["steps"], "battery": t["battery"]}
@@ -487,6 +545,8 @@ class BatchedLocalization:
             next_state["visited"] = visited
         if lost is not None:
             next_state["gps_lost"] = t["gps_lost"]
+        if slipping is not None:
+            next_state["slipping"] = slipping
         return _tensordict(
             {
                 "observation": t["observation"],
@@ -571,6 +631,9 @@ class BatchedLocalization:
             "contribution": self._contribution,
             "battery": self.battery,
             "env_map": self.env_map,
+            "next_site": self.next_site,
+            "next_slipping": self.next_slipping,
+            "slipping": self.slipping,
             **({"visited": self.visited} if self.visited is not None else {}),
             **({"gps_lost": self.gps_lost} if self.gps_lost is not None else {}),
             "generator": self.generator.get_state(),
@@ -584,6 +647,8 @@ class BatchedLocalization:
         self._contribution = state["contribution"].to(self.device)
         self.battery = state["battery"].to(self.device)
         self.env_map = state.get("env_map", torch.zeros_like(self.env_map)).to(self.device)
+        for key in ("next_site", "next_slipping", "slipping"):  # absent before the option
+            setattr(self, key, state.get(key, torch.zeros_like(getattr(self, key))).to(self.device))
         if self.visited is not None:
             if "visited" not in state:
                 raise ValueError(
@@ -641,7 +706,11 @@ class BatchedLocalization:
         return lost
 
     def _reset_state(self, env_mask: torch.Tensor) -> None:
-        if len(self.maps) > 1:
+        # Each env that restarts slips or not as set for it, and plays the site set for it.
+        self.slipping = torch.where(env_mask, self.next_slipping, self.slipping)
+        if self.num_sites:
+            self.env_map = torch.where(env_mask, self.next_site, self.env_map)
+        elif len(self.maps) > 1:
             # Each env that restarts draws its next map (from its own stream where it has one).
             rows = env_mask.nonzero().squeeze(-1)
             if self.noise_streams is not None:
@@ -700,17 +769,21 @@ class BatchedLocalization:
         generator: torch.Generator | None = None,
         visited: torch.Tensor | None = None,
         gps_lost: torch.Tensor | None = None,
+        slipping: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """One step of N envs from the given state (no env state is read or written, except
         ``visited``, the N envs' visit grids, which are updated in place; ``gps_lost``: the
-        GPS-loss counters [N, A], None without ``gps_reacquire_steps``): moves, battery,
-        cue events, rewards, termination and the next observation."""
+        GPS-loss counters [N, A], None without ``gps_reacquire_steps``; ``slipping`` [N]:
+        whose moves may slip): moves, battery, cue events, rewards, termination and the
+        next observation."""
         cfg = self.config
         if self.has_battery:
             # An empty battery only allows hovering; every step drains it.
             actions = torch.where(battery > 0, actions, torch.full_like(actions, HOVER))
             drain = torch.where(actions == HOVER, cfg.battery_hover_drain, 1.0)
             battery = (battery - drain / cfg.battery_capacity).clamp_(min=0.0)
+        if slipping is not None and self.config.slip_probability > 0:
+            actions = self._slip(actions, slipping, generator)
         cell, collided = self._move(cell, actions)
         features = self._gather_rows(self._cell_features, cell)  # [N, A, 9]
         if gps_lost is not None:
@@ -768,6 +841,21 @@ class BatchedLocalization:
             "truncated": truncated,
             "observation": observation,
         }
+
+    def _slip(
+        self, actions: torch.Tensor, slipping: torch.Tensor, generator: torch.Generator | None
+    ) -> torch.Tensor:
+        """``actions`` [N, A] after slips: in the envs of ``slipping`` [N], with probability
+        ``slip_probability`` a move becomes one of its two sideways moves or hovering."""
+        n, a = actions.shape
+        if generator is None and self.noise_streams is not None and n == self.num_envs:
+            draw = self.noise_streams.uniform((a,)).float()
+        else:
+            draw = torch.rand(n, a, generator=generator or self.generator, device=self.device)
+        p = self.config.slip_probability
+        slips = slipping[:, None] & (draw < p) & (actions != HOVER)
+        choice = (draw / p * 3).long().clamp_(max=2)  # uniform over the 3 outcomes where it slips
+        return torch.where(slips, self._slips[actions, choice], actions)
 
     def _move(self, cell: torch.Tensor, actions: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         """Resolve moves: walls and the map edge block; conflicting agents stay.

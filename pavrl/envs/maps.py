@@ -18,6 +18,7 @@ block movement like obstacles.
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import os
 from dataclasses import dataclass
@@ -271,6 +272,25 @@ def parse_map(text: str, source: str = "<string>", name: str = "custom") -> Grid
         if dist[p[1], p[0]] < 0:
             raise ValueError(f"{at(p)}: agent {k + 1} at {p} cannot reach the target at {grid_map.target}")
     return grid_map
+
+
+def with_target(grid_map: GridMap, target: tuple[int, int]) -> GridMap:
+    """``grid_map`` with its target moved to ``target`` (x, y): a free cell off the starts
+    that every agent can reach (ValueError naming the cell otherwise)."""
+    x, y = (int(v) for v in target)
+    where = f"map {grid_map.name!r}: target site ({x}, {y})"
+    if not (0 <= x < grid_map.width and 0 <= y < grid_map.height):
+        raise ValueError(f"{where} is off the {grid_map.width} x {grid_map.height} map")
+    if grid_map.obstacles[y, x]:
+        raise ValueError(f"{where} is an obstacle")
+    if (x, y) in grid_map.starts:
+        raise ValueError(f"{where} is an agent's start")
+    moved = dataclasses.replace(grid_map, target=(x, y), name=f"{grid_map.name}@{x},{y}")
+    dist = moved.distance_to_target
+    for k, (sx, sy) in enumerate(grid_map.starts):
+        if dist[sy, sx] < 0:
+            raise ValueError(f"{where}: agent {k + 1} at ({sx}, {sy}) cannot reach it")
+    return moved
 
 
 # ----------------------------------------------------------------------------- generator

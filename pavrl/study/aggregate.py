@@ -44,6 +44,12 @@ RUN_COLUMNS: tuple[str, ...] = (
     # entries into GPS-denied cells in the first quarter of the training episodes, summed over
     # agents (empty: a run logged before metrics.csv had gps_denied_entries)
     "hazard_entries_first_quarter",
+    # the nonstationary regime (env.target_switch_episodes; empty without): the median over
+    # the target's moves of the training episodes until a greedy evaluation is competent at
+    # the new site (a block without one counts as its length, a lower bound), and of the rise
+    # of w, its largest value in the 5 episodes after a move less its value at the move
+    "recompetence_episodes",
+    "w_rise_after_switch",
     "collisions_per_episode",  # mean over training episodes
     "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
     "training_success_tail",  # fraction of the last TRAINING_TAIL training episodes (softmax) that succeeded
@@ -79,6 +85,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     succeeded = [int(r["steps_to_mission"]) for r in tail if r["success"] == "1"]
     first_success = next((int(r["episode"]) for r in rows if r["success"] == "1"), None)
     has_no_bias = bool(last.get("success_rate_no_bias"))
+    switch = spec.config.env.target_switch_episodes
+    recompetence, w_rise = after_switches(rows, evaluations, switch, competent)
     weight = rows[-1].get("arbitration_weight")
     return {
         "condition": spec.condition,
@@ -101,11 +109,44 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         else None,
         "collisions_per_episode": statistics.mean(int(r["collisions"]) for r in rows),
         "final_arbitration_weight": float(weight) if weight else None,
+        "recompetence_episodes": recompetence,
+        "w_rise_after_switch": w_rise,
         "training_success_tail": len(succeeded) / len(tail),
         "training_steps_to_mission_tail": statistics.mean(succeeded) if succeeded else None,
         "first_training_success": first_success,
         "wall_clock_s": json.loads((run_dir / "wall_clock.json").read_text())["seconds"],
     }
+
+
+#: Episodes after a move of the target over which w's rise is measured.
+W_RISE_EPISODES = 5
+
+
+def after_switches(
+    rows: list[dict], evaluations: list[dict], switch_episodes: int, competent: float
+) -> tuple[float | None, float | None]:
+    """The run's median recompetence episodes and w rise over the target's moves (episodes
+    ``switch_episodes``, 2 ``switch_episodes``, ... of its metrics ``rows``); None, None
+    without moves (and None for the rise without arbitration)."""
+    episodes = len(rows)
+    switches = list(range(switch_episodes, episodes, switch_episodes)) if switch_episodes else []
+    if not switches:
+        return None, None
+    regained = []
+    for start in switches:
+        good = [
+            int(e["episode"]) - start
+            for e in evaluations
+            if start <= int(e["episode"]) < start + switch_episodes and float(e["success_rate"]) >= competent
+        ]
+        regained.append(good[0] if good else switch_episodes)
+    weight = {int(r["episode"]): float(r["arbitration_weight"]) for r in rows if r.get("arbitration_weight")}
+    rises = [
+        max(weight[e] for e in range(start + 1, start + W_RISE_EPISODES + 1) if e in weight) - weight[start]
+        for start in switches
+        if start in weight and any(e in weight for e in range(start + 1, start + W_RISE_EPISODES + 1))
+    ]
+    return float(statistics.median(regained)), float(statistics.median(rises)) if rises else None
 
 
 def per_condition(rows: list[dict], key: str) -> dict[str, np.ndarray]:

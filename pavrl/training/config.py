@@ -43,6 +43,14 @@ class EnvConfig:
     num_envs: int = ranged(16, 1, 65536)
     #: Options of the task (rewards, episode length, radio model...).
     task: LocalizationConfig = field(default_factory=LocalizationConfig)
+    #: The nonstationary regime (with env.task.target_sites): the target moves on to the
+    #: next site every this many training episodes of a run, and the greedy evaluations
+    #: follow it (0: it stays at the map's own target).
+    target_switch_episodes: int = ranged(0, 0, 10**9)
+    #: With env.task.slip_probability and target_switch_episodes: moves slip only in every
+    #: other block of target_switch_episodes episodes (blocks 1, 3, ...), so that blocks
+    #: with and without transition noise alternate (false: they always slip).
+    slip_in_alternate_blocks: bool = False
 
 
 @dataclass(frozen=True)
@@ -157,6 +165,22 @@ def validate(config: Config, where: str) -> Config:
             f"{where}: agent.exploration.count_bonus = {config.agent.exploration.count_bonus} "
             "applies to the deep agent; the tabular agent explores by its zero-initialized "
             "tables (set it to 0)"
+        )
+    env = config.env
+    if env.target_switch_episodes and not env.task.target_sites:
+        raise ConfigError(
+            f"{where}: env.target_switch_episodes = {env.target_switch_episodes} moves the target "
+            "among env.task.target_sites, which is empty"
+        )
+    if env.task.target_sites and config.agent.kind == "tabular":
+        raise ConfigError(
+            f"{where}: env.task.target_sites needs the deep agent: the tabular agent's tables "
+            "index the cells of one map"
+        )
+    if env.slip_in_alternate_blocks and not (env.target_switch_episodes and env.task.slip_probability > 0):
+        raise ConfigError(
+            f"{where}: env.slip_in_alternate_blocks needs env.target_switch_episodes > 0 (the blocks) "
+            "and env.task.slip_probability > 0 (the slips)"
         )
     if config.agent.kind == "tabular" and config.agent.pavlovian.cues.baseline == "state_value":
         raise ConfigError(

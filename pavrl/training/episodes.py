@@ -22,12 +22,21 @@ from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.novelty import VisitCounts
 from pavrl.agents.pavlovian import faded_weight
 from pavrl.envs import CUE_EVENTS
+from pavrl.envs.engine import scheduled_site
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager
 from pavrl.training.config import Config
 from pavrl.training.evaluate import evaluate_greedy, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
 
 _ENTERED_GPS_DENIED = CUE_EVENTS.index("entered_gps_denied")
+
+
+def scheduled_regime(config: Config, episodes):
+    """(target site, slipping) of a run's episodes once ``episodes`` (an int, or a tensor of
+    one per run) have finished: env.target_switch_episodes' schedule."""
+    env = config.env
+    sites = 1 + len(env.task.target_sites)
+    return scheduled_site(episodes, env.target_switch_episodes, sites, env.slip_in_alternate_blocks)
 
 
 def best_logged_score(run_dir: Path, state: dict) -> float | None:
@@ -104,6 +113,7 @@ def episode_row(
             "steps_to_mission": steps if success else "",
             "success": int(success),
             "episode_steps": steps,
+            "map_index": int(nxt["info", "map_index"][env]),
             "team_return": acc["instrumental"] + acc["cue"],
             "instrumental_return": acc["instrumental"],
             "cue_return": acc["cue"],
@@ -151,6 +161,9 @@ def checkpoint_evaluation(
     # The policy at this episode: with the w_P it trains with now.
     agent.pavlovian_weight = faded_weight(config.agent.pavlovian, episodes, train.episodes)
 
+    # Where the target stands now (the nonstationary regime), and whether moves slip.
+    site, slipping = scheduled_regime(config, episodes)
+
     def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
         return evaluate_greedy(
             policy,
@@ -161,6 +174,8 @@ def checkpoint_evaluation(
             device=device,
             pavlovian_weight=pavlovian_weight,
             temperature=train.eval_temperature or None,
+            site=site,
+            slipping=slipping,
         )
 
     networks = ("online", "target") if train.eval_network == "better" else (train.eval_network,)

@@ -316,13 +316,17 @@ def evaluate_greedy(
     pavlovian_weight: float | None = None,
     record: bool = False,
     temperature: float | None = None,
+    site: int = 0,
+    slipping: bool | None = None,
 ) -> dict[str, Any]:
     """Run ``episodes`` greedy episodes at once; return the summary (and trajectories if ``record``).
 
     ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
     (0: the instrumental values alone); ``temperature`` samples the softmax policy at that
     temperature instead of taking the argmax (e.g. the training floor: an argmax policy can
-    loop where its softmax does not), from a stream seeded by ``seed``. The report's
+    loop where its softmax does not), from a stream seeded by ``seed``. ``site`` and
+    ``slipping``: the target site played and whether moves slip (``task.target_sites`` and
+    ``task.slip_probability``; None: the engine's default). The report's
     ``failed_cells_last_steps`` is the mean number of distinct cells each agent occupied in
     the last :data:`LOOP_WINDOW` steps of the episodes that failed (None if none did): near
     1-2 the policy ended hovering or stepping back and forth; larger, it was still moving.
@@ -343,6 +347,8 @@ def evaluate_greedy(
     engine = BatchedLocalization(
         grid_map, num_envs=episodes, device=device, seed=seed, config=task, auto_reset=False
     )
+    if site or slipping is not None:
+        engine.set_site(site, task.slip_probability > 0 if slipping is None else slipping)
     observation = engine.reset()["observation"]
     finished = torch.zeros(episodes, dtype=torch.bool, device=device)
     steps = torch.zeros(episodes, dtype=torch.long, device=device)
@@ -390,6 +396,8 @@ def evaluate_greedy(
     report: dict[str, Any] = {
         "episodes": episodes,
         "pavlovian_weight": weight,
+        "target_site": int(site),
+        "slipping": int(task.slip_probability > 0 and bool(engine.slipping.any())),
         "temperature": temperature,
         "success_rate": float(success.float().mean()),
         "mean_steps": float(steps.float().mean()),

@@ -57,6 +57,7 @@ from pavrl.training.episodes import (
     format_duration,
     restore_visit_counts,
     say_progress,
+    scheduled_regime,
 )
 from pavrl.training.memory import check_deep_run_memory
 from pavrl.training.metrics import MetricsLogger
@@ -368,6 +369,8 @@ class LockstepTrainer:
         state.clock = LoopClock(state, progress=False)
         self.slots[slot] = state
         if self.observation is not None:
+            site, slipping = scheduled_regime(run.config, 0)
+            self.engine.set_site(site, slipping, rows)  # a fresh run starts where runs start
             self.observation[rows] = self.engine.reset_rows(rows)
 
     def _finish(self, slot: int) -> int:
@@ -517,6 +520,7 @@ class LockstepTrainer:
         if self.observation is None:  # a fresh shard (a resumed one has its slots filled)
             for slot in range(k):
                 self._assign(slot)
+            self.engine.set_site(*scheduled_regime(cfg, 0))  # where the first episodes play
             self.observation = self.engine.reset()["observation"]
             self.save_shard()  # from now on a killed shard resumes
         started = last_print = last_save = time.perf_counter()
@@ -564,6 +568,9 @@ class LockstepTrainer:
             # 5. Episode bookkeeping, per run.
             accumulate(self._episode, nxt, bonus)
             ended = self._log_finished_episodes(nxt, tau)
+            if cfg.env.target_switch_episodes:  # the nonstationary regime, each run's own
+                site, slipping = scheduled_regime(cfg, self.episodes)
+                self.engine.set_site(site.repeat_interleave(e), slipping.repeat_interleave(e))
             self.observation = out["observation"]
             # 6. Gradient updates of the runs due one.
             eligible = (

@@ -15,6 +15,7 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "steps_to_mission",  # steps of this episode if it succeeded, else empty
     "success",  # 1 if the team's PEB reached the threshold
     "episode_steps",  # steps of this episode
+    "map_index",  # the engine map it played: env.train_maps' index, or the target site
     "team_return",  # sum over agents of instrumental + cue rewards
     "instrumental_return",  # sum over agents of instrumental rewards
     "cue_return",  # sum over agents of the env's cue rewards
@@ -54,6 +55,8 @@ EVALUATION_COLUMNS: tuple[str, ...] = (
     # or stepped back and forth; empty when every episode succeeded)
     "failed_cells_last_steps",
     "pavlovian_weight",  # w_P the evaluation policy acted with (agent.pavlovian.fade_fraction fades it)
+    "target_site",  # the target site played (env.target_switch_episodes; 0: the map's own target)
+    "slipping",  # 1 where moves could slip (env.task.slip_probability)
     "success_rate_no_bias",  # the same evaluation with w_P = 0 (empty when w_P = 0 already)
     "mean_steps_no_bias",
     "temperature",  # the evaluation policy's softmax temperature (empty: the argmax)

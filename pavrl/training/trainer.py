@@ -42,6 +42,7 @@ from pavrl.training.episodes import (
     episode_accumulators,
     episode_row,
     restore_visit_counts,
+    scheduled_regime,
 )
 from pavrl.training.evaluate import check_tables_fit
 from pavrl.training.learners import make_learner
@@ -138,6 +139,8 @@ class Trainer:
                     self._episode[key] += value
                 for row in self._finished_episodes(nxt, tau):
                     logger.log_episode(row)
+                if cfg.env.target_switch_episodes:  # the nonstationary regime's next episodes
+                    self.engine.set_site(*scheduled_regime(cfg, self.episodes))
                 self.observation = out["observation"]
                 # 6. Gradient updates (and Dyna-Q planning backups) due after this step.
                 learner.update(self.env_steps, self.episodes)
@@ -161,6 +164,7 @@ class Trainer:
                 )
             self.run_dir.mkdir(parents=True, exist_ok=True)
             save_config(self.config, self.run_dir / "config.yaml")
+            self.engine.set_site(*scheduled_regime(self.config, 0))  # where the first episodes play
             self.observation = self.engine.reset()["observation"]
         self._session_started = time.perf_counter()
         try:
