@@ -1,0 +1,26 @@
+# Issue 8's `nonstationary` regime (experiments/claims/README.md): the paper map and reward;
+# the target moves among three sites, its own (30, 12), (34, 22) in the top-right room and
+# (34, 15) in its room's corner (oracle bounds 22, 29 and 26 team steps), every 150 training
+# episodes: sites 0, 1, 2, 0 over 600 episodes. Moves slip with probability 0.2 in blocks 1
+# and 3, not in 0 and 2. Greedy evaluations (4 episodes) every 5 episodes, at the site of
+# their episode. Conditions (i) and (iv) at 20 seeds (about 2.6 h on the 2 cores while (iv)
+# trains one run per job). Criterion: (iv) regains competence after a move >= 2x sooner
+# than (i) (runs.csv's recompetence_episodes, p < 0.05), and its median w rises by >= 0.3
+# within 5 episodes of a move (w_rise_after_switch).
+#   python train.py --config experiments/claims/nonstationary.yaml   # writes experiments/claims/nonstationary/
+study:
+  out_dir: experiments/claims/nonstationary
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+  eval_every: 5
+  eval_episodes: 4
+  launcher: processes
+  workers: 2
+  conditions:
+    - name: paper_instrumental
+      config: ../../configs/paper_instrumental.yaml
+      overrides: &moving [train.episodes=600, "env.task.target_sites=[[34, 22], [34, 15]]",
+                          env.target_switch_episodes=150, env.task.slip_probability=0.2,
+                          env.slip_in_alternate_blocks=true]
+    - name: paper_full
+      config: ../../configs/paper_full.yaml
+      overrides: *moving

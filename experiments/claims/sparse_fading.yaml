@@ -1,0 +1,31 @@
+# Issue 8's `sparse` regime, attempt 2 (experiments/claims/README.md): as sparse.yaml, with the
+# Pavlovian system as a fading prior: w_P fading to 0 over the first half of training, B_P
+# limited to the spread of Q, cue values learned throughout against a state-value
+# baseline, gamma_P = 0.99. Same seeds and criterion as attempt 1.
+#   python train.py --config experiments/claims/sparse_fading.yaml   # writes experiments/claims/sparse_fading/
+study:
+  out_dir: experiments/claims/sparse_fading
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+  eval_every: 20
+  eval_episodes: 4
+  launcher: processes
+  workers: 2
+  conditions:
+    - name: paper_instrumental
+      config: ../../configs/paper_instrumental.yaml
+      overrides: [env.task.snr_progress_weight=0.0, env.task.contribution_weight=0.0,
+                  env.task.step_penalty=0.01,
+                  agent.pavlovian.fade_fraction=0.5,
+                  agent.pavlovian.bias_limit=q_spread,
+                  agent.pavlovian.cues.baseline=state_value,
+                  agent.pavlovian.cues.learning_fraction=1.0,
+                  agent.pavlovian.gamma=0.99]
+    - name: paper_pavlovian
+      config: ../../configs/paper_pavlovian.yaml
+      overrides: [env.task.snr_progress_weight=0.0, env.task.contribution_weight=0.0,
+                  env.task.step_penalty=0.01,
+                  agent.pavlovian.fade_fraction=0.5,
+                  agent.pavlovian.bias_limit=q_spread,
+                  agent.pavlovian.cues.baseline=state_value,
+                  agent.pavlovian.cues.learning_fraction=1.0,
+                  agent.pavlovian.gamma=0.99]

@@ -1,0 +1,22 @@
+# Issue 8's `stationary` regime (experiments/claims/README.md): the paper map and reward.
+# All four conditions at 20 seeds; (i) and (ii) train in lockstep shards, (iii) and (iv) one
+# run per job until lockstep supports them (about 2.7 h on the 2 cores by the paper study's
+# per-run times). Criterion: >= 95% of the runs of every condition competent at the final
+# evaluation, with the condition's own evaluation policy.
+#   python train.py --config experiments/claims/stationary.yaml   # writes experiments/claims/stationary/
+study:
+  out_dir: experiments/claims/stationary
+  seeds: [0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+  eval_every: 20
+  eval_episodes: 4
+  launcher: processes
+  workers: 2
+  conditions:
+    - name: paper_instrumental
+      config: ../../configs/paper_instrumental.yaml
+    - name: paper_pavlovian
+      config: ../../configs/paper_pavlovian.yaml
+    - name: paper_dyna
+      config: ../../configs/paper_dyna.yaml
+    - name: paper_full
+      config: ../../configs/paper_full.yaml
