@@ -4,8 +4,20 @@ import torch
 from pavrl.cli import main as pavrl_main
 from pavrl.cli import train_main
 from pavrl.envs import load_map
+from pavrl.envs.geometry import HOVER, NUM_ACTIONS
+
 
 #: Overrides that switch the smoke config to the full model-based agent with short warm-ups.
+def single_moves(engine, state):
+    """(agent k, action, the engine's simulated outcome) of every agent's every action from
+    ``state``, the other agents hovering."""
+    for k in range(engine.num_agents):
+        for action in range(NUM_ACTIONS):
+            actions = torch.full((state.batch_size[0], engine.num_agents), HOVER)
+            actions[:, k] = action
+            yield k, action, engine.simulate(state, actions)
+
+
 MODEL_BASED_OVERRIDES = (
     "agent.model.enabled=true",
     "agent.dyna.enabled=true",

@@ -3,6 +3,7 @@ import math
 import numpy as np
 import pytest
 import torch
+from conftest import single_moves
 
 from pavrl.envs import BatchedLocalization, LocalizationConfig, RadioConfig, parse_map, team_peb
 from pavrl.envs import engine as engine_module
@@ -431,14 +432,11 @@ def test_a_successor_observation_carries_the_gps_loss_of_the_move():
         lost_seen |= bool(((engine.gps_lost > 0) & (engine.gps_lost <= 4)).any())
         successors = engine.successor_observations()
         state = engine.state().clone()
-        for k in range(engine.num_agents):
-            for action in range(5):
-                actions = torch.full((4, engine.num_agents), HOVER)
-                actions[:, k] = action
-                real = engine.simulate(state, actions)["observation", "vector"][:, k]
-                predicted = successors["vector"][:, action, k]
-                # (The model predicts no collision, so that column is left out.)
-                torch.testing.assert_close(predicted[:, [GPS, PEB]], real[:, [GPS, PEB]])
+        for k, action, outcome in single_moves(engine, state):
+            real = outcome["observation", "vector"][:, k]
+            predicted = successors["vector"][:, action, k]
+            # (The model predicts no collision, so that column is left out.)
+            torch.testing.assert_close(predicted[:, [GPS, PEB]], real[:, [GPS, PEB]])
     assert lost_seen, "no agent left a GPS-denied cell: the test saw nothing"
     copy = BatchedLocalization("paper", num_envs=4, config=config)
     copy.load_state_dict(engine.state_dict())

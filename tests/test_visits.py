@@ -2,9 +2,9 @@
 
 import pytest
 import torch
+from conftest import single_moves
 
 from pavrl.envs import BatchedLocalization, LocalizationConfig
-from pavrl.envs.geometry import HOVER
 from pavrl.envs.maps import map_from_spec
 from pavrl.training.config import ConfigError, config_from_dict
 
@@ -76,12 +76,8 @@ def test_a_successor_observation_sees_the_arrival_as_visited():
         engine.step(torch.randint(0, 5, (3, engine.num_agents), generator=draw))
     successors = engine.successor_observations()
     state = engine.state().clone()
-    for k in range(engine.num_agents):
-        for action in range(5):
-            actions = torch.full((3, engine.num_agents), HOVER)
-            actions[:, k] = action
-            real = engine.simulate(state, actions)["observation", "patch"][:, k]
-            torch.testing.assert_close(successors["patch"][:, action, k], real)
+    for k, action, outcome in single_moves(engine, state):
+        torch.testing.assert_close(successors["patch"][:, action, k], outcome["observation", "patch"][:, k])
 
 
 def test_engine_state_round_trips_the_visits():

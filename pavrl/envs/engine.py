@@ -649,20 +649,18 @@ class BatchedLocalization:
         self.env_map = state.get("env_map", torch.zeros_like(self.env_map)).to(self.device)
         for key in ("next_site", "next_slipping", "slipping"):  # absent before the option
             setattr(self, key, state.get(key, torch.zeros_like(getattr(self, key))).to(self.device))
-        if self.visited is not None:
-            if "visited" not in state:
+        for key, what, option in (
+            ("visited", "visited cells", "observe_visits"),
+            ("gps_lost", "GPS-loss counters", "gps_reacquire_steps"),
+        ):
+            if getattr(self, key) is None:
+                continue
+            if key not in state:
                 raise ValueError(
-                    "the saved env state has no visited cells: it was saved without "
-                    "env.task.observe_visits, which this engine has"
+                    f"the saved env state has no {what}: it was saved without env.task.{option}, "
+                    "which this engine has"
                 )
-            self.visited = state["visited"].to(self.device)
-        if self.gps_lost is not None:
-            if "gps_lost" not in state:
-                raise ValueError(
-                    "the saved env state has no GPS-loss counters: it was saved without "
-                    "env.task.gps_reacquire_steps, which this engine has"
-                )
-            self.gps_lost = state["gps_lost"].to(self.device)
+            setattr(self, key, state[key].to(self.device))
         self.generator.set_state(state["generator"])
         if self.noise_streams is not None:
             self.noise_streams.load_state_dict(state["noise_streams"])
