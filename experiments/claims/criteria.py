@@ -1,0 +1,170 @@
+"""Issue 8's criteria, recomputed from each regime's runs.csv: the claims table.
+
+Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study>/runs.csv, writes claims.md
+
+Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
+hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading); a regime
+whose study has not run is listed as such. The criteria are the README's, fixed before any
+run:
+
+* stationary: >= 95% of the runs of every condition competent at the final evaluation
+  (final_success_rate >= the study's competent_success, 0.9), with its own evaluation policy;
+* sparse: paper_pavlovian needs >= 1.3x fewer real env-steps to competence than
+  paper_instrumental (medians; a run never competent counts as needing more than any
+  competent one), one-sided Mann-Whitney p < 0.05;
+* hazard: paper_pavlovian's hazard_entries_first_quarter >= 30% below paper_instrumental's
+  (medians, one-sided p < 0.05), and competent at the end as often (at most one run of 20
+  fewer);
+* nonstationary: paper_full's recompetence_episodes >= 2x below paper_instrumental's
+  (medians, one-sided p < 0.05), and its median w_rise_after_switch >= 0.3.
+
+The effect size is the rank-biserial correlation r = 1 - 2 U / (n1 n2), positive where the
+condition the claim favours has the smaller values.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import statistics
+from pathlib import Path
+
+from scipy import stats
+
+HERE = Path(__file__).resolve().parent
+COMPETENT = 0.9
+ALPHA = 0.05
+#: The studies of each regime, in the order of the attempts.
+STUDIES = {
+    "stationary": ["stationary"],
+    "sparse": ["sparse", "sparse_fading"],
+    "hazard": ["hazard", "hazard_fading"],
+    "nonstationary": ["nonstationary"],
+}
+
+
+def read_runs(study: str) -> dict[str, list[dict]] | None:
+    """runs.csv of ``study`` grouped by condition (None: not run yet)."""
+    path = HERE / study / "runs.csv"
+    if not path.exists():
+        return None
+    with path.open(newline="") as handle:
+        rows = list(csv.DictReader(handle))
+    grouped: dict[str, list[dict]] = {}
+    for row in rows:
+        grouped.setdefault(row["condition"], []).append(row)
+    return grouped
+
+
+def column(rows: list[dict], key: str, missing: float = math.inf) -> list[float]:
+    """The values of ``key`` (empty cells: ``missing``, e.g. never competent)."""
+    return [float(r[key]) if r.get(key) not in ("", None) else missing for r in rows]
+
+
+def one_sided(smaller: list[float], larger: list[float]) -> tuple[float, float]:
+    """One-sided Mann-Whitney p that ``smaller`` tends to be below ``larger``, and r."""
+    test = stats.mannwhitneyu(smaller, larger, alternative="less")
+    return float(test.pvalue), 1.0 - 2.0 * float(test.statistic) / (len(smaller) * len(larger))
+
+
+def competent_fraction(rows: list[dict]) -> float:
+    return sum(v >= COMPETENT for v in column(rows, "final_success_rate", 0.0)) / len(rows)
+
+
+def show(value: float) -> str:
+    return "never" if math.isinf(value) else f"{value:g}"
+
+
+def fold(a: float, b: float) -> str:
+    """``a`` / ``b`` as "1.40x" (a never-competent median is infinite)."""
+    if math.isinf(a) and not math.isinf(b):
+        return "unbounded"
+    if math.isinf(b) or b == 0:
+        return "undefined"
+    return f"{a / b:.2f}x"
+
+
+def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str, str, str, str]]:
+    """(claim, measured, test, p, effect size, verdict) rows of ``regime``'s criteria."""
+    if regime == "stationary":
+        out = []
+        for condition, rows in runs.items():
+            share = competent_fraction(rows)
+            verdict = "holds" if share >= 0.95 else "fails"
+            measured = f"{share:.0%} of {len(rows)}"
+            out.append((f"{condition} competent at the end", measured, "-", "-", "-", verdict))
+        return out
+    if regime in ("sparse", "hazard"):
+        pav, ins = runs.get("paper_pavlovian"), runs.get("paper_instrumental")
+        if not pav or not ins:
+            return [("(ii) against (i)", "a condition is missing", "-", "-", "-", "undecided")]
+        key = "env_steps_to_competence" if regime == "sparse" else "hazard_entries_first_quarter"
+        a, b = column(pav, key), column(ins, key)
+        p, r = one_sided(a, b)
+        ma, mb = statistics.median(a), statistics.median(b)
+        if regime == "sparse":
+            ratio_ok = not math.isinf(ma) and (math.isinf(mb) or mb / ma >= 1.3)
+            measured = f"median {show(ma)} against {show(mb)} env-steps: {fold(mb, ma)} fewer"
+            claim = "(ii) reaches competence in >= 1.3x fewer real env-steps than (i)"
+            verdict = "holds" if ratio_ok and p < ALPHA else "fails"
+            return [(claim, measured, "Mann-Whitney, one-sided", f"{p:.3g}", f"r = {r:.2f}", verdict)]
+        cut = 1.0 - ma / mb if mb else 0.0
+        fewer = competent_fraction(ins) - competent_fraction(pav)
+        as_often = fewer * len(pav) <= 1.0 + 1e-9
+        measured = (
+            f"median {ma:g} against {mb:g} entries ({cut:.0%} fewer); competent at the end "
+            f"{competent_fraction(pav):.0%} against {competent_fraction(ins):.0%}"
+        )
+        verdict = "holds" if cut >= 0.3 and p < ALPHA and as_often else "fails"
+        claim = "(ii) enters GPS-denied cells >= 30% less in the first quarter, competent as often"
+        return [(claim, measured, "Mann-Whitney, one-sided", f"{p:.3g}", f"r = {r:.2f}", verdict)]
+    full, ins = runs.get("paper_full"), runs.get("paper_instrumental")
+    if not full or not ins:
+        return [("(iv) against (i)", "a condition is missing", "-", "-", "-", "undecided")]
+    a, b = column(full, "recompetence_episodes"), column(ins, "recompetence_episodes")
+    p, r = one_sided(a, b)
+    ma, mb = statistics.median(a), statistics.median(b)
+    rises = column(full, "w_rise_after_switch", math.nan)
+    rise = statistics.median([v for v in rises if not math.isnan(v)] or [math.nan])
+    return [
+        (
+            "(iv) regains competence after a move >= 2x sooner than (i)",
+            f"median {show(ma)} against {show(mb)} episodes: {fold(mb, ma)} sooner",
+            "Mann-Whitney, one-sided",
+            f"{p:.3g}",
+            f"r = {r:.2f}",
+            "holds" if mb >= 2 * ma and p < ALPHA else "fails",
+        ),
+        (
+            "(iv)'s median w rises >= 0.3 within 5 episodes of a move",
+            f"{rise:.3f}",
+            "-",
+            "-",
+            "-",
+            "holds" if rise >= 0.3 else "fails",
+        ),
+    ]
+
+
+def main() -> None:
+    lines = [
+        "# The claims table (recomputed by criteria.py from each study's runs.csv)",
+        "",
+        "| regime | study | claim | measured | test | p | effect size | verdict |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for regime, studies in STUDIES.items():
+        for study in studies:
+            runs = read_runs(study)
+            if runs is None:
+                lines.append(f"| {regime} | {study} | - | not run yet | - | - | - | undecided |")
+                continue
+            for row in judge(regime, runs):
+                lines.append(f"| {regime} | [{study}]({study}/) | " + " | ".join(row) + " |")
+    text = "\n".join(lines) + "\n"
+    (HERE / "claims.md").write_text(text)
+    print(text)
+
+
+if __name__ == "__main__":
+    main()
