@@ -21,6 +21,21 @@ SETTINGS = [
 ]
 
 
+#: Condition (iii) in small: the transition model and Dyna from early on, with two-step
+#: rollouts and planning backups.
+DYNA = [
+    "agent.model.enabled=true",
+    "agent.model.hidden=32",
+    "agent.dyna.enabled=true",
+    "agent.dyna.planning_steps=1",
+    "agent.dyna.warmup_steps=20",
+    "agent.dyna.min_accuracy=0.0",
+    "agent.dyna.depth=2",
+    "agent.dyna.planning_updates=0.5",
+    "agent.dyna.buffer_size=2000",
+]
+
+
 def run(tmp_path, seed, weight, tag, extra=()):
     config = load_config(
         "configs/smoke.yaml",
@@ -105,8 +120,11 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "env.task.slip_probability=0.2",
             "env.slip_in_alternate_blocks=true",
         ],
+        # Condition (iii), on the MLP encoder, which keeps the test short (the others cover
+        # the conv one).
+        ["agent.network.encoder=mlp", *DYNA],
     ],
-    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target"],
+    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna"],
 )
 def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
     torch.set_num_threads(1)
@@ -126,6 +144,12 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
             a = load_agent(tmp_path / "alone" / name / "checkpoints" / file)
             b = load_agent(tmp_path / "shard" / name / "checkpoints" / file)
             assert_same_parameters(a.network.state_dict(), b.network.state_dict(), a.config.agent.dqn.lr)
+        if a.agent.model is not None:
+            lr = a.config.agent.model.lr
+            assert_same_parameters(a.agent.model.state_dict(), b.agent.model.state_dict(), lr)
+        if alone[seed].imagined is not None:  # each run imagined on its own (and something)
+            assert int(alone[seed].imagined_generated[0]) > 0
+            assert torch.equal(alone[seed].imagined_generated[0], together.imagined_generated[slot])
         if alone[seed].visits is not None:  # the counts the bonus comes from agree exactly
             assert alone[seed].visits.table(0).sum() > 0
             assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
@@ -134,10 +158,13 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
 
 
 def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
-    dyna = load_config("configs/paper_dyna.yaml")
-    assert "agent.model.enabled" in lockstep_unsupported(dyna)
+    assert lockstep_unsupported(load_config("configs/paper_dyna.yaml")) is None
+    full = load_config("configs/paper_full.yaml")
+    assert "agent.arbitration.mode" in lockstep_unsupported(full)
     with pytest.raises(ConfigError, match="cannot train in lockstep"):
-        LockstepTrainer([LockstepRun(dyna, tmp_path / "a")])
+        LockstepTrainer([LockstepRun(full, tmp_path / "a")])
+    oracle = load_config("configs/paper_dyna.yaml", ["agent.dyna.model=oracle"])
+    assert "agent.dyna.model is 'oracle'" in lockstep_unsupported(oracle)
     a = run(tmp_path, 0, 0.0, "x")
     b = run(tmp_path, 1, 0.0, "x", ["train.batch_size=8"])
     with pytest.raises(ConfigError, match="train.batch_size differs"):
@@ -162,7 +189,12 @@ def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shar
 
 def test_a_killed_shard_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
-    extra = ["train.save_buffer=true", "agent.exploration.count_bonus=0.5"]  # the counts resume too
+    extra = [  # the counts, the model and Dyna's imagined rings and counters resume too
+        "train.save_buffer=true",
+        "agent.exploration.count_bonus=0.5",
+        "agent.network.encoder=mlp",
+        *DYNA,
+    ]
 
     def shard(tag):
         return [

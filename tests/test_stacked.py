@@ -7,7 +7,7 @@ from test_agent import A, F, P, batch_of, observations
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.stacked import StackedAgents
-from pavrl.config.agent import AgentConfig, NetworkConfig
+from pavrl.config.agent import AgentConfig, ModelConfig, NetworkConfig
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
 from pavrl.training.config import Config, TrainConfig
@@ -65,7 +65,7 @@ def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_en
                 )
     for k, agent in enumerate(alone):
         mine = TensorDict.from_module(agent.network).detach()
-        theirs = stacked.params[k].detach()
+        theirs = stacked.params["network"][k].detach()
         for key, value in mine.items(True, True):
             torch.testing.assert_close(theirs.get(key), value, rtol=1e-4, atol=1e-6)
         target = TensorDict.from_module(agent.target_network)
@@ -118,3 +118,46 @@ def test_lockstep_encoder_auto_is_per_run_for_convolutions_on_cpu_and_vmap_elsew
     assert not per_run_encoder(config("mlp"), cpu)
     assert per_run_encoder(config(lockstep_encoder="per_run"), cuda)
     assert not per_run_encoder(config(lockstep_encoder="vmap"), cpu)
+
+
+def model_batch_of(n, seed):
+    """A real batch with the first-step fields the transition model learns from."""
+    batch = batch_of(n, seed)
+    g = torch.Generator().manual_seed(seed + 7)
+    batch["step_reward"] = torch.randn(n, A, generator=g)
+    batch["step_next_vector"] = torch.randn(n, A, F, generator=g)
+    batch["step_terminated"] = torch.rand(n, generator=g) < 0.2
+    return batch
+
+
+def test_stacked_model_imagined_and_planning_updates_equal_each_agents_own():
+    """The model's loss, imagined batches that count only where their weight is 1, and Dyna-Q
+    planning backups: each run's step is the agent's own."""
+    config = AgentConfig(
+        network=NetworkConfig(hidden=32, latent=16), model=ModelConfig(enabled=True, hidden=16)
+    )
+    template, alone = agents(config)
+    stacked = StackedAgents(template, alone, per_run_encoder=True)
+    cue_values = torch.tensor([[5.0, -5.0, -2.0]]).expand(RUNS, 3)
+    active = torch.tensor([True, True, False])
+    weight = torch.tensor([1.0, 0.0, 1.0])  # run 1 has no imagined data yet
+    batches = [model_batch_of(9, seed=k) for k in range(RUNS)]
+    imagined = [batch_of(6, seed=20 + k).exclude("cue_counts", "pavlovian_discount") for k in range(RUNS)]
+    losses = stacked.update(
+        torch.stack(batches), cue_values, active, imagined=torch.stack(imagined), imagined_weight=weight
+    )
+    planning = stacked.planning_update(torch.stack(imagined), torch.tensor([False, True, True]))
+    for k, agent in enumerate(alone):
+        if bool(active[k]):
+            own = agent.update(batches[k], cue_values[k], imagined[k] if weight[k] else None)
+            for key in ("instrumental", "model"):
+                torch.testing.assert_close(losses[key][k], own[key].detach(), rtol=1e-5, atol=1e-6)
+        if k > 0:
+            own_planning = agent.planning_update(imagined[k])
+            torch.testing.assert_close(planning[k], own_planning.detach(), rtol=1e-5, atol=1e-6)
+        for name, module in (("network", agent.network), ("model", agent.model)):
+            for key, value in TensorDict.from_module(module).items(True, True):
+                torch.testing.assert_close(
+                    stacked.params[name][k].get(key).detach(), value, rtol=1e-4, atol=1e-6
+                )
+    assert stacked.updates.tolist() == [1, 2, 1] == [a.updates for a in alone]

@@ -233,9 +233,12 @@ class PavlovianAgent(nn.Module):
         cue_values: torch.Tensor,
         imagined: TensorDict | None = None,
         alpha: float | torch.Tensor | None = None,
+        imagined_weight: torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
-        """Losses of a batch of real n-step team transitions [B] (and imagined ones for Q), with
-        advantage learning at ``alpha`` (None: ``dqn.advantage_learning``)."""
+        """Losses of a batch of real n-step team transitions [B] (and imagined ones [B'] for Q),
+        with advantage learning at ``alpha`` (None: ``dqn.advantage_learning``).
+        ``imagined_weight``: 1 or 0, whether the imagined batch counts (under vmap, a run
+        with no imagined data yet gets a placeholder batch that weighs 0)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
         q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
@@ -247,7 +250,12 @@ class PavlovianAgent(nn.Module):
         if imagined is not None:
             q_imagined, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
             imagined_target, _ = self.q_targets(imagined, alpha)
-            instrumental = torch.cat([instrumental, self._q_loss(q_imagined, imagined, imagined_target)[0]])
+            imagined_loss = self._q_loss(q_imagined, imagined, imagined_target)[0]
+            if imagined_weight is None:
+                instrumental = torch.cat([instrumental, imagined_loss])
+            else:  # the mean over the real and the counted imagined transitions
+                count = instrumental.numel() + imagined_weight * imagined_loss.numel()
+                instrumental = (instrumental.sum() + imagined_weight * imagined_loss.sum()) / count
         pavlovian = nn.functional.huber_loss(v_pavlovian, pavlovian_target, delta=self.config.dqn.huber_delta)
         losses = {
             "instrumental": instrumental.mean(),
@@ -277,10 +285,16 @@ class PavlovianAgent(nn.Module):
 
     @torch.no_grad()
     def state_prediction_error(
-        self, observation: TensorDict, action: torch.Tensor, next_vector: torch.Tensor
+        self,
+        observation: TensorDict,
+        action: torch.Tensor,
+        next_vector: torch.Tensor,
+        latent: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """SPE [E, A] of real transitions under the current model (1 - p(observed move))."""
-        latent = self.network.encoder(observation["patch"], observation["vector"])
+        """SPE [E, A] of real transitions under the current model (1 - p(observed move));
+        ``latent``: the encoder's output for ``observation`` when the caller has it."""
+        if latent is None:
+            latent = self.network.encoder(observation["patch"], observation["vector"])
         inputs = model_inputs(latent, observation["patch"], observation["vector"])
         return self.model.state_prediction_error(inputs, action, next_vector)
 
@@ -315,14 +329,18 @@ class PavlovianAgent(nn.Module):
         self._gradient_step(total)
         return losses
 
-    def planning_update(self, imagined: TensorDict, alpha: float | None = None) -> torch.Tensor:
-        """One Dyna-Q planning backup: a gradient step on the Q loss of imagined transitions
-        alone (no Pavlovian or model loss: imagined data carry no cue counts; advantage
-        learning at ``alpha``, as in :meth:`update`), then the target-network update. Returns
-        the loss."""
+    def planning_loss(self, imagined: TensorDict, alpha: float | torch.Tensor | None = None) -> torch.Tensor:
+        """The Q loss of a Dyna-Q planning backup on imagined transitions alone (no Pavlovian
+        or model loss: imagined data carry no cue counts; advantage learning at ``alpha``, as
+        in :meth:`update`)."""
         q, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
         target, _ = self.q_targets(imagined, alpha)
-        loss = self._q_loss(q, imagined, target)[0].mean()
+        return self._q_loss(q, imagined, target)[0].mean()
+
+    def planning_update(self, imagined: TensorDict, alpha: float | None = None) -> torch.Tensor:
+        """One Dyna-Q planning backup (:meth:`planning_loss`), then the target-network update.
+        Returns the loss."""
+        loss = self.planning_loss(imagined, alpha)
         if not torch.isfinite(loss):
             raise FloatingPointError(f"non-finite planning loss at update {self.updates}: {float(loss)}")
         self._gradient_step(loss)

@@ -49,6 +49,37 @@ def shift_patch(patch: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor
 
 
 @torch.no_grad()
+def predict(
+    agent, observation: TensorDict, action: torch.Tensor, latent: torch.Tensor | None = None
+) -> dict[str, torch.Tensor]:
+    """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...], without
+    the successor patches (most of imagining's cost; :func:`imagine` renders them).
+
+    Returns tensors with a leading member dim M: ``vector`` of the imagined successor,
+    ``displacement`` (the predicted move), ``reward``, ``done`` probability, ``cues``
+    probabilities, ``probs`` of the displacement, and ``disagreement`` [...] (Jensen-Shannon
+    divergence of the members' displacement distributions, max over agents; no member dim).
+    ``latent``: the encoder's output for ``observation`` when the caller has it already.
+    """
+    if latent is None:
+        latent = agent.network.encoder(observation["patch"], observation["vector"])
+    inputs = model_inputs(latent, observation["patch"], observation["vector"])
+    pred = agent.model(inputs, action)
+    probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
+    mean = probs.mean(dim=0)
+    entropy = lambda p: -(p * torch.log(p.clamp_min(1e-8))).sum(-1)  # noqa: E731
+    return {
+        "vector": observation["vector"] + pred["next_vector_delta"],
+        "displacement": probs.argmax(dim=-1),
+        "reward": pred["reward_mean"],
+        "done": torch.sigmoid(pred["done"]),
+        "cues": torch.sigmoid(pred["cues"]),
+        "probs": probs,
+        "disagreement": (entropy(mean) - entropy(probs).mean(dim=0)).amax(dim=-1),
+    }
+
+
+@torch.no_grad()
 def imagine(
     agent,
     observation: TensorDict,
@@ -56,41 +87,39 @@ def imagine(
     latent: torch.Tensor | None = None,
     member: int | None = None,
 ) -> dict[str, torch.Tensor]:
-    """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...].
-
-    Returns tensors with a leading member dim M: ``patch`` and ``vector`` of the imagined
-    successor, ``reward``, ``done`` probability, ``cues`` probabilities, ``probs`` of the
-    displacement, and ``disagreement`` [...] (Jensen-Shannon divergence of the members'
-    displacement distributions, max over agents). ``latent``: the encoder's output for
-    ``observation`` when the caller has it already. ``member``: only that member's
-    successor patch is rendered (``patch`` [...] without the member dim), for a caller that
-    uses one member's successor: the shifted patches are most of the cost.
-    """
-    if latent is None:
-        latent = agent.network.encoder(observation["patch"], observation["vector"])
-    inputs = model_inputs(latent, observation["patch"], observation["vector"])
-    pred = agent.model(inputs, action)
-    probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
-    displacement = probs.argmax(dim=-1)
-    members = probs.shape[0]
+    """:func:`predict`'s predictions plus ``patch``, the imagined successor patches [M, ...]
+    of every member, or, with ``member``, only that member's [...] (for a caller that uses
+    one member's successor)."""
+    outcome = predict(agent, observation, action, latent)
+    displacement = outcome["displacement"]
     if member is None:
-        patch = shift_patch(observation["patch"].expand(members, *observation["patch"].shape), displacement)
+        members = displacement.shape[0]
+        patch = observation["patch"].expand(members, *observation["patch"].shape)
+        outcome["patch"] = shift_patch(patch, displacement)
     else:
-        patch = shift_patch(observation["patch"], displacement[member])
-    vector = observation["vector"] + pred["next_vector_delta"]
-    mean = probs.mean(dim=0)
-    entropy = lambda p: -(p * torch.log(p.clamp_min(1e-8))).sum(-1)  # noqa: E731
-    disagreement = (entropy(mean) - entropy(probs).mean(dim=0)).amax(dim=-1)
-    return {
-        "patch": patch,
-        "vector": vector,
-        "displacement": displacement,
-        "reward": pred["reward_mean"],
-        "done": torch.sigmoid(pred["done"]),
-        "cues": torch.sigmoid(pred["cues"]),
-        "probs": probs,
-        "disagreement": disagreement,
-    }
+        outcome["patch"] = shift_patch(observation["patch"], displacement[member])
+    return outcome
+
+
+def imagined_step(
+    outcome: dict[str, torch.Tensor], member, patch: torch.Tensor, max_disagreement: float
+) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor]:
+    """One imagined team step through ensemble ``member`` from :func:`predict`'s ``outcome``
+    [M, N, ...] for observations [N] with patches ``patch`` [N, A, C, P, P]: reward [N, A], the
+    next observation [N], team termination [N] (when the agents' predicted termination says
+    so on average) and which transitions to keep [N] (members agreeing within
+    ``max_disagreement``). ``member``: an index, or (runs, members) index tensors [R] that
+    pick one member of each run from outcomes [R, M, N, ...] (then all of N is [R, N])."""
+    terminated = outcome["done"][member].mean(dim=-1) > 0.5
+    next_observation = TensorDict(
+        {
+            "patch": shift_patch(patch, outcome["displacement"][member]),
+            "vector": outcome["vector"][member],
+        },
+        batch_size=terminated.shape,
+    )
+    keep = outcome["disagreement"] <= max_disagreement
+    return outcome["reward"][member], next_observation, terminated, keep
 
 
 def _member_diagonal(tensor: torch.Tensor) -> torch.Tensor:
@@ -294,19 +323,16 @@ class DynaPlanner:
         """One imagined step through a randomly drawn ensemble member: reward [N, A], next
         observation [N], team termination [N] and which transitions to keep [N]. ``latent``:
         the encoder's output for ``observation``."""
-        members = agent.model.members
-        # Drawn first (imagine draws nothing), so that only this member's patch is rendered.
-        member = int(torch.randint(0, members, (1,), generator=generator, device=generator.device))
-        outcome = imagine(agent, observation, action, latent=latent, member=member)
-        # The team terminates when the agents' predicted termination says so on average.
-        terminated = outcome["done"][member].mean(dim=-1) > 0.5
-        keep = outcome["disagreement"] <= self.max_disagreement
-        self.dropped += int((~keep).sum())
-        next_observation = TensorDict(
-            {"patch": outcome["patch"], "vector": outcome["vector"][member]},
-            batch_size=observation.batch_size,
+        # Drawn first (predicting draws nothing), so that only this member's patch is rendered.
+        member = int(
+            torch.randint(0, agent.model.members, (1,), generator=generator, device=generator.device)
         )
-        return outcome["reward"][member], next_observation, terminated, keep
+        outcome = predict(agent, observation, action, latent=latent)
+        reward, next_observation, terminated, keep = imagined_step(
+            outcome, member, observation["patch"], self.max_disagreement
+        )
+        self.dropped += int((~keep).sum())
+        return reward, next_observation, terminated, keep
 
     def state_dict(self) -> dict:
         return {"generated": self.generated, "dropped": self.dropped}

@@ -19,8 +19,11 @@ evaluations.csv, checkpoints/ with evaluations, best.pt, last.pt and snapshots),
 other. Its checkpoints hold the networks, not the optimizer: the shard's own checkpoint
 (``<shard_dir>/shard.pt``) is what resumes it.
 
-Lockstep covers the deep agent without a transition model: no Dyna, no arbitration, no
-motivation, uniform replay (:func:`lockstep_unsupported` says why a config is refused).
+Lockstep covers the deep agent with or without its transition model and Dyna planning
+(each run imagines from its own replay through its own model, into its own imagined ring,
+with its own planning stream, accuracy gate and counters); not yet arbitration or the
+motivational gate, and uniform replay only (:func:`lockstep_unsupported` says why a config
+is refused).
 Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
 """
 
@@ -36,6 +39,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.novelty import make_visit_counts
 from pavrl.agents.nstep import NStepWindow
@@ -77,7 +81,7 @@ PER_RUN_KEYS = (
 )
 
 # Stream purposes (the second part of every stream key).
-_ACTIONS, _REPLAY, _NOISE = 1, 2, 3
+_ACTIONS, _REPLAY, _NOISE, _PLANNING = 1, 2, 3, 4
 
 
 def lockstep_unsupported(config: Config) -> str | None:
@@ -85,8 +89,14 @@ def lockstep_unsupported(config: Config) -> str | None:
     agent, train = config.agent, config.train
     reasons = [
         (agent.kind != "deep", f"agent.kind is {agent.kind!r} (lockstep trains the deep agent)"),
-        (agent.model.enabled, "agent.model.enabled (the transition model is not batched over runs)"),
-        (agent.dyna.enabled, "agent.dyna.enabled"),
+        (
+            agent.dyna.enabled and agent.dyna.model == "oracle",
+            "agent.dyna.model is 'oracle' (the exact simulator needs each env's true state in replay)",
+        ),
+        (
+            agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
+            "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
+        ),
         (agent.arbitration.mode != "none", f"agent.arbitration.mode is {agent.arbitration.mode!r}"),
         (agent.motivation.enabled, "agent.motivation.enabled"),
         (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
@@ -133,26 +143,33 @@ class RunReplay:
         self.length = torch.zeros(runs, dtype=torch.long, device=device)
         self.cursor = torch.zeros(runs, dtype=torch.long, device=device)
 
-    def extend(self, transitions: TensorDict, valid: torch.Tensor) -> None:
-        """Write ``transitions`` [K, E] of the runs in bool mask ``valid`` [K]."""
-        runs, num_envs = transitions.batch_size
+    def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
+        """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
+        ``valid`` marks, in order: all of a run's where ``valid`` [R] is true, or each one
+        marked in ``valid`` [R, N] (at most ``capacity`` a run at once)."""
+        count = transitions.batch_size[1]
         if self.storage is None:
-            first = torch.zeros_like(transitions[:, :1])
-            self.storage = first.expand(runs, self.capacity).clone()
-        rows = valid.nonzero().squeeze(-1)
+            first = torch.zeros_like(transitions[:1, :1])
+            self.storage = first.expand(self.length.numel(), self.capacity).clone()
+        if runs is None:
+            runs = torch.arange(self.length.numel(), device=self.device)
+        valid = valid.view(len(runs), -1).expand(len(runs), count)
+        rows, columns = valid.nonzero(as_tuple=True)
         if rows.numel():
-            offsets = torch.arange(num_envs, device=self.device)
-            positions = (self.cursor[rows, None] + offsets) % self.capacity  # [R, E]
-            self.storage[rows[:, None], positions] = transitions[rows]
-        step = valid.long() * num_envs
-        self.cursor = (self.cursor + step) % self.capacity
-        self.length = (self.length + step).clamp(max=self.capacity)
+            order = valid.long().cumsum(1) - 1  # each kept transition's place in its run's batch
+            positions = (self.cursor[runs[rows]] + order[rows, columns]) % self.capacity
+            self.storage[runs[rows], positions] = transitions[rows, columns]
+        step = valid.long().sum(1)
+        self.cursor[runs] = (self.cursor[runs] + step) % self.capacity
+        self.length[runs] = (self.length[runs] + step).clamp(max=self.capacity)
 
-    def sample(self, uniform: torch.Tensor) -> TensorDict:
-        """Batches [K, B] at indices floor(uniform [K, B] * length) of each run's ring."""
-        index = (uniform * self.length[:, None]).long().clamp_(max=self.capacity - 1)
-        runs = torch.arange(index.shape[0], device=self.device)[:, None]
-        return self.storage[runs, index]
+    def sample(self, uniform: torch.Tensor, runs: torch.Tensor | None = None) -> TensorDict:
+        """Batches [R, B] at indices floor(uniform [R, B] * length) of the rings of ``runs``
+        (indices [R]; None: all K)."""
+        if runs is None:
+            runs = torch.arange(self.length.numel(), device=self.device)
+        index = (uniform * self.length[runs, None]).long().clamp_(max=self.capacity - 1)
+        return self.storage[runs[:, None], index]
 
     def clear(self, slot: int) -> None:
         self.length[slot] = 0
@@ -222,7 +239,8 @@ class _SlotRun:
                 "network": self.agent.network.state_dict(),
                 "target_network": self.agent.target_network.state_dict(),
                 "updates": int(shard.stacked.updates[self.slot]),
-            },
+            }
+            | ({"model": self.agent.model.state_dict()} if self.agent.model is not None else {}),
             "cues": {"values": shard.cues.values()[self.slot].clone()},
             "counters": {"episodes": self.episodes, "env_steps": self.env_steps},
             "lockstep": {"shard": str(shard.shard_dir), "slot": self.slot},
@@ -292,6 +310,13 @@ class LockstepTrainer:
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
         self.replay = RunReplay(k, base.train.buffer_size, self.device)
         self.visits = make_visit_counts(base, self.engine, runs=k)
+        dyna = base.agent.dyna
+        self.has_model = base.agent.model.enabled
+        self.imagined = RunReplay(k, dyna.buffer_size, self.device) if dyna.enabled else None
+        self.planning_streams = CounterStreams(torch.zeros(k, dtype=torch.long, device=self.device))
+        self.imagined_batch = round(
+            base.train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
+        )
         # The template carries the architecture and the update rule; slots get their runs'
         # own initial networks when the runs start.
         self.template = self.fresh_agent(base)
@@ -308,7 +333,19 @@ class LockstepTrainer:
         self.cue_learning_episodes = zeros(torch.long)
         self.update_credit = zeros(torch.float64)
         self.live = zeros(torch.bool)
-        self.loss_sums = {"instrumental": zeros(), "pavlovian": zeros(), "count": zeros()}
+        # Dyna's, per run: the model's running move-outcome accuracy (the planning gate), the
+        # planning-backup credit and the imagined transitions kept and dropped.
+        self.model_accuracy = zeros(torch.float64)
+        self.planning_credit = zeros(torch.float64)
+        self.imagined_generated = zeros(torch.long)
+        self.imagined_dropped = zeros(torch.long)
+        self.loss_sums = {
+            "instrumental": zeros(),
+            "pavlovian": zeros(),
+            "model": zeros(),
+            "model_accuracy": zeros(),
+            "count": zeros(),
+        }
         self._episode = episode_accumulators(k * e, self.device)
         self.observation: TensorDict | None = None
         # Wall-clock of each run: before this session (resumed) and in total once finished.
@@ -344,12 +381,15 @@ class LockstepTrainer:
         seed = run.config.train.seed
         self.action_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _ACTIONS)]))
         self.replay_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _REPLAY)]))
+        self.planning_streams.assign(torch.tensor([slot]), torch.tensor([stream_key(seed, _PLANNING)]))
         rows = self._env_rows(slot)
         self.noise.assign(rows, torch.tensor([stream_key(seed, _NOISE, e) for e in range(len(rows))]))
         mask = torch.zeros(self.num_slots, dtype=torch.bool, device=self.device)
         mask[slot] = True
         self.cues.restart(mask)
         self.replay.clear(slot)
+        if self.imagined is not None:
+            self.imagined.clear(slot)
         if self.visits is not None:
             self.visits.restart(slot)
         self.pavlovian_weight[slot] = run.config.agent.pavlovian.weight
@@ -358,6 +398,13 @@ class LockstepTrainer:
         self.episodes[slot] = 0
         self.cue_learning_episodes[slot] = state.cue_learning_episodes
         self.update_credit[slot] = 0.0
+        for value in (
+            self.model_accuracy,
+            self.planning_credit,
+            self.imagined_generated,
+            self.imagined_dropped,
+        ):
+            value[slot] = 0
         self.live[slot] = True
         for value in self.loss_sums.values():
             value[slot] = 0.0
@@ -427,6 +474,10 @@ class LockstepTrainer:
                 "episodes": self.episodes,
                 "cue_learning_episodes": self.cue_learning_episodes,
                 "update_credit": self.update_credit,
+                "model_accuracy": self.model_accuracy,
+                "planning_credit": self.planning_credit,
+                "imagined_generated": self.imagined_generated,
+                "imagined_dropped": self.imagined_dropped,
                 "live": self.live,
                 "loss_sums": dict(self.loss_sums),
                 "episode": dict(self._episode),
@@ -437,11 +488,14 @@ class LockstepTrainer:
             "streams": {
                 "actions": self.action_streams.state_dict(),
                 "replay": self.replay_streams.state_dict(),
+                "planning": self.planning_streams.state_dict(),
             },
             "collector": {"observation": self.observation.to_dict(), "window": self.window.state_dict()},
         }
         if self.config.train.save_buffer:
             payload["replay"] = self.replay.state_dict()
+            if self.imagined is not None:
+                payload["imagined_replay"] = self.imagined.state_dict()
         return save_checkpoint(payload, self.shard_dir / "shard.pt")
 
     @classmethod
@@ -470,11 +524,14 @@ class LockstepTrainer:
         restore_visit_counts(trainer.visits, state, shard_dir)
         trainer.action_streams.load_state_dict(state["streams"]["actions"])
         trainer.replay_streams.load_state_dict(state["streams"]["replay"])
+        trainer.planning_streams.load_state_dict(state["streams"]["planning"])
         observation = state["collector"]["observation"]
         trainer.observation = TensorDict(observation, batch_size=[trainer.engine.num_envs]).to(trainer.device)
         trainer.window.load_state_dict(state["collector"]["window"])
         if "replay" in state:
             trainer.replay.load_state_dict(state["replay"])
+        if "imagined_replay" in state:
+            trainer.imagined.load_state_dict(state["imagined_replay"])
         trainer.next_run = int(saved["next_run"])
         trainer.finished_seconds = [None if s < 0 else s for s in saved["finished_seconds"]]
         # Runs the checkpoint knows finished but the kill left unmarked.
@@ -529,7 +586,7 @@ class LockstepTrainer:
             # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
             tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
             observation = self.observation.reshape(k, e)
-            q = self.stacked.q_values(observation)
+            q, latent = self.stacked.q_and_latent(observation)
             preference = q
             # V_P at the 5 x A successors of every env (most of acting's cost), only for the
             # runs whose w_P is not 0.
@@ -560,6 +617,17 @@ class LockstepTrainer:
             transitions = self.window.push_outcome(self.observation, actions, nxt, reward_bonus=bonus)
             if transitions is not None:
                 self.replay.extend(transitions.reshape(k, e), self.live & (self.slot_steps >= n_step))
+            # Dyna: the runs whose model is accurate enough imagine from their own replay.
+            if self.imagined is not None:
+                self._plan(tau)
+            if self.has_model:  # the model's SPE of the real step (metrics' spe), on the acting latent
+                next_vector = nxt["observation", "vector"].reshape(
+                    k, e, *nxt["observation", "vector"].shape[1:]
+                )
+                spe = self.stacked.state_prediction_error(
+                    observation, actions.view(k, e, -1), next_vector, latent
+                )
+                self._episode["spe"] += spe.mean(dim=-1).view(k * e)
             # 4. Cue association, in each run's cue phase.
             self.cues.freeze(~(self.live & (self.episodes < self.cue_learning_episodes)))
             cues = nxt["observation", "vector"][..., CUE_COLUMNS]
@@ -585,6 +653,16 @@ class LockstepTrainer:
                     break
                 self.update_credit -= active.double()
                 self._update(active)
+            # Dyna-Q's planning backups on imagined batches alone (agent.dyna.planning_updates).
+            if self.imagined is not None and cfg.agent.dyna.planning_updates > 0:
+                ready = eligible & (self.imagined.length >= cfg.train.batch_size)
+                self.planning_credit += ready.double() * cfg.agent.dyna.planning_updates
+                while True:
+                    active = self.planning_credit >= 1.0
+                    if not bool(active.any()):
+                        break
+                    self.planning_credit -= active.double()
+                    self._planning_update(active)
             # 7. Checkpoints and evaluations per run; finished runs hand their slot on.
             if step_limits:
                 ended |= {s for s, state in enumerate(self.slots) if state is not None}
@@ -615,26 +693,102 @@ class LockstepTrainer:
             end_progress()
         return [run.run_dir for run in self.runs]
 
-    def _update(self, active: torch.Tensor) -> None:
-        # Only the updating runs draw: a run's stream advances with its own updates alone.
-        due = active.nonzero().squeeze(-1)
-        uniform = torch.zeros(
-            self.num_slots, self.config.train.batch_size, dtype=torch.float64, device=self.device
-        )
-        uniform[due] = self.replay_streams.uniform((self.config.train.batch_size,), due)
-        batch = self.replay.sample(uniform)
+    def _advantage_alpha(self) -> torch.Tensor | None:
+        """Each run's advantage-learning alpha [K] by its own episode count (runs of a shard
+        start at different times); None without advantage learning."""
         dqn = self.config.agent.dqn
-        # Each run's alpha by its own episode count (runs of a shard start at different times).
-        alpha = (
-            advantage_alpha(dqn.advantage_learning, dqn.advantage_learning_start, self.episodes)
-            if dqn.advantage_learning > 0
-            else None
+        if dqn.advantage_learning <= 0:
+            return None
+        return advantage_alpha(dqn.advantage_learning, dqn.advantage_learning_start, self.episodes)
+
+    def _draw(self, ring: RunReplay, runs: torch.Tensor, size: int) -> TensorDict:
+        """Batches [K, size] from ``ring``: the draws of the bool mask ``runs`` [K] from their
+        replay streams (a run's stream advances with its own draws alone), index 0 elsewhere."""
+        due = runs.nonzero().squeeze(-1)
+        uniform = torch.zeros(self.num_slots, size, dtype=torch.float64, device=self.device)
+        uniform[due] = self.replay_streams.uniform((size,), due)
+        return ring.sample(uniform)
+
+    def _update(self, active: torch.Tensor) -> None:
+        batch_size = self.config.train.batch_size
+        batch = self._draw(self.replay, active, batch_size)
+        imagined = weight = None
+        if self.imagined is not None and self.imagined_batch:
+            has = self.imagined.length >= self.imagined_batch
+            if bool((active & has).any()):  # runs without imagined data yet get a placeholder
+                imagined = self._draw(self.imagined, active & has, self.imagined_batch)
+                weight = has.float()
+        losses = self.stacked.update(
+            batch, self.cues.values(), active, self._advantage_alpha(), imagined, weight
         )
-        losses = self.stacked.update(batch, self.cues.values(), active, alpha)
         on = active.float()
-        self.loss_sums["instrumental"] += losses["instrumental"] * on
-        self.loss_sums["pavlovian"] += losses["pavlovian"] * on
+        for key, value in losses.items():
+            self.loss_sums[key] += value * on
         self.loss_sums["count"] += on
+        if "model_accuracy" in losses:  # the planning gate's running mean, over each run's updates
+            self.model_accuracy += (
+                0.05 * (losses["model_accuracy"].double() - self.model_accuracy) * active.double()
+            )
+
+    def _planning_update(self, active: torch.Tensor) -> None:
+        imagined = self._draw(self.imagined, active, self.config.train.batch_size)
+        self.stacked.planning_update(imagined, active, self._advantage_alpha())
+
+    @torch.no_grad()
+    def _plan(self, tau: torch.Tensor) -> None:
+        """Dyna's imagined rollouts (agent.dyna.planning_steps x env.num_envs of
+        agent.dyna.depth steps per real step) of the runs due them: live, past the warm-up,
+        with an accurate enough model and a batch of real data. Each branches from its own
+        replay, acts with its own model-free softmax at its temperature, steps through one
+        member of its own ensemble (drawn per step) and keeps what its members agree on."""
+        cfg, dyna = self.config, self.config.agent.dyna
+        due = (
+            self.live
+            & (self.slot_steps >= dyna.warmup_steps)
+            & (self.model_accuracy >= dyna.min_accuracy)
+            & (self.replay.length >= cfg.train.batch_size)
+        )
+        runs = due.nonzero().squeeze(-1)
+        if not runs.numel():
+            return
+        count, agents = dyna.planning_steps * self.envs_per_run, self.engine.num_agents
+        starts = self.replay.sample(self.planning_streams.uniform((count,), runs), runs)
+        observation = starts["observation"]  # [R, N]
+        alive = torch.ones(len(runs), count, dtype=torch.bool, device=self.device)
+        members = cfg.agent.model.members
+        for _ in range(dyna.depth):
+            q, latent = self.stacked.q_and_latent(observation, runs)
+            probs = torch.softmax(q / tau[runs].view(-1, 1, 1, 1), dim=-1)
+            action = sample_categorical(probs, self.planning_streams.uniform((count, agents), runs))
+            member = (self.planning_streams.uniform((1,), runs)[:, 0] * members).long()
+            outcome = self.stacked.predict(observation, action, latent, runs)  # [R, M, N, ...]
+            reward, next_observation, terminated, keep = imagined_step(
+                outcome,
+                (torch.arange(len(runs), device=self.device), member),
+                observation["patch"],
+                dyna.max_disagreement,
+            )
+            transitions = TensorDict(
+                {
+                    "observation": observation,
+                    "action": action,
+                    "reward": reward,
+                    "next_observation": next_observation,
+                    "bootstrap_discount": cfg.agent.dqn.gamma * (~terminated).float(),
+                },
+                batch_size=observation.batch_size,
+            )
+            stored = alive & keep
+            self.imagined.extend(transitions, stored, runs)
+            self.imagined_generated[runs] += stored.sum(dim=1)
+            self.imagined_dropped[runs] += (alive & ~keep).sum(dim=1)
+            # Rollouts go on where they have not terminated; a run whose rollouts all have
+            # stops drawing (its streams advance as they would alone).
+            alive = alive & ~terminated
+            going = alive.any(dim=1)
+            if not bool(going.any()):
+                break
+            runs, alive, observation = runs[going], alive[going], next_observation[going]
 
     def _log_finished_episodes(self, nxt: TensorDict, tau: torch.Tensor) -> set[int]:
         """Write the metrics rows of the episodes that just ended; return their slots."""
@@ -644,6 +798,7 @@ class LockstepTrainer:
         e = self.envs_per_run
         cue_values = self.cues.values().tolist()
         sums = {key: value.tolist() for key, value in self.loss_sums.items()}
+        generated = self.imagined_generated.tolist()
         ended_slots = set()
         for env in done.nonzero().squeeze(-1).tolist():
             slot = env // e
@@ -664,6 +819,12 @@ class LockstepTrainer:
             )
             row["loss_instrumental"] = sums["instrumental"][slot] / count if count else ""
             row["loss_pavlovian"] = sums["pavlovian"][slot] / count if count else ""
+            if self.has_model:
+                row["loss_model"] = sums["model"][slot] / count if count else ""
+                row["model_accuracy"] = sums["model_accuracy"][slot] / count if count else ""
+                row["spe"] = acc["spe"] / row["episode_steps"]
+            if self.imagined is not None:
+                row["imagined_transitions"] = generated[slot]
             state.logger.log_episode(row)
             ended_slots.add(slot)
         for value in self._episode.values():
