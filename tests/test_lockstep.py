@@ -35,6 +35,15 @@ DYNA = [
     "agent.dyna.buffer_size=2000",
 ]
 
+#: Condition (iv) in small: (iii) with learned cues and the learned arbitration, whose
+#: model-based system enters at step 15.
+FULL_AGENT = [
+    *DYNA,
+    "agent.pavlovian.cues.mode=learned",
+    "agent.arbitration.mode=learned",
+    "agent.arbitration.warmup_steps=15",
+]
+
 
 def run(tmp_path, seed, weight, tag, extra=()):
     config = load_config(
@@ -120,22 +129,26 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "env.task.slip_probability=0.2",
             "env.slip_in_alternate_blocks=true",
         ],
-        # Condition (iii), on the MLP encoder, which keeps the test short (the others cover
-        # the conv one).
+        # Conditions (iii) and (iv), on the MLP encoder, which keeps the test short (the
+        # others cover the conv one); (iv)'s model-based system enters at step 15.
         ["agent.network.encoder=mlp", *DYNA],
+        ["agent.network.encoder=mlp", *FULL_AGENT],
     ],
-    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna"],
+    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna", "full agent"],
 )
-def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra):
+def test_a_seed_alone_and_in_a_batch_gives_the_same_curve(tmp_path, extra):
+    """In a batch of 16 slots, or of 8 for the model-based conditions (which cost more)."""
     torch.set_num_threads(1)
-    watched = {3: (0.5, 3), 16: (0.0, 0)}  # seed: (w_P, slot); 16 refills the slot seed 0 leaves
+    slots = 8 if "agent.model.enabled=true" in extra else 16
+    # seed: (w_P, slot); seed `slots` refills the slot that seed 0 leaves
+    watched = {3: (0.5, 3), slots: (0.0, 0)}
     alone = {}
     for seed, (weight, _) in watched.items():
         alone[seed] = LockstepTrainer([run(tmp_path, seed, weight, "alone", extra)])
         alone[seed].train()
-    shard = [run(tmp_path, seed, 0.5 if seed % 2 else 0.0, "shard", extra) for seed in range(17)]
+    shard = [run(tmp_path, seed, 0.5 if seed % 2 else 0.0, "shard", extra) for seed in range(slots + 1)]
     shard[0] = run(tmp_path, 0, 0.0, "shard", ["train.episodes=4", *extra])  # finishes first
-    together = LockstepTrainer(shard, slots=16)
+    together = LockstepTrainer(shard, slots=slots)
     together.train()
     for seed, (weight, slot) in watched.items():
         name = f"seed{seed}_w{weight}"
@@ -150,6 +163,12 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
         if alone[seed].imagined is not None:  # each run imagined on its own (and something)
             assert int(alone[seed].imagined_generated[0]) > 0
             assert torch.equal(alone[seed].imagined_generated[0], together.imagined_generated[slot])
+        if alone[seed].stacked.has_arbitrator:  # w moved off 0 and the states agree
+            assert float(alone[seed].stacked.arbitration_weights()[0].mean()) > 0
+            for key, value in alone[seed].stacked.arbitration[0].items():
+                torch.testing.assert_close(
+                    value, together.stacked.arbitration[slot][key], rtol=1e-4, atol=1e-5
+                )
         if alone[seed].visits is not None:  # the counts the bonus comes from agree exactly
             assert alone[seed].visits.table(0).sum() > 0
             assert torch.equal(alone[seed].visits.table(0), together.visits.table(slot))
@@ -158,11 +177,14 @@ def test_a_seed_alone_and_in_a_batch_of_16_gives_the_same_curve(tmp_path, extra)
 
 
 def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
-    assert lockstep_unsupported(load_config("configs/paper_dyna.yaml")) is None
-    full = load_config("configs/paper_full.yaml")
-    assert "agent.arbitration.mode" in lockstep_unsupported(full)
+    for condition in ("paper_dyna", "paper_full"):
+        assert lockstep_unsupported(load_config(f"configs/{condition}.yaml")) is None
+    gated = load_config(
+        "configs/paper_full.yaml", ["agent.motivation.enabled=true", "env.task.battery_capacity=500"]
+    )
+    assert "agent.motivation.enabled" in lockstep_unsupported(gated)
     with pytest.raises(ConfigError, match="cannot train in lockstep"):
-        LockstepTrainer([LockstepRun(full, tmp_path / "a")])
+        LockstepTrainer([LockstepRun(gated, tmp_path / "a")])
     oracle = load_config("configs/paper_dyna.yaml", ["agent.dyna.model=oracle"])
     assert "agent.dyna.model is 'oracle'" in lockstep_unsupported(oracle)
     a = run(tmp_path, 0, 0.0, "x")
@@ -189,11 +211,14 @@ def test_a_lockstep_run_folder_is_a_normal_one_but_resumes_only_through_its_shar
 
 def test_a_killed_shard_resumes_exactly(tmp_path):
     torch.set_num_threads(1)
-    extra = [  # the counts, the model and Dyna's imagined rings and counters resume too
+    extra = [  # the counts, the model, Dyna's rings and counters and the arbitration resume too
         "train.save_buffer=true",
         "agent.exploration.count_bonus=0.5",
         "agent.network.encoder=mlp",
-        *DYNA,
+        *FULL_AGENT,
+        # Small rings: the shard is saved (with them) at every step until the kill.
+        "train.buffer_size=500",
+        "agent.dyna.buffer_size=500",
     ]
 
     def shard(tag):

@@ -345,11 +345,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
             "overrides": ["agent.pavlovian.weight=0.0", "train.save_buffer=true"],
         },
         {"name": "biased", "config": SMOKE, "overrides": ["train.save_buffer=true"]},
-        {
-            "name": "dyna",
-            "config": SMOKE,
-            "overrides": ["agent.model.enabled=true", "agent.dyna.enabled=true"],
-        },
+        {"name": "prioritized", "config": SMOKE, "overrides": ["train.prioritized=true"]},
     ]
     whole_settings, whole_specs = load_study(
         write_study(tmp_path / "whole", lockstep_slots=2, workers=1, seeds=[0, 1], conditions=conditions)
@@ -361,7 +357,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
     jobs = runner_module.plan_jobs(
         settings, specs, {s.name: Path(settings.out_dir) / "runs" / s.name for s in specs}
     )
-    # The four deep runs without a model share one shard; the Dyna runs train alone.
+    # The four uniform-replay runs share one shard; the prioritized ones train alone.
     assert sorted(len(job.specs) for job in jobs) == [1, 1, 4]
     real_save = LockstepTrainer.save_shard
     saves = []
@@ -378,7 +374,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
         run_specs(settings, specs, figures=False, log=lambda _: None)
     monkeypatch.setattr(LockstepTrainer, "save_shard", real_save)
     out = Path(settings.out_dir)
-    in_shard = [s for s in specs if s.condition != "dyna"]
+    in_shard = [s for s in specs if s.condition != "prioritized"]
     assert not any((out / "runs" / s.name / "wall_clock.json").exists() for s in in_shard)
     assert (out / "runs" / in_shard[0].name / "checkpoints" / "last.pt").exists()
     log = []
@@ -401,6 +397,23 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
     ]
     with pytest.raises(ConfigError, match="cannot be extended"):
         run_specs(settings, longer, figures=False, log=lambda _: None)
+
+
+def test_the_paper_conditions_all_train_in_lockstep_shards(tmp_path):
+    """(i) to (iv) in lockstep shards; the tabular agent one run per job."""
+    conditions = [
+        {"name": name, "config": str(Path(f"configs/{name}.yaml").resolve())}
+        for name in ("paper_instrumental", "paper_pavlovian", "paper_dyna", "paper_full", "paper_tabular")
+    ]
+    settings, specs = load_study(write_study(tmp_path, seeds=[0, 1, 2], conditions=conditions, workers=1))
+    jobs = runner_module.plan_jobs(
+        settings, specs, {s.name: Path(settings.out_dir) / "runs" / s.name for s in specs}
+    )
+    shards = sorted(sorted({s.condition for s in job.specs}) for job in jobs if job.shard_dir is not None)
+    alone = sorted(job.specs[0].condition for job in jobs if job.shard_dir is None)
+    # (i) and (ii) differ only in w_P, which may differ within a shard.
+    assert shards == [["paper_dyna"], ["paper_full"], ["paper_instrumental", "paper_pavlovian"]]
+    assert alone == ["paper_tabular"] * 3
 
 
 def test_runs_added_to_a_finished_lockstep_study_train_in_a_new_shard(tmp_path):

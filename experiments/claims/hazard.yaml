@@ -2,9 +2,9 @@
 # lasting cost on GPS-denied cells: an agent keeps the GPS-denied position error for 20
 # steps after it leaves one (env.task.gps_reacquire_steps), so the team's PEB, and the
 # mission, waits for its fix. Conditions (i) and (ii) at 20 seeds, in lockstep shards;
-# (iii) and (iv) join once lockstep supports them. Criterion: (ii) enters GPS-denied cells
-# >= 30% less in the first quarter of its training episodes than (i) (runs.csv's
-# hazard_entries_first_quarter), p < 0.05, and is competent at the end as often.
+# (iii) and (iv), which lockstep now trains, join in a later pass. Criterion: (ii) enters
+# GPS-denied cells >= 30% less in the first quarter of its training episodes than (i)
+# (runs.csv's hazard_entries_first_quarter), p < 0.05, and is competent at the end as often.
 #   python train.py --config experiments/claims/hazard.yaml   # writes experiments/claims/hazard/
 study:
   out_dir: experiments/claims/hazard

@@ -3,8 +3,8 @@
 # (34, 15) in its room's corner (oracle bounds 22, 29 and 26 team steps), every 150 training
 # episodes: sites 0, 1, 2, 0 over 600 episodes. Moves slip with probability 0.2 in blocks 1
 # and 3, not in 0 and 2. Greedy evaluations (4 episodes) every 5 episodes, at the site of
-# their episode. Conditions (i) and (iv) at 20 seeds (about 2.6 h on the 2 cores while (iv)
-# trains one run per job). Criterion: (iv) regains competence after a move >= 2x sooner
+# their episode. Conditions (i) and (iv) at 20 seeds, in lockstep shards (written when (iv)
+# trained one run per job: about 2.6 h on the 2 cores then). Criterion: (iv) regains competence after a move >= 2x sooner
 # than (i) (runs.csv's recompetence_episodes, p < 0.05), and its median w rises by >= 0.3
 # within 5 episodes of a move (w_rise_after_switch).
 #   python train.py --config experiments/claims/nonstationary.yaml   # writes experiments/claims/nonstationary/

@@ -1,8 +1,8 @@
 # Issue 8's `sparse` regime (experiments/claims/README.md): the paper map with the task's own
 # reward reduced to success (+10) and a cost of 0.01 per step, no SNR or localization-share
 # progress terms, so that the cue rewards carry the only early signal. Conditions (i) and (ii)
-# at 20 seeds, in lockstep shards (two side by side); (iii) and (iv) join once lockstep
-# supports them. Criterion: (ii) needs >= 1.3x fewer real env-steps to competence than (i).
+# at 20 seeds, in lockstep shards (two side by side); (iii) and (iv), which lockstep now
+# trains, join in a later pass. Criterion: (ii) needs >= 1.3x fewer real env-steps to competence than (i).
 #   python train.py --config experiments/claims/sparse.yaml   # writes experiments/claims/sparse/
 study:
   out_dir: experiments/claims/sparse

@@ -1,7 +1,6 @@
 # Issue 8's `stationary` regime (experiments/claims/README.md): the paper map and reward.
-# All four conditions at 20 seeds; (i) and (ii) train in lockstep shards, (iii) and (iv) one
-# run per job until lockstep supports them (about 2.7 h on the 2 cores by the paper study's
-# per-run times). Criterion: >= 95% of the runs of every condition competent at the final
+# All four conditions at 20 seeds, in lockstep shards (written when (iii) and (iv) trained
+# one run per job: about 2.7 h on the 2 cores by the paper study's per-run times). Criterion: >= 95% of the runs of every condition competent at the final
 # evaluation, with the condition's own evaluation policy.
 #   python train.py --config experiments/claims/stationary.yaml   # writes experiments/claims/stationary/
 study:

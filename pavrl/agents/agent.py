@@ -234,11 +234,14 @@ class PavlovianAgent(nn.Module):
         imagined: TensorDict | None = None,
         alpha: float | torch.Tensor | None = None,
         imagined_weight: torch.Tensor | None = None,
+        arbitrate: bool | None = None,
     ) -> dict[str, torch.Tensor]:
         """Losses of a batch of real n-step team transitions [B] (and imagined ones [B'] for Q),
         with advantage learning at ``alpha`` (None: ``dqn.advantage_learning``).
         ``imagined_weight``: 1 or 0, whether the imagined batch counts (under vmap, a run
-        with no imagined data yet gets a placeholder batch that weighs 0)."""
+        with no imagined data yet gets a placeholder batch that weighs 0). ``arbitrate``:
+        compute the learned arbitration's loss (it counts where the arbitrator is active);
+        None: when it is active (under vmap a run's activity is a tensor, not a bool)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
         q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
@@ -264,13 +267,15 @@ class PavlovianAgent(nn.Module):
             "rpe": td_error,  # [B, A], the model-free reliability's evidence (see update)
         }
         arbitrator = self.arbitrator
-        if arbitrator is not None and self.config.arbitration.mode == "learned" and bool(arbitrator.active):
+        if arbitrate is None:
+            arbitrate = arbitrator is not None and bool(arbitrator.active)
+        if arbitrate and self.config.arbitration.mode == "learned":
             # w as it will be once this batch's RPE is observed (update() keeps it).
             q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
             q_mb = model_based_q_taken(
                 self, obs, batch["action"], self.config.dqn.gamma, self.config.arbitration.lookahead_steps
             )
-            losses["arbitration"] = arbitrator.loss(
+            losses["arbitration"] = arbitrator.active * arbitrator.loss(
                 q_mb, q_taken, target, self.config.arbitration.kl_weight, arbitrator.next_chi_mf(td_error)
             )
         if self.model is not None:

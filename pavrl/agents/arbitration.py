@@ -29,8 +29,70 @@ from torch import nn
 from pavrl.config.agent import ArbitrationConfig
 
 
+def spe_counts_after(config: ArbitrationConfig, counts: torch.Tensor, spe: torch.Tensor) -> torch.Tensor:
+    """The SPE bin counts [..., A, 3] after state prediction errors [..., E, A] (counted into
+    the three bins, discounted over the window)."""
+    low, high = config.spe_bins
+    bins = torch.stack([spe < low, (spe >= low) & (spe < high), spe >= high], dim=-1).float().sum(dim=-3)
+    decay = math.exp(-spe.shape[-2] / config.spe_window)
+    return counts * decay + bins
+
+
+def reliability_mb(counts: torch.Tensor) -> torch.Tensor:
+    """Model-based reliability chi_MB [..., A] in [0, 1] from the Dirichlet posterior over the
+    SPE bins' counts [..., A, 3]."""
+    k = counts.shape[-1]
+    total = counts.sum(dim=-1, keepdim=True)
+    mean = (1.0 + counts) / (k + total)
+    var = (1.0 + counts) * (k + total - 1.0 - counts) / ((k + total) ** 2 * (k + total + 1.0))
+    precision = mean / var
+    return precision[..., 0] / precision.sum(dim=-1)
+
+
+def p_mb_after(
+    config: ArbitrationConfig,
+    p_mb: torch.Tensor,
+    chi_mf: torch.Tensor,
+    chi_mb: torch.Tensor,
+    active: torch.Tensor,
+) -> torch.Tensor:
+    """P_MB [..., A] after one env step of Lee's two-state dynamics, where ``active`` [...]
+    (the model-based system has entered); unchanged elsewhere."""
+
+    def rate(chi: torch.Tensor, amplitude: float, at_one: float) -> torch.Tensor:
+        slope = math.log(amplitude / at_one - 1.0)
+        return amplitude / (1.0 + torch.exp(slope * chi))
+
+    alpha = rate(chi_mf, config.mf_to_mb_amplitude, config.mf_to_mb_at_one)
+    beta = rate(chi_mb, config.mb_to_mf_amplitude, config.mb_to_mf_at_one)
+    moved = (p_mb + config.dt * (alpha * (1.0 - p_mb) - beta * p_mb)).clamp(0.0, 1.0)
+    return torch.where(active.unsqueeze(-1), moved, p_mb)
+
+
+def arbitration_weight(
+    config: ArbitrationConfig,
+    kappa: torch.Tensor,
+    bias: torch.Tensor,
+    chi_mf: torch.Tensor,
+    chi_mb: torch.Tensor,
+    p_mb: torch.Tensor,
+    active: torch.Tensor,
+) -> torch.Tensor:
+    """w [..., A] in [0, 1], the share of Q_MB in Q_hyb: 0 before the model-based system
+    enters (``active`` [...]) and with mode "none", P_MB with "lee", else
+    sigmoid(kappa (chi_MB - chi_MF) + b) (``kappa``, ``bias`` [...])."""
+    if config.mode == "none":
+        return torch.zeros_like(p_mb)
+    if config.mode == "lee":
+        w = p_mb
+    else:
+        w = torch.sigmoid(kappa.unsqueeze(-1) * (chi_mb - chi_mf) + bias.unsqueeze(-1))
+    return torch.where(active.unsqueeze(-1), w, torch.zeros_like(w))
+
+
 class Arbitrator(nn.Module):
-    """Reliabilities and the arbitration weight of each agent."""
+    """Reliabilities and the arbitration weight of each agent. The dynamics are the module's
+    functions above, which lockstep applies to K runs' states at once."""
 
     def __init__(self, config: ArbitrationConfig, num_agents: int) -> None:
         super().__init__()
@@ -68,36 +130,16 @@ class Arbitrator(nn.Module):
     @torch.no_grad()
     def observe_spe(self, spe: torch.Tensor) -> None:
         """Count state prediction errors [E, A] into the three bins (discounted over the window)."""
-        low, high = self.config.spe_bins
-        bins = torch.stack([spe < low, (spe >= low) & (spe < high), spe >= high], dim=-1).float().sum(dim=0)
-        decay = math.exp(-spe.shape[0] / self.config.spe_window)
-        self.spe_counts.mul_(decay).add_(bins)
+        self.spe_counts.copy_(spe_counts_after(self.config, self.spe_counts, spe))
 
     def chi_mb(self) -> torch.Tensor:
         """Model-based reliability [A] in [0, 1] from the Dirichlet posterior over SPE bins."""
-        n = self.spe_counts
-        k = n.shape[-1]
-        total = n.sum(dim=-1, keepdim=True)
-        mean = (1.0 + n) / (k + total)
-        var = (1.0 + n) * (k + total - 1.0 - n) / ((k + total) ** 2 * (k + total + 1.0))
-        precision = mean / var
-        return precision[..., 0] / precision.sum(dim=-1)
+        return reliability_mb(self.spe_counts)
 
     @torch.no_grad()
     def step_dynamics(self) -> None:
-        """One env step of Lee's two-state dynamics of P_MB."""
-        if not bool(self.active):
-            return
-        cfg = self.config
-
-        def rate(chi: torch.Tensor, amplitude: float, at_one: float) -> torch.Tensor:
-            slope = math.log(amplitude / at_one - 1.0)
-            return amplitude / (1.0 + torch.exp(slope * chi))
-
-        alpha = rate(self.chi_mf, cfg.mf_to_mb_amplitude, cfg.mf_to_mb_at_one)
-        beta = rate(self.chi_mb(), cfg.mb_to_mf_amplitude, cfg.mb_to_mf_at_one)
-        self.p_mb += cfg.dt * (alpha * (1.0 - self.p_mb) - beta * self.p_mb)
-        self.p_mb.clamp_(0.0, 1.0)
+        """One env step of Lee's two-state dynamics of P_MB (once the model-based system is in)."""
+        self.p_mb.copy_(p_mb_after(self.config, self.p_mb, self.chi_mf, self.chi_mb(), self.active))
 
     @torch.no_grad()
     def activate(self) -> None:
@@ -109,12 +151,10 @@ class Arbitrator(nn.Module):
     # ------------------------------------------------------------------ the weight
     def weight(self, chi_mf: torch.Tensor | None = None) -> torch.Tensor:
         """w [A] in [0, 1]: the share of Q_MB in Q_hyb (``chi_mf``: instead of the kept one)."""
-        if self.config.mode == "none" or not bool(self.active):
-            return torch.zeros_like(self.p_mb)
-        if self.config.mode == "lee":
-            return self.p_mb
         chi_mf = self.chi_mf if chi_mf is None else chi_mf
-        return torch.sigmoid(self.kappa * (self.chi_mb() - chi_mf) + self.bias)
+        return arbitration_weight(
+            self.config, self.kappa, self.bias, chi_mf, self.chi_mb(), self.p_mb, self.active
+        )
 
     def loss(
         self,
@@ -136,6 +176,7 @@ class Arbitrator(nn.Module):
 
 
 def hybrid_q(q_mb: torch.Tensor, q_mf: torch.Tensor, w: torch.Tensor) -> torch.Tensor:
-    """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [A] per agent and Q [..., A, actions]."""
-    w = w[:, None]
+    """Q_hyb = w Q_MB + (1 - w) Q_MF, with w [..., A] per agent and Q [..., A, actions] (w's
+    leading dims broadcast against Q's)."""
+    w = w.unsqueeze(-1)
     return w * q_mb + (1.0 - w) * q_mf

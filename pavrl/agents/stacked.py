@@ -21,14 +21,40 @@ from tensordict import TensorDict
 from torch.func import vmap
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.model_based import predict
+from pavrl.agents.arbitration import arbitration_weight, p_mb_after, reliability_mb, spe_counts_after
+from pavrl.agents.model_based import model_based_q, model_successors, predict
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
 
 
-def stack_networks(modules: list[torch.nn.Module]) -> TensorDict:
-    """The parameters of ``modules`` (same architecture) stacked on a leading run dim."""
-    return torch.stack([TensorDict.from_module(m).detach() for m in modules]).clone()
+def stack_networks(modules: list[torch.nn.Module], part: str = "all") -> TensorDict:
+    """The tensors of ``modules`` (same architecture) stacked on a leading run dim: all of
+    them, or only their ``"parameters"`` or ``"buffers"``."""
+    return torch.stack([module_tensors(m, part).detach() for m in modules]).clone()
+
+
+def module_tensors(module: torch.nn.Module, part: str = "all") -> TensorDict:
+    """``module``'s parameters and buffers as a TensorDict (tensordict's ``from_module``), or
+    only its ``"parameters"`` or ``"buffers"``."""
+    tensors = TensorDict.from_module(module)
+    if part == "all":
+        return tensors
+    names = [tuple(name.split(".")) for name, _ in module.named_parameters()]
+    return tensors.select(*names) if part == "parameters" else tensors.exclude(*names)
+
+
+@contextlib.contextmanager
+def swapped_in(pairs: list[tuple[TensorDict, torch.nn.Module]]):
+    """Each TensorDict's tensors swapped into its module for the block (tensordict's
+    ``to_module``), restored after. Plain with-statements: contextlib.ExitStack would take the
+    truth value of the TensorDict that to_module's context returns on exit, which it refuses."""
+    if not pairs:
+        yield
+        return
+    (tensors, module), rest = pairs[0], pairs[1:]
+    with tensors.to_module(module):
+        with swapped_in(rest):
+            yield
 
 
 class RunAdam:
@@ -73,12 +99,14 @@ class RunAdam:
         self.exp_avg_sq[runs] = 0.0
 
     @torch.no_grad()
-    def step(self, grads: dict, active: torch.Tensor) -> torch.Tensor:
+    def step(self, grads: dict, active: torch.Tensor, masks: dict | None = None) -> torch.Tensor:
         """One Adam step of the runs in bool mask ``active`` [K] on the parameters in ``grads``
-        (leaf key -> gradient [K, ...]); the other runs and parameters do not move. Returns
-        each run's gradient norm before clipping [K]."""
+        (leaf key -> gradient [K, ...]); the other runs and parameters do not move. ``masks``:
+        leaf key -> the runs [K] that step that leaf (a subset of ``active``; default all of
+        it). Returns each run's gradient norm before clipping [K]."""
+        masks = masks or {}
         runs = active.numel()
-        norms = torch.stack([g.pow(2).flatten(1).sum(1) for g in grads.values()]).sum(0).sqrt()
+        norms = torch.stack([g.pow(2).reshape(runs, -1).sum(1) for g in grads.values()]).sum(0).sqrt()
         if self.grad_clip > 0:
             # As torch.nn.utils.clip_grad_norm_, per run.
             scale = (self.grad_clip / (norms + 1e-6)).clamp(max=1.0)
@@ -87,9 +115,10 @@ class RunAdam:
         for key, grad in grads.items():
             param = self.params.get(key)
             shape = (runs, *([1] * (param.dim() - 1)))
-            on = active.view(shape)
+            stepping = masks.get(key, active)
+            on = stepping.view(shape)
             steps = self.steps.get(key)
-            steps += active.double()
+            steps += stepping.double()
             counted = steps.clamp(min=1.0)
             correction1 = (1.0 - beta1**counted).float()
             correction2_sqrt = (1.0 - beta2**counted).sqrt().float()
@@ -124,8 +153,10 @@ class StackedAgents:
     used (each call swaps run k's in). The agents' options must agree except w_P, which
     is per run. ``per_run_encoder``: evaluate the encoder one run at a time inside vmap
     (faster on CPU) instead of torch.vmap's batched convolution. :attr:`params` holds
-    ``network`` and, with a model, ``model``: one optimizer step moves both, as the agent's
-    one Adam does.
+    ``network`` and, with a model, ``model`` and, with arbitration, ``arbitrator`` (kappa and
+    b): one optimizer step moves them all, as the agent's one Adam does. :attr:`arbitration`
+    holds each run's arbitration state (the arbitrator's buffers: chi_MF, the SPE counts,
+    P_MB, whether the model-based system is in).
     """
 
     def __init__(
@@ -136,12 +167,18 @@ class StackedAgents:
             use_per_run_forward(template, ObservationEncoder)
         config = template.config
         self.has_model = template.model is not None
+        self.has_arbitrator = template.arbitrator is not None
         self.params = TensorDict(
-            {"network": stack_networks([a.network for a in agents])}
-            | ({"model": stack_networks([a.model for a in agents])} if self.has_model else {}),
+            {
+                name: stack_networks([module(a) for a in agents], "parameters")
+                for name, module in self._trained_modules().items()
+            },
             batch_size=[len(agents)],
         )
         self.params.apply_(lambda p: p.requires_grad_())
+        self.arbitration = (
+            stack_networks([a.arbitrator for a in agents], "buffers") if self.has_arbitrator else None
+        )
         self.target = stack_networks([a.target_network for a in agents])
         self.updates = torch.zeros(len(agents), dtype=torch.long, device=self.params.device)
         pavlovian_keys = {
@@ -152,6 +189,8 @@ class StackedAgents:
         def lr(key: tuple[str, ...]) -> float:
             if key[0] == "model":
                 return config.model.lr
+            if key[0] == "arbitrator":
+                return config.arbitration.lr
             return config.pavlovian.lr if key in pavlovian_keys else config.dqn.lr
 
         self.lr = {key: lr(key) for key in self.params.keys(True, True)}
@@ -161,38 +200,55 @@ class StackedAgents:
     def num_runs(self) -> int:
         return self.params.batch_size[0]
 
-    def _modules(self, agent: PavlovianAgent) -> dict[str, torch.nn.Module]:
-        return {"network": agent.network} | ({"model": agent.model} if self.has_model else {})
+    def _trained_modules(self) -> dict:
+        """The parts of :attr:`params`, each with the getter of its module in an agent."""
+        modules = {"network": lambda a: a.network}
+        if self.has_model:
+            modules["model"] = lambda a: a.model
+        if self.has_arbitrator:
+            modules["arbitrator"] = lambda a: a.arbitrator
+        return modules
+
+    def _pairs(self, agent: PavlovianAgent, params: TensorDict, target=None, arbitration=None) -> list:
+        """(tensors, module) pairs that put one run's ``params`` (and ``target`` network and
+        ``arbitration`` state) into ``agent``."""
+        pairs = [(params[name], module(agent)) for name, module in self._trained_modules().items()]
+        if target is not None:
+            pairs.append((target, agent.target_network))
+        if arbitration is not None:
+            pairs.append((arbitration, agent.arbitrator))
+        return pairs
 
     def assign(self, slot: int, agent: PavlovianAgent) -> None:
-        """Put a fresh run's networks into ``slot`` (moments and counters restart)."""
+        """Put a fresh run's networks (and arbitration state) into ``slot`` (moments and
+        counters restart)."""
         with torch.no_grad():
-            for name, module in self._modules(agent).items():
-                self.params[name][slot] = TensorDict.from_module(module).detach()
+            for name, module in self._trained_modules().items():
+                self.params[name][slot] = module_tensors(module(agent), "parameters").detach()
             self.target[slot] = TensorDict.from_module(agent.target_network).detach()
+            if self.has_arbitrator:
+                self.arbitration[slot] = module_tensors(agent.arbitrator, "buffers")
         mask = torch.zeros(self.num_runs, dtype=torch.bool, device=self.params.device)
         mask[slot] = True
         self.optimizer.restart(mask)
         self.updates[slot] = 0
 
     def export(self, slot: int, agent: PavlovianAgent) -> None:
-        """Copy ``slot``'s networks into ``agent`` (for evaluation and checkpoints)."""
+        """Copy ``slot``'s networks (and arbitration state) into ``agent`` (for evaluation and
+        checkpoints)."""
+        arbitration = self.arbitration[slot] if self.has_arbitrator else None
         with torch.no_grad():
-            for name, module in self._modules(agent).items():
-                TensorDict.from_module(module).data.copy_(self.params[name][slot].detach())
-            TensorDict.from_module(agent.target_network).data.copy_(self.target[slot])
+            for tensors, module in self._pairs(
+                agent, self.params[slot].detach(), self.target[slot], arbitration
+            ):
+                tensors.to_module(module, inplace=True)
 
     @contextlib.contextmanager
-    def _swapped_in(self, params: TensorDict, target: TensorDict | None = None):
-        """The template with one run's ``params`` (and ``target`` network) swapped in."""
-        # Plain with-statements: ExitStack would take the truth value of the TensorDict that
-        # tensordict's to_module context returns on exit, which it refuses.
-        agent = self.template
-        no_model = contextlib.nullcontext()
-        with params["network"].to_module(agent.network):
-            with params["model"].to_module(agent.model) if self.has_model else no_model:
-                with target.to_module(agent.target_network) if target is not None else no_model:
-                    yield agent
+    def _swapped_in(self, params: TensorDict, target: TensorDict | None = None, arbitration=None):
+        """The template with one run's ``params`` (and ``target`` network and ``arbitration``
+        state) swapped in."""
+        with swapped_in(self._pairs(self.template, params, target, arbitration)):
+            yield self.template
 
     # ------------------------------------------------------------------ acting
     def _q_and_latent(self, params, patch, vector):
@@ -253,17 +309,69 @@ class StackedAgents:
             self.params.detach(), observation, action, next_vector, latent
         )
 
-    # ------------------------------------------------------------------ learning
-    def _losses(self, params, target, batch, cue_values, extra):
+    # ------------------------------------------------------------------ arbitration
+    def arbitration_weights(self) -> torch.Tensor:
+        """w [K, A] of every run (:func:`~pavrl.agents.arbitration.arbitration_weight`)."""
+        state, params = self.arbitration, self.params["arbitrator"].detach()
+        return arbitration_weight(
+            self.template.config.arbitration,
+            params["kappa"],
+            params["bias"],
+            state["chi_mf"],
+            reliability_mb(state["spe_counts"]),
+            state["p_mb"],
+            state["active"],
+        )
+
+    def _model_based_q(self, params, target, observation):
+        arbitration = self.template.config.arbitration
         with self._swapped_in(params, target) as agent:
+            return model_based_q(agent, observation, agent.config.dqn.gamma, arbitration.lookahead_steps)[0]
+
+    @torch.no_grad()
+    def model_based_q(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
+        """Q_MB [R, E, A, 5] of observations [R, E] under the models and target networks of
+        ``runs`` (indices [R]; :func:`~pavrl.agents.model_based.model_based_q`)."""
+        return vmap(self._model_based_q)(self.params.detach()[runs], self.target[runs], observation)
+
+    def _model_successors(self, params, observation):
+        with self._swapped_in(params) as agent:
+            return model_successors(agent, observation)
+
+    @torch.no_grad()
+    def model_successors(self, observation: TensorDict, runs: torch.Tensor) -> TensorDict:
+        """The learned models' successor observations [R, E, 5, A] of observations [R, E]
+        under the models of ``runs`` (:func:`~pavrl.agents.model_based.model_successors`)."""
+        return vmap(self._model_successors)(self.params.detach()[runs], observation)
+
+    @torch.no_grad()
+    def observe_step(self, spe: torch.Tensor, env_steps: torch.Tensor, runs: torch.Tensor) -> None:
+        """The arbitration's one call per real step (:meth:`Arbitrator.observe_step`) for the
+        runs in bool mask ``runs`` [K]: SPE [K, E, A] counted, the model-based system in after
+        each run's warm-up (``env_steps`` [K] real steps), Lee's dynamics advanced."""
+        config, state = self.template.config.arbitration, self.arbitration
+        counts = spe_counts_after(config, state["spe_counts"], spe)
+        entering = runs & ~state["active"] & (env_steps >= config.warmup_steps)
+        active = state["active"] | entering
+        p_mb = torch.where(entering.unsqueeze(-1), torch.full_like(state["p_mb"], 0.5), state["p_mb"])
+        p_mb = p_mb_after(config, p_mb, state["chi_mf"], reliability_mb(counts), active & runs)
+        state["spe_counts"] = torch.where(runs.view(-1, 1, 1), counts, state["spe_counts"])
+        state["active"], state["p_mb"] = active, p_mb
+
+    # ------------------------------------------------------------------ learning
+    def _losses(self, params, target, batch, cue_values, extra, arbitration):
+        with self._swapped_in(params, target, arbitration) as agent:
             losses = agent.losses(
                 batch,
                 cue_values,
                 imagined=extra.get("imagined"),
                 alpha=extra.get("alpha"),
                 imagined_weight=extra.get("imagined_weight"),
+                arbitrate=self._arbitrate,
             )
-        kept = ("instrumental", "pavlovian", "model", "model_accuracy")
+            if agent.arbitrator is not None:  # chi_MF after this batch's RPE
+                losses["chi_mf"] = agent.arbitrator.next_chi_mf(losses["rpe"])
+        kept = ("instrumental", "pavlovian", "model", "model_accuracy", "arbitration", "chi_mf")
         return {key: losses[key] for key in kept if key in losses}
 
     def _planning_loss(self, params, target, imagined, extra):
@@ -285,9 +393,22 @@ class StackedAgents:
         [K] is 1), then their target-network updates. Returns per-run losses [K]."""
         extra = {"alpha": alpha, "imagined": imagined, "imagined_weight": imagined_weight}
         extra = {key: value for key, value in extra.items() if value is not None}
-        losses = vmap(self._losses)(self.params, self.target, batch, cue_values, extra)
-        total = losses["instrumental"] + losses["pavlovian"] + losses.get("model", 0.0)
-        self._gradient_step(total, active, losses)
+        arbitration = self.arbitration
+        # The learned arbitration's loss, where any run's model-based system is in (it counts
+        # in those runs alone; the others' kappa and b get no step, as alone).
+        self._arbitrate = arbitration is not None and bool(arbitration["active"].any())
+        in_dims = (0, 0, 0, 0, 0, 0 if arbitration is not None else None)
+        losses = vmap(self._losses, in_dims=in_dims)(
+            self.params, self.target, batch, cue_values, extra, arbitration
+        )
+        total = losses["instrumental"] + losses["pavlovian"]
+        total = total + losses.get("model", 0.0) + losses.get("arbitration", 0.0)
+        masks = {}
+        if "arbitration" in losses:
+            masks = {key: active & arbitration["active"] for key in self.lr if key[0] == "arbitrator"}
+        self._gradient_step(total, active, losses, masks)
+        if arbitration is not None:  # chi_MF follows each updating run's RPE
+            arbitration["chi_mf"] = torch.where(active.unsqueeze(-1), losses["chi_mf"], arbitration["chi_mf"])
         return {key: value.detach() for key, value in losses.items()}
 
     def planning_update(
@@ -301,7 +422,11 @@ class StackedAgents:
         self._gradient_step(losses["planning"], active, losses)
         return losses["planning"].detach()
 
-    def _gradient_step(self, total: torch.Tensor, active: torch.Tensor, losses: dict) -> None:
+    def _gradient_step(
+        self, total: torch.Tensor, active: torch.Tensor, losses: dict, masks: dict | None = None
+    ) -> None:
+        """Gradients of ``total`` [K] for the runs in ``active`` and their Adam step (``masks``:
+        narrower run masks of some leaves)."""
         bad = active & ~torch.isfinite(total)
         if bool(bad.any()):
             run = int(bad.nonzero()[0])
@@ -313,7 +438,7 @@ class StackedAgents:
         leaves = [self.params.get(key) for key in keys]
         grads = torch.autograd.grad(torch.where(active, total, 0.0).sum(), leaves, allow_unused=True)
         grads = {key: g for key, g in zip(keys, grads, strict=True) if g is not None}
-        self.optimizer.step(grads, active)
+        self.optimizer.step(grads, active, masks)
         self.updates += active.long()
         self._update_target(active)
 
@@ -335,7 +460,7 @@ class StackedAgents:
             "target": self.target.to_dict(),
             "optimizer": self.optimizer.state_dict(),
             "updates": self.updates,
-        }
+        } | ({"arbitration": self.arbitration.to_dict()} if self.has_arbitrator else {})
 
     def load_state_dict(self, state: dict) -> None:
         with torch.no_grad():
@@ -343,3 +468,5 @@ class StackedAgents:
         self.target.update_(TensorDict(state["target"], batch_size=self.target.batch_size))
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates.copy_(state["updates"])
+        if self.has_arbitrator:
+            self.arbitration.update_(TensorDict(state["arbitration"], batch_size=self.arbitration.batch_size))

@@ -19,11 +19,11 @@ evaluations.csv, checkpoints/ with evaluations, best.pt, last.pt and snapshots),
 other. Its checkpoints hold the networks, not the optimizer: the shard's own checkpoint
 (``<shard_dir>/shard.pt``) is what resumes it.
 
-Lockstep covers the deep agent with or without its transition model and Dyna planning
-(each run imagines from its own replay through its own model, into its own imagined ring,
-with its own planning stream, accuracy gate and counters); not yet arbitration or the
-motivational gate, and uniform replay only (:func:`lockstep_unsupported` says why a config
-is refused).
+Lockstep covers every deep condition of the paper, (i) to (iv): the transition model and
+Dyna planning (each run imagines from its own replay through its own model, into its own
+imagined ring, with its own planning stream, accuracy gate and counters) and arbitration
+(each run's reliabilities, P_MB, kappa and b, and its Q_MB in acting). Not the motivational
+gate or prioritized replay (:func:`lockstep_unsupported` says why a config is refused).
 Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
 """
 
@@ -39,6 +39,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.arbitration import hybrid_q, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.novelty import make_visit_counts
@@ -97,7 +98,6 @@ def lockstep_unsupported(config: Config) -> str | None:
             agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
             "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
         ),
-        (agent.arbitration.mode != "none", f"agent.arbitration.mode is {agent.arbitration.mode!r}"),
         (agent.motivation.enabled, "agent.motivation.enabled"),
         (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
         (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
@@ -240,7 +240,12 @@ class _SlotRun:
                 "target_network": self.agent.target_network.state_dict(),
                 "updates": int(shard.stacked.updates[self.slot]),
             }
-            | ({"model": self.agent.model.state_dict()} if self.agent.model is not None else {}),
+            | ({"model": self.agent.model.state_dict()} if self.agent.model is not None else {})
+            | (
+                {"arbitrator": self.agent.arbitrator.state_dict()}
+                if self.agent.arbitrator is not None
+                else {}
+            ),
             "cues": {"values": shard.cues.values()[self.slot].clone()},
             "counters": {"episodes": self.episodes, "env_steps": self.env_steps},
             "lockstep": {"shard": str(shard.shard_dir), "slot": self.slot},
@@ -583,17 +588,31 @@ class LockstepTrainer:
         started = last_print = last_save = time.perf_counter()
         steps_done = 0
         while bool(self.live.any()):
-            # 1. Act: each run's softmax over Q + w_P B_P at its own temperature.
+            # 1. Act: each run's softmax over Q (Q_hyb with arbitration) + w_P B_P at its own
+            # temperature.
             tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
             observation = self.observation.reshape(k, e)
-            q, latent = self.stacked.q_and_latent(observation)
+            q_mf, latent = self.stacked.q_and_latent(observation)
+            q = q_mf
+            w = self.stacked.arbitration_weights() if self.stacked.has_arbitrator else None
+            if w is not None:  # Q_MB only for the runs whose w is above 0
+                mixing = (self.live & (w > 0).any(dim=-1)).nonzero().squeeze(-1)
+                if mixing.numel():
+                    q_mb = self.stacked.model_based_q(observation[mixing], mixing)
+                    q = q.index_copy(0, mixing, hybrid_q(q_mb, q[mixing], w[mixing].unsqueeze(1)))
             preference = q
             # V_P at the 5 x A successors of every env (most of acting's cost), only for the
-            # runs whose w_P is not 0.
+            # runs whose w_P is not 0: the learned model's once a run's arbitration trusts it
+            # (w > 0.5 on average), the engine's known kinematics before.
             biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
             if biased.numel():
                 successors = self.engine.successor_observations()
                 successors = successors.reshape(k, e, *successors.batch_size[1:])[biased]
+                if w is not None:
+                    trusting = w[biased].mean(dim=-1) > 0.5
+                    if bool(trusting.any()):
+                        modelled = biased[trusting]
+                        successors[trusting] = self.stacked.model_successors(observation[modelled], modelled)
                 values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
                 fade = fade_factor(pav, self.episodes[biased], self.episode_budget[biased])
                 weight = self.pavlovian_weight[biased] * fade
@@ -628,10 +647,12 @@ class LockstepTrainer:
                     observation, actions.view(k, e, -1), next_vector, latent
                 )
                 self._episode["spe"] += spe.mean(dim=-1).view(k * e)
+                if self.stacked.has_arbitrator:  # reliabilities follow the prediction errors
+                    self.stacked.observe_step(spe, self.slot_steps, self.live)
             # 4. Cue association, in each run's cue phase.
             self.cues.freeze(~(self.live & (self.episodes < self.cue_learning_episodes)))
             cues = nxt["observation", "vector"][..., CUE_COLUMNS]
-            values = q.amax(-1).view(k * e, -1) if self.cues.state_baseline else None  # V(s) acted on
+            values = q_mf.amax(-1).view(k * e, -1) if self.cues.state_baseline else None  # V(s) acted on
             self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
             # 5. Episode bookkeeping, per run.
             accumulate(self._episode, nxt, bonus)
@@ -723,7 +744,8 @@ class LockstepTrainer:
         )
         on = active.float()
         for key, value in losses.items():
-            self.loss_sums[key] += value * on
+            if key in self.loss_sums:
+                self.loss_sums[key] += value * on
         self.loss_sums["count"] += on
         if "model_accuracy" in losses:  # the planning gate's running mean, over each run's updates
             self.model_accuracy += (
@@ -790,6 +812,21 @@ class LockstepTrainer:
                 break
             runs, alive, observation = runs[going], alive[going], next_observation[going]
 
+    def _arbitration_columns(self) -> list[dict]:
+        """Each slot's metrics.csv arbitration columns: w, chi_MF, chi_MB and P_MB, means over
+        agents (none without arbitration)."""
+        if not self.stacked.has_arbitrator:
+            return [{} for _ in range(self.num_slots)]
+        state = self.stacked.arbitration
+        columns = {
+            "arbitration_weight": self.stacked.arbitration_weights(),
+            "chi_mf": state["chi_mf"],
+            "chi_mb": reliability_mb(state["spe_counts"]),
+            "p_mb": state["p_mb"],
+        }
+        means = {key: value.mean(dim=-1).tolist() for key, value in columns.items()}
+        return [{key: means[key][slot] for key in columns} for slot in range(self.num_slots)]
+
     def _log_finished_episodes(self, nxt: TensorDict, tau: torch.Tensor) -> set[int]:
         """Write the metrics rows of the episodes that just ended; return their slots."""
         done = nxt["done"]
@@ -799,6 +836,7 @@ class LockstepTrainer:
         cue_values = self.cues.values().tolist()
         sums = {key: value.tolist() for key, value in self.loss_sums.items()}
         generated = self.imagined_generated.tolist()
+        arbitration = self._arbitration_columns()
         ended_slots = set()
         for env in done.nonzero().squeeze(-1).tolist():
             slot = env // e
@@ -825,6 +863,7 @@ class LockstepTrainer:
                 row["spe"] = acc["spe"] / row["episode_steps"]
             if self.imagined is not None:
                 row["imagined_transitions"] = generated[slot]
+            row.update(arbitration[slot])
             state.logger.log_episode(row)
             ended_slots.add(slot)
         for value in self._episode.values():
