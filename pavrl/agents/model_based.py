@@ -164,11 +164,14 @@ def _lookahead(
     ``action`` and then the target network's greedy actions, plus gamma^H max_a Qbar at its end
     (each member follows its own imagined path). ``base_patch``: the patches [*B, A, C, P, P]
     that ``observation``'s broadcast (over leading action dims) to, so that the first imagined
-    state's convolutions run once per distinct shift."""
-    outcome = imagine(agent, observation, action, latent=latent)
+    state's convolutions run once per distinct shift (and, one step ahead, the imagined
+    patches are never rendered)."""
+    rendered = steps > 1 or base_patch is None
+    outcome = (imagine if rendered else predict)(agent, observation, action, latent=latent)
     total, alive = outcome["reward"], 1.0 - outcome["done"]
     state = TensorDict(
-        {"patch": outcome["patch"], "vector": outcome["vector"]}, batch_size=outcome["reward"].shape[:-1]
+        {"vector": outcome["vector"]} | ({"patch": outcome["patch"]} if rendered else {}),
+        batch_size=outcome["reward"].shape[:-1],
     )
 
     def target_q(k: int, state: TensorDict) -> torch.Tensor:
