@@ -667,23 +667,12 @@ class LockstepTrainer:
                 & (self.slot_steps >= cfg.train.learning_starts)
                 & (self.replay.length >= cfg.train.batch_size)
             )
-            self.update_credit += eligible.double() * cfg.train.updates_per_step
-            while True:
-                active = self.update_credit >= 1.0
-                if not bool(active.any()):
-                    break
-                self.update_credit -= active.double()
-                self._update(active)
+            _spend(self.update_credit, eligible.double() * cfg.train.updates_per_step, self._update)
             # Dyna-Q's planning backups on imagined batches alone (agent.dyna.planning_updates).
             if self.imagined is not None and cfg.agent.dyna.planning_updates > 0:
                 ready = eligible & (self.imagined.length >= cfg.train.batch_size)
-                self.planning_credit += ready.double() * cfg.agent.dyna.planning_updates
-                while True:
-                    active = self.planning_credit >= 1.0
-                    if not bool(active.any()):
-                        break
-                    self.planning_credit -= active.double()
-                    self._planning_update(active)
+                earned = ready.double() * cfg.agent.dyna.planning_updates
+                _spend(self.planning_credit, earned, self._planning_update)
             # 7. Checkpoints and evaluations per run; finished runs hand their slot on.
             if step_limits:
                 ended |= {s for s, state in enumerate(self.slots) if state is not None}
@@ -872,6 +861,18 @@ class LockstepTrainer:
             for value in self.loss_sums.values():
                 value[slot] = 0.0
         return ended_slots
+
+
+def _spend(credit: torch.Tensor, earned: torch.Tensor, update) -> None:
+    """Add ``earned`` [K] to the runs' update ``credit`` [K] (in place) and call
+    ``update(active)`` with the runs that hold a whole update, until none does."""
+    credit += earned
+    while True:
+        active = credit >= 1.0
+        if not bool(active.any()):
+            return
+        credit -= active.double()
+        update(active)
 
 
 def _check_fresh(run: LockstepRun) -> None:
