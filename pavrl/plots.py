@@ -8,6 +8,8 @@ writes into STUDY_DIR:
   mean over seeds with its 95% interval (a moving mean over ``smoothing_window`` episodes),
   and the oracle's fewest team steps as a line where the summary has it (the paper's Fig.
   "Learning rate");
+* ``hazard_entries.png``: entries into GPS-denied cells per training episode (summed over
+  agents), per condition, as the learning rate's curves;
 * ``arbitration_weight.png``: the arbitration weight w over training, for the conditions
   that arbitrate;
 * ``pavlovian_values_<condition>.png``: the Pavlovian state value over every free cell, per
@@ -58,18 +60,24 @@ def _smooth(curves: np.ndarray, window: int) -> np.ndarray:
     return np.array([np.convolve(c, kernel, mode="valid") for c in curves])
 
 
-def learning_rate_figure(study_dir: Path, window: int) -> Path:
-    plt = _pyplot()
-    metrics = per_condition(read_csv(study_dir / "metrics.csv"), "episode_steps")
-    summary = json.loads((study_dir / "summary.json").read_text())
-    fig, ax = plt.subplots(figsize=(9, 5))
-    for condition, curves in metrics.items():
+def _condition_curves(ax, curves_by_condition: dict[str, np.ndarray], window: int) -> None:
+    """Each condition's curve: the mean over seeds of a ``window``-episode moving mean, with
+    its 95% interval as a band."""
+    for condition, curves in curves_by_condition.items():
         smooth = _smooth(curves, window)
         mean, low, high = mean_confidence_interval(smooth)
         x = np.arange(smooth.shape[1]) + min(window, curves.shape[1])
         (line,) = ax.plot(x, mean, label=f"{condition} ({curves.shape[0]} seeds)")
         if curves.shape[0] > 1:
             ax.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
+
+
+def learning_rate_figure(study_dir: Path, window: int) -> Path:
+    plt = _pyplot()
+    metrics = per_condition(read_csv(study_dir / "metrics.csv"), "episode_steps")
+    summary = json.loads((study_dir / "summary.json").read_text())
+    fig, ax = plt.subplots(figsize=(9, 5))
+    _condition_curves(ax, metrics, window)
     oracle = summary.get("oracle")
     if oracle and oracle["steps"] is not None:
         ax.axhline(
@@ -82,6 +90,23 @@ def learning_rate_figure(study_dir: Path, window: int) -> Path:
     ax.grid(alpha=0.3, which="both")
     ax.legend()
     return _save(fig, study_dir / "learning_rate.png")
+
+
+def hazard_figure(study_dir: Path, window: int) -> Path | None:
+    """Entries into GPS-denied cells per training episode (summed over agents), per condition;
+    None for a study whose metrics predate the column."""
+    rows = read_csv(study_dir / "metrics.csv")
+    if not rows or "gps_denied_entries" not in rows[0]:
+        return None
+    plt = _pyplot()
+    fig, ax = plt.subplots(figsize=(9, 5))
+    _condition_curves(ax, per_condition(rows, "gps_denied_entries"), window)
+    ax.set_xlabel("training episode")
+    ax.set_ylabel(f"entries into GPS-denied cells per episode ({window}-episode moving mean)")
+    ax.set_title("Hazard entries over training: mean over seeds, band = 95% confidence interval")
+    ax.grid(alpha=0.3)
+    ax.legend()
+    return _save(fig, study_dir / "hazard_entries.png")
 
 
 def arbitration_figure(study_dir: Path) -> Path | None:
@@ -199,7 +224,9 @@ def study_figures(study_dir: str | Path) -> list[Path]:
         if not (study_dir / needed).exists():
             raise FileNotFoundError(f"{study_dir} is not a finished study folder: {needed} is missing")
     settings = yaml.safe_load((study_dir / "study.yaml").read_text())["study"]
-    figures = [learning_rate_figure(study_dir, settings["smoothing_window"]), arbitration_figure(study_dir)]
+    window = settings["smoothing_window"]
+    figures = [learning_rate_figure(study_dir, window), hazard_figure(study_dir, window)]
+    figures.append(arbitration_figure(study_dir))
     figures += pavlovian_value_figures(study_dir, settings)
     figures.append(trajectories_figure(study_dir, settings))
     return [f for f in figures if f is not None]

@@ -134,7 +134,12 @@ def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypa
     assert resumed["resumed"] is True
     assert all(run_status(s, out / "runs" / s.name) == "done" for s in specs)
     assert [c["runs"] for c in summary["conditions"]] == [2, 2]
-    for figure in ("learning_rate.png", "pavlovian_values_biased.png", "final_trajectories.png"):
+    for figure in (
+        "learning_rate.png",
+        "hazard_entries.png",
+        "pavlovian_values_biased.png",
+        "final_trajectories.png",
+    ):
         assert (out / figure).stat().st_size > 0, figure
     snapshots = sorted(p.name for p in (out / "runs" / "biased_seed0" / "checkpoints").glob("snapshot_*"))
     assert snapshots == ["snapshot_0000001.pt", "snapshot_0000004.pt"]
