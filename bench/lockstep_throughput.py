@@ -17,7 +17,10 @@ memory) and no greedy evaluations; each run trains for ``--steps`` batched env s
 
 The baseline is the same runs, one at a time: the ordinary trainer (``Trainer``, the code
 behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-runs`` seeds
-(their rate does not depend on how many). Both are measured in the same invocation.
+(their rate does not depend on how many). Both are measured in the same invocation. With
+``agent.network.encoder: auto`` (the default) the Trainer's runs use the convolutions and
+lockstep's on the CPU the MLP (the first line says which); ``--set
+agent.network.encoder=mlp`` (or conv) gives every run the same one.
 
 ``--encoders`` lists the lockstep encoder evaluations to time (``train.lockstep_encoder``:
 per_run, vmap, auto), each at every ``--slots``; ``--device`` runs everything there (e.g.
@@ -42,8 +45,13 @@ from pathlib import Path
 
 import torch
 
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.maps import map_from_spec
 from pavrl.training.config import load_config
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer
+from pavrl.training.memory import memory_needs
+from pavrl.training.stacked_learner import lockstep_config
 from pavrl.training.trainer import Trainer
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -146,6 +154,16 @@ def in_lockstep(base: Path, slots: int, steps: int, buffer: int, device: str, en
         return slots * steps / (time.perf_counter() - start)
 
 
+def shard_memory_gib(base: Path, slots: int) -> float:
+    """The memory estimate (GiB) of a shard of ``slots`` runs of ``base`` with its own replay
+    sizes (pavrl.training.memory: buffers, networks, gradients and Adam moments)."""
+    cfg = lockstep_config(load_config(base, OVERRIDES))
+    engine = BatchedLocalization(map_from_spec(cfg.env.map), num_envs=cfg.env.num_envs, config=cfg.env.task)
+    with torch.device("meta"):
+        learner = PavlovianAgent.for_engine(engine, cfg.agent)
+    return slots * sum(size for _, _, size in memory_needs(cfg, engine.observation_shapes, learner)) / 2**30
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--slots", type=int, nargs="+", default=[16, 64, 240])
@@ -178,9 +196,12 @@ def main() -> None:
     if args.threads:
         torch.set_num_threads(args.threads)
     threads = torch.get_num_threads()
+    example = config(args.config, 0, ROOT, args.steps, args.buffer, args.device)
+    alone_encoder = "mlp" if example.agent.network.encoder == "mlp" else "conv"
     print(
         f"{args.config.name} {' '.join(args.set)}, device {args.device}, torch threads {threads}, "
-        f"{args.steps} batched steps per run, buffer {args.buffer}"
+        f"{args.steps} batched steps per run, buffer {args.buffer}; encoder: Trainer {alone_encoder}, "
+        f"lockstep {lockstep_config(example).agent.network.encoder}"
     )
     plain = one_at_a_time(
         args.config, args.baseline_runs, args.steps, args.buffer, lockstep=False, device=args.device
@@ -198,6 +219,9 @@ def main() -> None:
                 f"lockstep K = {slots:4d}, encoder {encoder:7s}: {rate:8.1f} run-steps/s "
                 f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
             )
+    for slots in args.slots:
+        estimate = shard_memory_gib(args.config, slots)
+        print(f"lockstep K = {slots:4d} with the config's own buffers: {estimate:.1f} GiB estimated")
     if args.kernels:  # last: the profiler's memory would count in the peaks above
         kernels = kernel_ms(args.config, args.steps, args.buffer)
         wall = 1000.0 / plain

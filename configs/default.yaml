@@ -128,10 +128,12 @@ agent:
   # The shared observation encoder and the heads on its latent.
   network:
     # How the encoder reads the patch: "conv", two 3x3 convolutions (the second of stride 2) before
-    # its MLP; "mlp", the patch flattened straight into the MLP. Under lockstep's vmap the MLP's K
-    # runs are one batched matmul per layer on any device, where a convolution's per-run weights cost
-    # as much as K separate runs on a CPU (BENCHMARKS.md).
-    encoder: conv
+    # its MLP; "mlp", the patch flattened straight into the MLP; "auto", "mlp" for runs trained in
+    # lockstep on the CPU and "conv" otherwise. Under lockstep's vmap the MLP's K runs are one batched
+    # matmul per layer on any device, where a convolution's per-run weights cost as much as K separate
+    # runs on a CPU (BENCHMARKS.md); on the paper task it learns as well as the convolutions
+    # (experiments/encoder/).
+    encoder: auto
     # Output channels of the two 3x3 convolutions over the patch (the second has stride 2; ``encoder``
     # "conv").
     conv_channels: [8, 16]

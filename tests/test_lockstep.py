@@ -13,6 +13,7 @@ from pavrl.training.lockstep import LockstepRun, LockstepTrainer, lockstep_unsup
 from pavrl.training.trainer import Trainer
 
 SETTINGS = [
+    "agent.network.encoder=conv",
     "train.episodes=8",
     "train.learning_starts=30",
     "train.checkpoint_every=4",
@@ -160,14 +161,15 @@ def test_a_seed_alone_and_in_a_batch_gives_the_same_curve(tmp_path, extra):
         if a.agent.model is not None:
             lr = a.config.agent.model.lr
             assert_same_parameters(a.agent.model.state_dict(), b.agent.model.state_dict(), lr)
-        if alone[seed].imagined is not None:  # each run imagined on its own (and something)
-            assert int(alone[seed].imagined_generated[0]) > 0
-            assert torch.equal(alone[seed].imagined_generated[0], together.imagined_generated[slot])
-        if alone[seed].stacked.has_arbitrator:  # w moved off 0 and the states agree
-            assert float(alone[seed].stacked.arbitration_weights()[0].mean()) > 0
-            for key, value in alone[seed].stacked.arbitration[0].items():
+        lone, batched = alone[seed].learner, together.learner
+        if lone.imagined is not None:  # each run imagined on its own (and something)
+            assert int(lone.imagined_generated[0]) > 0
+            assert torch.equal(lone.imagined_generated[0], batched.imagined_generated[slot])
+        if lone.stacked.has_arbitrator:  # w moved off 0 and the states agree
+            assert float(lone.stacked.arbitration_weights()[0].mean()) > 0
+            for key, value in lone.stacked.arbitration[0].items():
                 torch.testing.assert_close(
-                    value, together.stacked.arbitration[slot][key], rtol=1e-4, atol=1e-5
+                    value, batched.stacked.arbitration[slot][key], rtol=1e-4, atol=1e-5
                 )
         if alone[seed].visits is not None:  # the counts the bonus comes from agree exactly
             assert alone[seed].visits.table(0).sum() > 0

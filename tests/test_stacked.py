@@ -11,7 +11,7 @@ from pavrl.config.agent import AgentConfig, ModelConfig, NetworkConfig
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
 from pavrl.training.config import Config, TrainConfig
-from pavrl.training.lockstep import per_run_encoder
+from pavrl.training.stacked_learner import per_run_encoder
 
 RUNS = 3
 

@@ -5,6 +5,7 @@
 # (iii) and (iv), which lockstep now trains, join in a later pass. Criterion: (ii) enters
 # GPS-denied cells >= 30% less in the first quarter of its training episodes than (i)
 # (runs.csv's hazard_entries_first_quarter), p < 0.05, and is competent at the end as often.
+# The MLP encoder (experiments/encoder: learns the paper task as well, at twice the speed).
 #   python train.py --config experiments/claims/hazard.yaml   # writes experiments/claims/hazard/
 study:
   out_dir: experiments/claims/hazard
@@ -16,7 +17,7 @@ study:
   conditions:
     - name: paper_instrumental
       config: ../../configs/paper_instrumental.yaml
-      overrides: [env.task.gps_reacquire_steps=20]
+      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp]
     - name: paper_pavlovian
       config: ../../configs/paper_pavlovian.yaml
-      overrides: [env.task.gps_reacquire_steps=20]
+      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp]

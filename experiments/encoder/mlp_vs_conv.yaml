@@ -13,6 +13,7 @@ study:
   conditions:
     - name: conv
       config: ../../configs/paper_instrumental.yaml
+      overrides: [agent.network.encoder=conv]
     - name: mlp
       config: ../../configs/paper_instrumental.yaml
       overrides: [agent.network.encoder=mlp]

@@ -9,12 +9,19 @@ real step to its learner; the learner stores and learns from it as its kind does
 
 Interface (every method batched over envs and agents):
 
-* ``act(observation, tau)`` -> (actions [E, A], the true state acted on or None);
+* ``act(observation, tau, episodes)`` -> (actions [E, A], the true state acted on or None);
 * ``observe(observation, actions, nxt, acting_state, bonus, tau, env_steps, episodes)`` ->
   per-env sums to add to the running episode's (e.g. the model's SPE);
+* ``learn_cues(observation, nxt, learning)``: the cue association of the step, where the
+  cue phase is on;
 * ``update(env_steps, episodes)``: the gradient updates due after this step;
-* ``episode_columns()``: the metrics.csv columns the learner fills (losses since the last
-  rows, model and arbitration state); ``state_dict()`` / ``load_state_dict()``.
+* ``episode_columns()``: per run, the metrics.csv columns the learner fills (losses since
+  the last rows, model and arbitration state); ``reset_losses(runs)``;
+  ``state_dict(save_buffer)`` / ``load_state_dict()``.
+
+One run's learners take numbers for ``tau``, ``env_steps`` and ``episodes``; the K-run
+learner of a lockstep shard (:class:`~pavrl.training.stacked_learner.StackedLearner`) takes
+tensors [K].
 """
 
 from __future__ import annotations
@@ -29,7 +36,7 @@ from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.model_based import DynaPlanner
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow
-from pavrl.agents.pavlovian import CueAssociation
+from pavrl.agents.pavlovian import CueAssociation, faded_weight
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.training.config import Config, ConfigError
@@ -109,8 +116,11 @@ class Learner(abc.ABC):
         """Allocate the agent and what it learns with."""
 
     @abc.abstractmethod
-    def act(self, observation: TensorDict, tau: float) -> tuple[torch.Tensor, TensorDict | None]:
-        """Actions [E, A] at softmax temperature ``tau``, and the true state acted on (or None)."""
+    def act(
+        self, observation: TensorDict, tau: float, episodes: int
+    ) -> tuple[torch.Tensor, TensorDict | None]:
+        """Actions [E, A] at softmax temperature ``tau`` (w_P faded by the ``episodes``
+        finished), and the true state acted on (or None)."""
 
     @abc.abstractmethod
     def observe(
@@ -126,17 +136,33 @@ class Learner(abc.ABC):
     ) -> dict[str, torch.Tensor]:
         """Store and learn from one real step; per-env sums [E] for the running episodes."""
 
+    def learn_cues(self, observation: TensorDict, nxt: TensorDict, learning: bool) -> None:
+        """Associate the step's cues with what follows them while ``learning`` (the cue
+        phase); freeze them after. The state-value baseline's V is of the state acted on,
+        ``observation``."""
+        if not learning:
+            self.cues.freeze()
+            return
+        values = self.agent.state_values(observation) if self.cues.state_baseline else None
+        cues = nxt["observation", "vector"][..., CUE_COLUMNS]
+        self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
+
     @abc.abstractmethod
     def update(self, env_steps: int, episodes: int) -> None:
         """The gradient updates due after this step."""
 
     @abc.abstractmethod
-    def episode_columns(self) -> dict:
-        """The metrics.csv columns the learner fills for episodes ending now."""
+    def episode_columns(self) -> list[dict]:
+        """Per run (one here), the metrics.csv columns the learner fills for episodes ending now."""
 
-    def reset_losses(self) -> None:
+    def reset_losses(self, runs: set[int] | None = None) -> None:
         """Start the loss means of the next rows."""
         self.losses = _fresh_losses()
+
+    def _fade_pavlovian_weight(self, episodes: int) -> None:
+        """w_P after ``episodes`` finished episodes (fading where agent.pavlovian fades it)."""
+        pav = self.config.agent.pavlovian
+        self.agent.pavlovian_weight = faded_weight(pav, episodes, self.config.train.episodes)
 
     @abc.abstractmethod
     def state_dict(self, save_buffer: bool) -> dict:
@@ -186,9 +212,12 @@ class DeepLearner(Learner):
         self.losses = _fresh_losses()
 
     # ------------------------------------------------------------------ acting
-    def act(self, observation: TensorDict, tau: float) -> tuple[torch.Tensor, TensorDict | None]:
+    def act(
+        self, observation: TensorDict, tau: float, episodes: int
+    ) -> tuple[torch.Tensor, TensorDict | None]:
         """Softmax over Q (Q_hyb with arbitration) plus the Pavlovian bias at ``tau``; the true
         state acted on when the oracle planner needs it."""
+        self._fade_pavlovian_weight(episodes)
         successors = self.agent.successors(observation, self.engine) if self.use_bias else None
         actions = self.agent.act(observation, successors, tau, self.generator)
         oracle = self.planner is not None and self.planner.oracle is not None
@@ -287,7 +316,7 @@ class DeepLearner(Learner):
         self.losses["count"] += 1
 
     # ------------------------------------------------------------------ bookkeeping
-    def episode_columns(self) -> dict:
+    def episode_columns(self) -> list[dict]:
         """The metrics.csv columns of episodes that end at this step: mean losses since the
         previous rows (empty without an update since), the planner's count, w and the
         reliabilities. Call :meth:`reset_losses` after the rows are written."""
@@ -313,7 +342,7 @@ class DeepLearner(Learner):
                         "p_mb": float(arbitrator.p_mb.mean()),
                     }
                 )
-        return columns
+        return [columns]
 
     # ------------------------------------------------------------------ state
     def state_dict(self, save_buffer: bool) -> dict:
@@ -382,8 +411,9 @@ class TabularLearner(Learner):
         ).to(self.device)
         self.losses = _fresh_losses()
 
-    def act(self, observation: TensorDict, tau: float) -> tuple[torch.Tensor, TensorDict]:
+    def act(self, observation: TensorDict, tau: float, episodes: int) -> tuple[torch.Tensor, TensorDict]:
         """Softmax over Q + w_P B_P of the true cells at ``tau``; the state acted on."""
+        self._fade_pavlovian_weight(episodes)
         state = self.engine.state()
         return self.agent.act(None, state, tau, self.generator), state
 
@@ -419,8 +449,8 @@ class TabularLearner(Learner):
     def update(self, env_steps: int, episodes: int) -> None:
         """Nothing: the tables learn in :meth:`observe`."""
 
-    def episode_columns(self) -> dict:
-        return {**_NO_MODEL_COLUMNS, "loss_instrumental": "", "loss_pavlovian": ""}
+    def episode_columns(self) -> list[dict]:
+        return [{**_NO_MODEL_COLUMNS, "loss_instrumental": "", "loss_pavlovian": ""}]
 
     def state_dict(self, save_buffer: bool) -> dict:
         zero = {"update_credit": 0.0, "planning_credit": 0.0, "model_accuracy": 0.0}

@@ -1,11 +1,11 @@
-"""The training loop, readable top to bottom: act, step, store, learn cues, update, log, save.
+"""One training run: its folder, its run book for the loop, its checkpoints and resume.
 
-One loop for every agent kind: it drives a learner (:mod:`pavrl.training.learners`, the
-deep agent or the paper's tabular one) through act / observe / update / state.
-``Trainer(config).train()`` runs a fresh run into ``<runs_dir>/<name>``;
-``Trainer.resume(run_dir)`` continues one from its last checkpoint, exactly: networks,
-optimizer, cue values, counters, envs mid-episode, the n-step window and the random
-streams are all restored (the replay buffer too when it was saved).
+``Trainer(config).train()`` runs a fresh run into ``<runs_dir>/<name>`` through
+:func:`~pavrl.training.loop.train_loop`, driving the learner of ``agent.kind``
+(:mod:`pavrl.training.learners`). ``Trainer.resume(run_dir)`` continues one from its last
+checkpoint, exactly: networks, optimizer, cue values, counters, envs mid-episode, the
+n-step window and the random streams are all restored (the replay buffer too when it was
+saved).
 """
 
 from __future__ import annotations
@@ -17,11 +17,11 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.agent import PavlovianAgent, temperature
+from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.novelty import make_visit_counts
-from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes, faded_weight
+from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes
 from pavrl.agents.tabular import TabularAgent
-from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
+from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager, load_checkpoint
 from pavrl.training.config import (
@@ -36,16 +36,14 @@ from pavrl.training.config import (
 )
 from pavrl.training.episodes import (
     LoopClock,
-    accumulate,
     best_logged_score,
     checkpoint_evaluation,
     episode_accumulators,
-    episode_row,
-    restore_visit_counts,
     scheduled_regime,
 )
 from pavrl.training.evaluate import check_tables_fit
 from pavrl.training.learners import make_learner
+from pavrl.training.loop import RunBook, loop_state, restore_loop_state, train_loop
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
 
@@ -57,8 +55,8 @@ def training_maps(config: Config, evaluation_map: GridMap) -> GridMap | list[Gri
     return [map_from_spec(spec) for spec in expand_map_specs(config.env.train_maps)]
 
 
-class Trainer:
-    """One training run."""
+class Trainer(RunBook):
+    """One training run: the run book of :func:`~pavrl.training.loop.train_loop` for one run."""
 
     def __init__(self, config: Config, run_dir: str | Path | None = None) -> None:
         self.config = config
@@ -92,7 +90,8 @@ class Trainer:
         self.wall_clock_s = 0.0  # training seconds of earlier sessions, up to their last checkpoint
         self._session_started = time.perf_counter()
         self.observation: TensorDict | None = None
-        self._episode = episode_accumulators(config.env.num_envs, self.device)
+        self.episode_sums = episode_accumulators(config.env.num_envs, self.device)
+        self.num_runs, self.envs_per_run = 1, config.env.num_envs
 
     @property
     def agent(self) -> PavlovianAgent | TabularAgent:
@@ -101,55 +100,34 @@ class Trainer:
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> Path:
-        """Train until ``train.episodes`` episodes have finished; return the run folder."""
-        cfg = self.config
-        logger = self._open_run()
-        exploration, pav = cfg.agent.exploration, cfg.agent.pavlovian
-        learner = self.learner
-        clock = LoopClock(self)
+        """Train until ``train.episodes`` episodes have finished (or ``train.max_env_steps``
+        batched steps); return the run folder. The loop is :func:`~pavrl.training.loop.train_loop`."""
+        self._logger = self._open_run()
+        self._clock = LoopClock(self)
         try:
-            step_limit = cfg.train.max_env_steps or float("inf")
-            while self.episodes < cfg.train.episodes and self.env_steps < step_limit:
-                # 1. Act: softmax over Q plus the Pavlovian bias (w_P fading where it does), at
-                # this episode's temperature.
-                tau = temperature(self.episodes, exploration.start, exploration.decay, exploration.floor)
-                self.agent.pavlovian_weight = faded_weight(pav, self.episodes, cfg.train.episodes)
-                actions, acting_state = learner.act(self.observation, tau)
-                # 2. Step every env; finished envs restart on their own.
-                out = self.engine.step(actions)
-                nxt = out["next"]
-                self.env_steps += 1
-                # 3. Store and learn from the real step (the count bonus in its reward when on):
-                # replay, Dyna's imagined transitions and the arbitration's SPE, or the tables.
-                bonus = self.visits.observe(nxt["info"], self.episodes) if self.visits is not None else None
-                sums = learner.observe(
-                    self.observation, actions, nxt, acting_state, bonus, tau, self.env_steps, self.episodes
-                )
-                # 4. Associate cues with what follows them, during the cue phase.
-                if self.episodes < self.cue_learning_episodes:
-                    cues = nxt["observation", "vector"][..., CUE_COLUMNS]
-                    # (The state-value baseline's V: of the state acted on, self.observation.)
-                    values = self.agent.state_values(self.observation) if self.cues.state_baseline else None
-                    self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
-                else:
-                    self.cues.freeze()
-                # 5. Bookkeeping of finished episodes.
-                accumulate(self._episode, nxt, bonus)
-                for key, value in sums.items():
-                    self._episode[key] += value
-                for row in self._finished_episodes(nxt, tau):
-                    logger.log_episode(row)
-                if cfg.env.target_switch_episodes:  # the nonstationary regime's next episodes
-                    self.engine.set_site(*scheduled_regime(cfg, self.episodes))
-                self.observation = out["observation"]
-                # 6. Gradient updates (and Dyna-Q planning backups) due after this step.
-                learner.update(self.env_steps, self.episodes)
-                # 7. Checkpoint (and evaluate) every checkpoint_every episodes and at snapshots;
-                # print progress.
-                clock.tick(logger, tau)
+            train_loop(self)
         finally:
-            self._close_run(logger, clock)
+            self._close_run(self._logger, self._clock)
         return self.run_dir
+
+    # The run book's part (pavrl.training.loop.RunBook): one run.
+    def running(self) -> bool:
+        train = self.config.train
+        return self.episodes < train.episodes and self.env_steps < (train.max_env_steps or float("inf"))
+
+    def visit_bonus(self, nxt: TensorDict) -> torch.Tensor | None:
+        return self.visits.observe(nxt["info"], self.episodes) if self.visits is not None else None
+
+    def cue_phase(self) -> bool:
+        return self.episodes < self.cue_learning_episodes
+
+    def logger(self, run: int) -> MetricsLogger:
+        return self._logger
+
+    def tick(self, tau: float, ended: set[int]) -> None:
+        """Checkpoint (and evaluate) every checkpoint_every episodes and at snapshots; print
+        progress."""
+        self._clock.tick(self._logger, tau)
 
     def _open_run(self) -> MetricsLogger:
         """Lock the run folder; create it for a fresh run (never over an existing one); open
@@ -198,57 +176,18 @@ class Trainer:
         their last checkpoint, the current one so far)."""
         return self.wall_clock_s + time.perf_counter() - self._session_started
 
-    def _finished_episodes(self, nxt: TensorDict, tau: float) -> list[dict]:
-        done = nxt["done"]
-        if not bool(done.any()):
-            return []
-        rows = []
-        cue_values = self.cues.values().tolist()
-        columns = self.learner.episode_columns()
-        for e in done.nonzero().squeeze(-1).tolist():
-            self.episodes += 1
-            acc = {k: float(v[e]) for k, v in self._episode.items()}
-            row = episode_row(
-                self.episodes, self.env_steps * self.config.env.num_envs, nxt, e, acc, tau, cue_values
-            )
-            row.update(columns)
-            row["spe"] = acc["spe"] / row["episode_steps"] if self.learner.has_model else ""
-            rows.append(row)
-            for v in self._episode.values():
-                v[e] = 0.0
-        self.learner.reset_losses()
-        return rows
-
     # ------------------------------------------------------------------ checkpoints
     def save(self, logger: MetricsLogger | None = None) -> Path:
         """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv)."""
         score, served_network = checkpoint_evaluation(
             self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
         )
-        learned = self.learner.state_dict(self.config.train.save_buffer)
-        payload = {
-            "config": to_dict(self.config),
-            "served_network": served_network,
-            "observation_shapes": self.engine.observation_shapes,
-            "agent": learned.pop("agent"),
-            "cues": self.cues.state_dict(),
-            "counters": {
-                "episodes": self.episodes,
-                "env_steps": self.env_steps,
-                **learned.pop("counters"),
-                "wall_clock_s": self.training_seconds(),
-            },
-            "rng": {"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
-            "engine": self.engine.state_dict(),
-            "visits": self.visits.state_dict() if self.visits is not None else None,
-            "collector": {
-                "observation": self.observation.to_dict(),
-                "episode": dict(self._episode),
-                "window": learned.pop("window"),
-                "losses": learned.pop("losses"),
-            },
-            **learned,  # planner, and with train.save_buffer the replay buffers
-        }
+        payload = loop_state(self, self.config.train.save_buffer)
+        payload["counters"]["wall_clock_s"] = self.training_seconds()
+        payload.update(
+            served_network=served_network,
+            rng={"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
+        )
         return self.checkpoints.save(payload, self.episodes, score)
 
     @classmethod
@@ -316,32 +255,16 @@ class Trainer:
 
     def _load_state(self, state: dict) -> None:
         """Everything of checkpoint ``state`` into this trainer (its config already matches)."""
-        config = self.config
-        collector = state["collector"]
-        parts = ("agent", "counters", "planner", "replay_rng", "replay", "imagined_replay")
-        learned = {key: state[key] for key in parts if key in state}
-        learned.update(window=collector["window"], losses=collector["losses"])
-        self.learner.load_state_dict(learned)
-        self.cues.load_state_dict(state["cues"])
+        restore_loop_state(self, state, state["path"])
         # best.pt stays until a checkpoint scores at least as high (older checkpoints lack
         # the score: their evaluations.csv has it).
         if "best_score" in state:
             self.checkpoints.best_score = state["best_score"]
         else:
             self.checkpoints.best_score = best_logged_score(self.run_dir, state)
-        counters = state["counters"]
-        self.episodes = int(counters["episodes"])
-        self.env_steps = int(counters["env_steps"])
-        self.wall_clock_s = float(counters.get("wall_clock_s", 0.0))
+        self.wall_clock_s = float(state["counters"].get("wall_clock_s", 0.0))
         torch.set_rng_state(state["rng"]["torch"])
         self.generator.set_state(state["rng"]["agent"])
-        self.engine.load_state_dict(state["engine"])
-        self.observation = TensorDict(collector["observation"], batch_size=[config.env.num_envs]).to(
-            self.device
-        )
-        # Checkpoints of earlier versions lack some sums; they start at zero.
-        self._episode.update({k: v.to(self.device) for k, v in collector["episode"].items()})
-        restore_visit_counts(self.visits, state, state["path"])
 
 
 #: The parts of a checkpoint a resume restores (besides config and agent, which every

@@ -1,0 +1,36 @@
+study:
+  out_dir: experiments/encoder/mlp_vs_conv
+  seeds:
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 9
+  conditions:
+  - name: conv
+    config: ../../configs/paper_instrumental.yaml
+    overrides: [agent.network.encoder=conv]
+  - name: mlp
+    config: ../../configs/paper_instrumental.yaml
+    overrides:
+    - agent.network.encoder=mlp
+  episodes: null
+  eval_every: 20
+  eval_episodes: 4
+  competent_success: 0.9
+  threads: 1
+  progress_seconds: 60.0
+  launcher: processes
+  workers: 2
+  ray_address: ''
+  ray_retries: 2
+  lockstep: true
+  lockstep_slots: 16
+  shard_runs: 0
+  smoothing_window: 10
+  bootstrap_resamples: 2000

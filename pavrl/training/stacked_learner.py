@@ -1,0 +1,535 @@
+"""K deep runs on a run axis: the learner of a lockstep shard.
+
+:class:`StackedLearner` is what :func:`~pavrl.training.loop.train_loop` drives for K runs at
+once, behind the same act / observe / learn_cues / update / state interface as one run's
+:class:`~pavrl.training.learners.DeepLearner`. The K networks (and transition ensembles and
+arbitrators) are one stacked TensorDict evaluated with ``vmap``
+(:class:`pavrl.agents.stacked.StackedAgents`); replay, cue learning, Dyna's rollouts, the
+updates and the target updates are batched over the run axis. What keeps the runs
+independent:
+
+* every random draw (action sampling, replay indices and Dyna's draws per run) comes from
+  counter-based streams keyed by the run's seed (:mod:`pavrl.streams`), so a run draws the
+  same numbers alone and in any slot of any shard;
+* each run has its own replay ring (and imagined ring), cue association, Adam moments and
+  step counts, gradient-norm clip, target network, temperature, update schedule, model
+  accuracy gate and arbitration state;
+* a slot is (re)started by :meth:`StackedLearner.start_run` with its run's own networks,
+  which start fresh there (window and buffers empty).
+
+Every tensor argument and result is batched: ``tau``, ``env_steps``, ``episodes`` are [K]
+(one per slot), observations [K x E] (slot-major).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import torch
+from tensordict import TensorDict
+
+from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.arbitration import hybrid_q, reliability_mb
+from pavrl.agents.model_based import imagined_step
+from pavrl.agents.model_free import advantage_alpha
+from pavrl.agents.nstep import NStepWindow
+from pavrl.agents.pavlovian import CueAssociation, bias_term, fade_factor, pavlovian_bias
+from pavrl.agents.stacked import StackedAgents
+from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
+from pavrl.streams import CounterStreams, sample_categorical, stream_key
+from pavrl.training.config import Config
+from pavrl.training.learners import Learner
+from pavrl.training.memory import check_deep_run_memory
+
+# Stream purposes (the second part of every stream key); _NOISE keys the engine's position
+# noise of each env, which the shard owns.
+ACTIONS, REPLAY, NOISE, PLANNING = 1, 2, 3, 4
+
+
+def lockstep_config(config: Config) -> Config:
+    """``config`` as lockstep trains it: ``agent.network.encoder`` "auto" made "mlp" on the
+    CPU (its K runs batched matmuls) and "conv" on other devices."""
+    if config.agent.network.encoder != "auto":
+        return config
+    encoder = "mlp" if torch.device(config.train.device).type == "cpu" else "conv"
+    network = dataclasses.replace(config.agent.network, encoder=encoder)
+    return dataclasses.replace(config, agent=dataclasses.replace(config.agent, network=network))
+
+
+def per_run_encoder(config: Config, device: torch.device) -> bool:
+    """Whether lockstep evaluates the encoders one run at a time (``train.lockstep_encoder``;
+    "auto": a convolutional encoder on the CPU)."""
+    train = config.train
+    if train.lockstep_encoder == "auto":
+        return device.type == "cpu" and config.agent.network.encoder != "mlp"
+    return train.lockstep_encoder == "per_run"
+
+
+class RunReplay:
+    """One uniform replay ring per run: TensorDict [K, capacity], each run's own length.
+
+    torchrl's samplers draw from torch's one global stream over the whole storage; here
+    run k samples only its own transitions, with indices from its own stream.
+    """
+
+    def __init__(self, runs: int, capacity: int, device: torch.device) -> None:
+        self.capacity = capacity
+        self.device = device
+        self.storage: TensorDict | None = None
+        self.length = torch.zeros(runs, dtype=torch.long, device=device)
+        self.cursor = torch.zeros(runs, dtype=torch.long, device=device)
+
+    def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
+        """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
+        ``valid`` marks, in order: all of a run's where ``valid`` [R] is true, or each one
+        marked in ``valid`` [R, N] (at most ``capacity`` a run at once)."""
+        count = transitions.batch_size[1]
+        if self.storage is None:
+            first = torch.zeros_like(transitions[:1, :1])
+            self.storage = first.expand(self.length.numel(), self.capacity).clone()
+        if runs is None:
+            runs = torch.arange(self.length.numel(), device=self.device)
+        valid = valid.view(len(runs), -1).expand(len(runs), count)
+        rows, columns = valid.nonzero(as_tuple=True)
+        if rows.numel():
+            order = valid.long().cumsum(1) - 1  # each kept transition's place in its run's batch
+            positions = (self.cursor[runs[rows]] + order[rows, columns]) % self.capacity
+            self.storage[runs[rows], positions] = transitions[rows, columns]
+        step = valid.long().sum(1)
+        self.cursor[runs] = (self.cursor[runs] + step) % self.capacity
+        self.length[runs] = (self.length[runs] + step).clamp(max=self.capacity)
+
+    def sample(self, uniform: torch.Tensor, runs: torch.Tensor | None = None) -> TensorDict:
+        """Batches [R, B] at indices floor(uniform [R, B] * length) of the rings of ``runs``
+        (indices [R]; None: all K)."""
+        if runs is None:
+            runs = torch.arange(self.length.numel(), device=self.device)
+        index = (uniform * self.length[runs, None]).long().clamp_(max=self.capacity - 1)
+        return self.storage[runs[:, None], index]
+
+    def clear(self, slot: int) -> None:
+        self.length[slot] = 0
+        self.cursor[slot] = 0
+
+    def state_dict(self) -> dict:
+        return {
+            "storage": None if self.storage is None else self.storage.to_dict(),
+            "length": self.length,
+            "cursor": self.cursor,
+        }
+
+    def load_state_dict(self, state: dict) -> None:
+        if state["storage"] is not None:
+            storage = state["storage"]
+            self.storage = TensorDict(storage, batch_size=self.length.shape + (self.capacity,))
+        self.length.copy_(state["length"])
+        self.cursor.copy_(state["cursor"])
+
+
+#: The per-slot counters of :class:`StackedLearner` a checkpoint holds.
+_COUNTERS = (
+    "live",
+    "pavlovian_weight",
+    "episode_budget",
+    "update_credit",
+    "model_accuracy",
+    "planning_credit",
+    "imagined_generated",
+    "imagined_dropped",
+)
+
+
+class StackedLearner(Learner):
+    """K deep runs of one architecture and update rule in K slots (the module docstring).
+
+    Args:
+        config: the options every run of the shard shares (its architecture, update rule,
+            budgets of replay and planning).
+        engine: the shard's engine, K x E envs (slot k's envs are rows k*E to (k+1)*E - 1).
+        cues: the shard's cue association, one per slot (``num_runs=K``).
+        device: where the state lives.
+        slots: K.
+    """
+
+    def __init__(
+        self,
+        config: Config,
+        engine: BatchedLocalization,
+        cues: CueAssociation,
+        device: torch.device,
+        slots: int,
+    ) -> None:
+        self.num_slots = slots
+        self.envs_per_run = config.env.num_envs
+        super().__init__(config, engine, cues, None, device)
+
+    def check_memory(self) -> None:
+        check_deep_run_memory(self.config, self.engine, runs=self.num_slots)
+
+    def build(self) -> None:
+        config, device, k = self.config, self.device, self.num_slots
+        dqn, pav, dyna = config.agent.dqn, config.agent.pavlovian, config.agent.dyna
+        streams = lambda: CounterStreams(torch.zeros(k, dtype=torch.long, device=device))  # noqa: E731
+        self.action_streams, self.replay_streams, self.planning_streams = streams(), streams(), streams()
+        self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
+        self.replay = RunReplay(k, config.train.buffer_size, device)
+        self.has_model = config.agent.model.enabled
+        self.imagined = RunReplay(k, dyna.buffer_size, device) if dyna.enabled else None
+        self.imagined_batch = round(
+            config.train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
+        )
+        # The template carries the architecture and the update rule; slots get their runs'
+        # own initial networks when the runs start.
+        self.agent = self.fresh_agent(config)
+        self.stacked = StackedAgents(
+            self.agent, [self.agent] * k, per_run_encoder=per_run_encoder(config, device)
+        )
+        zeros = lambda dtype=torch.float32: torch.zeros(k, dtype=dtype, device=device)  # noqa: E731
+        self.live = zeros(torch.bool)  # slots with a run
+        self.pavlovian_weight = zeros()  # each run's agent.pavlovian.weight
+        self.episode_budget = zeros(torch.long)  # each run's train.episodes
+        self.update_credit = zeros(torch.float64)
+        # Dyna's, per run: the model's running move-outcome accuracy (the planning gate), the
+        # planning-backup credit and the imagined transitions kept and dropped.
+        self.model_accuracy = zeros(torch.float64)
+        self.planning_credit = zeros(torch.float64)
+        self.imagined_generated = zeros(torch.long)
+        self.imagined_dropped = zeros(torch.long)
+        self.losses = {
+            key: zeros() for key in ("instrumental", "pavlovian", "model", "model_accuracy", "count")
+        }
+        # What acting computed that the same step's SPE and cue baseline reuse.
+        self._acting: dict[str, torch.Tensor | None] = {}
+
+    def fresh_agent(self, config: Config) -> PavlovianAgent:
+        """A run's initial networks (seeded by its train.seed), without optimizer."""
+        torch.manual_seed(config.train.seed)
+        return PavlovianAgent.for_engine(self.engine, config.agent, for_inference=True).to(self.device)
+
+    # ------------------------------------------------------------------ slots
+    def start_run(self, slot: int, config: Config, agent: PavlovianAgent) -> None:
+        """Start the run of ``config`` in ``slot`` with its initial networks ``agent``: its
+        streams keyed by its seed, its cues, rings and counters fresh."""
+        self.stacked.assign(slot, agent)
+        seed = config.train.seed
+        index = torch.tensor([slot])
+        self.action_streams.assign(index, torch.tensor([stream_key(seed, ACTIONS)]))
+        self.replay_streams.assign(index, torch.tensor([stream_key(seed, REPLAY)]))
+        self.planning_streams.assign(index, torch.tensor([stream_key(seed, PLANNING)]))
+        mask = torch.zeros(self.num_slots, dtype=torch.bool, device=self.device)
+        mask[slot] = True
+        self.cues.restart(mask)
+        self.replay.clear(slot)
+        if self.imagined is not None:
+            self.imagined.clear(slot)
+        for name in _COUNTERS:
+            getattr(self, name)[slot] = 0
+        self.pavlovian_weight[slot] = config.agent.pavlovian.weight
+        self.episode_budget[slot] = config.train.episodes
+        self.live[slot] = True
+        for value in self.losses.values():
+            value[slot] = 0.0
+
+    def stop_run(self, slot: int) -> None:
+        """Leave ``slot`` idle (its envs step on, unlearned from)."""
+        self.live[slot] = False
+
+    # ------------------------------------------------------------------ acting
+    def act(
+        self, observation: TensorDict, tau: torch.Tensor, episodes: torch.Tensor
+    ) -> tuple[torch.Tensor, None]:
+        """Each run's softmax over Q (Q_hyb with arbitration) plus w_P B_P at its temperature
+        ``tau`` [K] (w_P faded by its ``episodes`` [K]); actions [K x E, A]."""
+        pav = self.config.agent.pavlovian
+        k, e = self.num_slots, self.envs_per_run
+        observation = observation.reshape(k, e)
+        q_mf, latent = self.stacked.q_and_latent(observation)
+        q = q_mf
+        w = self.stacked.arbitration_weights() if self.stacked.has_arbitrator else None
+        if w is not None:  # Q_MB only for the runs whose w is above 0
+            mixing = (self.live & (w > 0).any(dim=-1)).nonzero().squeeze(-1)
+            if mixing.numel():
+                q_mb = self.stacked.model_based_q(observation[mixing], mixing)
+                q = q.index_copy(0, mixing, hybrid_q(q_mb, q[mixing], w[mixing].unsqueeze(1)))
+        preference = q
+        # V_P at the 5 x A successors of every env (most of acting's cost), only for the
+        # runs whose w_P is not 0: the learned model's once a run's arbitration trusts it
+        # (w > 0.5 on average), the engine's known kinematics before.
+        biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
+        if biased.numel():
+            successors = self.engine.successor_observations()
+            successors = successors.reshape(k, e, *successors.batch_size[1:])[biased]
+            if w is not None:
+                trusting = w[biased].mean(dim=-1) > 0.5
+                if bool(trusting.any()):
+                    modelled = biased[trusting]
+                    successors[trusting] = self.stacked.model_successors(observation[modelled], modelled)
+            values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
+            weight = self.pavlovian_weight[biased] * fade_factor(
+                pav, episodes[biased], self.episode_budget[biased]
+            )
+            bias = bias_term(pavlovian_bias(values), q[biased], weight.view(-1, 1, 1, 1), pav.bias_limit)
+            preference = preference.index_add(0, biased, bias)
+        probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
+        uniform = self.action_streams.uniform((e, self.engine.num_agents))
+        self._acting = {"q_mf": q_mf, "latent": latent}
+        return sample_categorical(probs, uniform).view(k * e, -1), None
+
+    # ------------------------------------------------------------------ a real step
+    def observe(
+        self,
+        observation: TensorDict,
+        actions: torch.Tensor,
+        nxt: TensorDict,
+        acting_state: None,
+        bonus: torch.Tensor | None,
+        tau: torch.Tensor,
+        env_steps: torch.Tensor,
+        episodes: torch.Tensor,
+    ) -> dict[str, torch.Tensor]:
+        """Store the n-step transitions of the runs whose window holds only their own steps
+        (the count bonus in their reward), let the runs due it imagine (Dyna), and drive each
+        run's arbitration by its model's SPE on the acting latent. Returns {"spe": [K x E]}
+        with a model, else {}."""
+        k, e = self.num_slots, self.envs_per_run
+        transitions = self.window.push_outcome(observation, actions, nxt, reward_bonus=bonus)
+        if transitions is not None:
+            stored = self.live & (env_steps >= self.config.agent.dqn.n_step)
+            self.replay.extend(transitions.reshape(k, e), stored)
+        if self.imagined is not None:
+            self._plan(tau, env_steps)
+        if not self.has_model:
+            return {}
+        next_vector = nxt["observation", "vector"]
+        spe = self.stacked.state_prediction_error(
+            observation.reshape(k, e),
+            actions.view(k, e, -1),
+            next_vector.reshape(k, e, *next_vector.shape[1:]),
+            self._acting["latent"],
+        )
+        if self.stacked.has_arbitrator:  # reliabilities follow the prediction errors
+            self.stacked.observe_step(spe, env_steps, self.live)
+        return {"spe": spe.mean(dim=-1).view(k * e)}
+
+    def learn_cues(self, observation: TensorDict, nxt: TensorDict, learning: torch.Tensor) -> None:
+        """Cue association of the runs of bool mask ``learning`` [K] (the rest frozen), against
+        the V(s) = max_a Q_MF acting computed."""
+        self.cues.freeze(~(self.live & learning))
+        values = self._acting["q_mf"].amax(-1).flatten(0, 1) if self.cues.state_baseline else None
+        self.cues.observe(
+            nxt["observation", "vector"][..., CUE_COLUMNS], nxt["reward", "instrumental"], nxt["done"], values
+        )
+
+    # ------------------------------------------------------------------ learning
+    def update(self, env_steps: torch.Tensor, episodes: torch.Tensor) -> None:
+        """Each run's gradient updates at ``train.updates_per_step`` on average once it
+        learns, then its Dyna-Q planning backups on imagined batches alone
+        (``agent.dyna.planning_updates``)."""
+        cfg = self.config
+        eligible = (
+            self.live
+            & (env_steps >= cfg.train.learning_starts)
+            & (self.replay.length >= cfg.train.batch_size)
+        )
+        alpha = self._advantage_alpha(episodes)
+        _spend(
+            self.update_credit,
+            eligible.double() * cfg.train.updates_per_step,
+            lambda on: self._update(on, alpha),
+        )
+        if self.imagined is not None and cfg.agent.dyna.planning_updates > 0:
+            ready = eligible & (self.imagined.length >= cfg.train.batch_size)
+            _spend(
+                self.planning_credit,
+                ready.double() * cfg.agent.dyna.planning_updates,
+                lambda on: self._planning_update(on, alpha),
+            )
+
+    def _advantage_alpha(self, episodes: torch.Tensor) -> torch.Tensor | None:
+        """Each run's advantage-learning alpha [K] by its own episode count (runs of a shard
+        start at different times); None without advantage learning."""
+        dqn = self.config.agent.dqn
+        if dqn.advantage_learning <= 0:
+            return None
+        return advantage_alpha(dqn.advantage_learning, dqn.advantage_learning_start, episodes)
+
+    def _draw(self, ring: RunReplay, runs: torch.Tensor, size: int) -> TensorDict:
+        """Batches [K, size] from ``ring``: the draws of the bool mask ``runs`` [K] from their
+        replay streams (a run's stream advances with its own draws alone), index 0 elsewhere."""
+        due = runs.nonzero().squeeze(-1)
+        uniform = torch.zeros(self.num_slots, size, dtype=torch.float64, device=self.device)
+        uniform[due] = self.replay_streams.uniform((size,), due)
+        return ring.sample(uniform)
+
+    def _update(self, active: torch.Tensor, alpha: torch.Tensor | None) -> None:
+        batch = self._draw(self.replay, active, self.config.train.batch_size)
+        imagined = weight = None
+        if self.imagined is not None and self.imagined_batch:
+            has = self.imagined.length >= self.imagined_batch
+            if bool((active & has).any()):  # runs without imagined data yet get a placeholder
+                imagined = self._draw(self.imagined, active & has, self.imagined_batch)
+                weight = has.float()
+        losses = self.stacked.update(batch, self.cues.values(), active, alpha, imagined, weight)
+        on = active.float()
+        for key, value in losses.items():
+            if key in self.losses:
+                self.losses[key] += value * on
+        self.losses["count"] += on
+        if "model_accuracy" in losses:  # the planning gate's running mean, over each run's updates
+            self.model_accuracy += (
+                0.05 * (losses["model_accuracy"].double() - self.model_accuracy) * active.double()
+            )
+
+    def _planning_update(self, active: torch.Tensor, alpha: torch.Tensor | None) -> None:
+        imagined = self._draw(self.imagined, active, self.config.train.batch_size)
+        self.stacked.planning_update(imagined, active, alpha)
+
+    @torch.no_grad()
+    def _plan(self, tau: torch.Tensor, env_steps: torch.Tensor) -> None:
+        """Dyna's imagined rollouts (agent.dyna.planning_steps x env.num_envs of
+        agent.dyna.depth steps per real step) of the runs due them: live, past the warm-up,
+        with an accurate enough model and a batch of real data. Each branches from its own
+        replay, acts with its own model-free softmax at its temperature, steps through one
+        member of its own ensemble (drawn per step) and keeps what its members agree on."""
+        cfg, dyna = self.config, self.config.agent.dyna
+        due = (
+            self.live
+            & (env_steps >= dyna.warmup_steps)
+            & (self.model_accuracy >= dyna.min_accuracy)
+            & (self.replay.length >= cfg.train.batch_size)
+        )
+        runs = due.nonzero().squeeze(-1)
+        if not runs.numel():
+            return
+        count, agents = dyna.planning_steps * self.envs_per_run, self.engine.num_agents
+        starts = self.replay.sample(self.planning_streams.uniform((count,), runs), runs)
+        observation = starts["observation"]  # [R, N]
+        alive = torch.ones(len(runs), count, dtype=torch.bool, device=self.device)
+        members = cfg.agent.model.members
+        for _ in range(dyna.depth):
+            q, latent = self.stacked.q_and_latent(observation, runs)
+            probs = torch.softmax(q / tau[runs].view(-1, 1, 1, 1), dim=-1)
+            action = sample_categorical(probs, self.planning_streams.uniform((count, agents), runs))
+            member = (self.planning_streams.uniform((1,), runs)[:, 0] * members).long()
+            outcome = self.stacked.predict(observation, action, latent, runs)  # [R, M, N, ...]
+            reward, next_observation, terminated, keep = imagined_step(
+                outcome,
+                (torch.arange(len(runs), device=self.device), member),
+                observation["patch"],
+                dyna.max_disagreement,
+            )
+            transitions = TensorDict(
+                {
+                    "observation": observation,
+                    "action": action,
+                    "reward": reward,
+                    "next_observation": next_observation,
+                    "bootstrap_discount": cfg.agent.dqn.gamma * (~terminated).float(),
+                },
+                batch_size=observation.batch_size,
+            )
+            stored = alive & keep
+            self.imagined.extend(transitions, stored, runs)
+            self.imagined_generated[runs] += stored.sum(dim=1)
+            self.imagined_dropped[runs] += (alive & ~keep).sum(dim=1)
+            # Rollouts go on where they have not terminated; a run whose rollouts all have
+            # stops drawing (its streams advance as they would alone).
+            alive = alive & ~terminated
+            going = alive.any(dim=1)
+            if not bool(going.any()):
+                break
+            runs, alive, observation = runs[going], alive[going], next_observation[going]
+
+    # ------------------------------------------------------------------ bookkeeping
+    def episode_columns(self) -> list[dict]:
+        """Each slot's metrics.csv columns for episodes ending now: mean losses since its
+        previous rows (empty without an update since), the imagined count, and w, chi_MF,
+        chi_MB and P_MB (means over agents) with arbitration."""
+        count = self.losses["count"].tolist()
+        sums = {key: value.tolist() for key, value in self.losses.items()}
+        arbitration = self._arbitration_columns()
+        generated = self.imagined_generated.tolist()
+
+        def mean(key: str, slot: int) -> float | str:
+            return sums[key][slot] / count[slot] if count[slot] else ""
+
+        columns = []
+        for slot in range(self.num_slots):
+            row = {"loss_instrumental": mean("instrumental", slot), "loss_pavlovian": mean("pavlovian", slot)}
+            if self.has_model:
+                row.update(loss_model=mean("model", slot), model_accuracy=mean("model_accuracy", slot))
+            if self.imagined is not None:
+                row["imagined_transitions"] = generated[slot]
+            columns.append(row | arbitration[slot])
+        return columns
+
+    def _arbitration_columns(self) -> list[dict]:
+        if not self.stacked.has_arbitrator:
+            return [{} for _ in range(self.num_slots)]
+        state = self.stacked.arbitration
+        columns = {
+            "arbitration_weight": self.stacked.arbitration_weights(),
+            "chi_mf": state["chi_mf"],
+            "chi_mb": reliability_mb(state["spe_counts"]),
+            "p_mb": state["p_mb"],
+        }
+        means = {key: value.mean(dim=-1).tolist() for key, value in columns.items()}
+        return [{key: means[key][slot] for key in columns} for slot in range(self.num_slots)]
+
+    def reset_losses(self, runs: set[int] | None = None) -> None:
+        """Start the loss means of the next rows of the slots ``runs`` (None: all)."""
+        for value in self.losses.values():
+            if runs is None:
+                value.zero_()
+            else:
+                value[list(runs)] = 0.0
+
+    # ------------------------------------------------------------------ state
+    def state_dict(self, save_buffer: bool) -> dict:
+        """The learner's part of the shard's checkpoint: ``agent`` (the stacked networks,
+        optimizer and arbitration), ``counters`` (per slot), ``window``, ``losses``,
+        ``streams`` and, with ``save_buffer``, ``replay`` and ``imagined_replay``."""
+        state = {
+            "agent": self.stacked.state_dict(),
+            "counters": {name: getattr(self, name) for name in _COUNTERS},
+            "window": self.window.state_dict(),
+            "losses": dict(self.losses),
+            "streams": {
+                "actions": self.action_streams.state_dict(),
+                "replay": self.replay_streams.state_dict(),
+                "planning": self.planning_streams.state_dict(),
+            },
+        }
+        if save_buffer:
+            state["replay"] = self.replay.state_dict()
+            if self.imagined is not None:
+                state["imagined_replay"] = self.imagined.state_dict()
+        return state
+
+    def load_state_dict(self, state: dict) -> None:
+        self.stacked.load_state_dict(state["agent"])
+        for name in _COUNTERS:
+            getattr(self, name).copy_(state["counters"][name])
+        self.window.load_state_dict(state["window"])
+        for key, value in state["losses"].items():
+            self.losses[key].copy_(value)
+        streams = state["streams"]
+        self.action_streams.load_state_dict(streams["actions"])
+        self.replay_streams.load_state_dict(streams["replay"])
+        self.planning_streams.load_state_dict(streams["planning"])
+        if "replay" in state:
+            self.replay.load_state_dict(state["replay"])
+        if "imagined_replay" in state:
+            self.imagined.load_state_dict(state["imagined_replay"])
+
+
+def _spend(credit: torch.Tensor, earned: torch.Tensor, update) -> None:
+    """Add ``earned`` [K] to the runs' update ``credit`` [K] (in place) and call
+    ``update(active)`` with the runs that hold a whole update, until none does."""
+    credit += earned
+    while True:
+        active = credit >= 1.0
+        if not bool(active.any()):
+            return
+        credit -= active.double()
+        update(active)
