@@ -10,8 +10,9 @@ Every run is the paper's condition (ii) by default (configs/paper_pavlovian.yaml
 16 envs x 4 agents, w_P = 0.5 with the successor evaluation, learned cue values; ``--config``
 names another run config, e.g. configs/paper_instrumental.yaml, condition (i); ``--set`` adds
 overrides to every run, baseline included, e.g. the MLP encoder), with a smaller
-replay (train.buffer_size, default 2000 team transitions, so that 240 runs' buffers fit in
-memory) and no greedy evaluations; each run trains for ``--steps`` batched env steps
+replay (train.buffer_size and Dyna's agent.dyna.buffer_size, default 2000 team transitions
+each, so that 240 runs' buffers fit in memory; the last lines estimate the memory of the
+config's own) and no greedy evaluations; each run trains for ``--steps`` batched env steps
 (updates from step 100 on, 0.5 per step). A run-step is one batched env step of one run
 (16 env steps), with its share of acting, stepping, replay, cue learning and updates.
 
@@ -81,6 +82,7 @@ def config(
             "train.checkpoint_every=1000000",
             "train.learning_starts=100",
             f"train.buffer_size={buffer}",
+            f"agent.dyna.buffer_size={buffer}",
             f"train.max_env_steps={steps}",
             f"train.device={device}",
             f"train.lockstep_encoder={encoder}",
