@@ -102,7 +102,7 @@ def hazard_figure(study_dir: Path, window: int) -> Path | None:
     fig, ax = plt.subplots(figsize=(9, 5))
     _condition_curves(ax, per_condition(rows, "gps_denied_entries"), window)
     ax.set_xlabel("training episode")
-    ax.set_ylabel(f"entries into GPS-denied cells per episode ({window}-episode moving mean)")
+    ax.set_ylabel(f"GPS-denied entries per episode\n({window}-episode moving mean)")
     ax.set_title("Hazard entries over training: mean over seeds, band = 95% confidence interval")
     ax.grid(alpha=0.3)
     ax.legend()

@@ -13,7 +13,7 @@ study:
   conditions:
     - name: paper_instrumental
       config: ../../configs/paper_instrumental.yaml
-      overrides: [env.task.gps_reacquire_steps=20,
+      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp,
                   agent.pavlovian.fade_fraction=0.5,
                   agent.pavlovian.bias_limit=q_spread,
                   agent.pavlovian.cues.baseline=state_value,
@@ -21,7 +21,7 @@ study:
                   agent.pavlovian.gamma=0.99]
     - name: paper_pavlovian
       config: ../../configs/paper_pavlovian.yaml
-      overrides: [env.task.gps_reacquire_steps=20,
+      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp,
                   agent.pavlovian.fade_fraction=0.5,
                   agent.pavlovian.bias_limit=q_spread,
                   agent.pavlovian.cues.baseline=state_value,

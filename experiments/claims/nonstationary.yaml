@@ -15,6 +15,9 @@ study:
   eval_episodes: 4
   launcher: processes
   workers: 2
+  # A run of (iii) or (iv) with the paper's buffers holds about 1.6 GB of replay: two shards of
+  # 6 side by side fit this 24 GiB machine (BENCHMARKS.md, peak memory of a shard).
+  lockstep_slots: 6
   conditions:
     - name: paper_instrumental
       config: ../../configs/paper_instrumental.yaml
