@@ -69,15 +69,30 @@ class RunReplay:
     """One uniform replay ring per run: TensorDict [K, capacity], each run's own length.
 
     torchrl's samplers draw from torch's one global stream over the whole storage; here
-    run k samples only its own transitions, with indices from its own stream.
+    run k samples only its own transitions, with indices from its own stream. Writes and
+    draws go leaf by leaf through flat indices into each leaf's [K x capacity] view
+    (``index_copy_`` / ``index_select``): TensorDict's advanced indexing with a tuple of
+    index tensors cost about a quarter of a shard's step (cProfile, K = 32).
     """
 
     def __init__(self, runs: int, capacity: int, device: torch.device) -> None:
         self.capacity = capacity
         self.device = device
         self.storage: TensorDict | None = None
+        self._flat: dict = {}  # leaf key: the leaf's [K x capacity, ...] view of the storage
         self.length = torch.zeros(runs, dtype=torch.long, device=device)
         self.cursor = torch.zeros(runs, dtype=torch.long, device=device)
+
+    def _allocate(self, example: TensorDict) -> None:
+        first = torch.zeros_like(example[:1, :1])
+        self._set_storage(first.expand(self.length.numel(), self.capacity).clone())
+
+    def _set_storage(self, storage: TensorDict) -> None:
+        self.storage = storage
+        self._flat = {
+            key: leaf.view(-1, *leaf.shape[2:])
+            for key, leaf in storage.items(include_nested=True, leaves_only=True)
+        }
 
     def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
         """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
@@ -85,8 +100,7 @@ class RunReplay:
         marked in ``valid`` [R, N] (at most ``capacity`` a run at once)."""
         count = transitions.batch_size[1]
         if self.storage is None:
-            first = torch.zeros_like(transitions[:1, :1])
-            self.storage = first.expand(self.length.numel(), self.capacity).clone()
+            self._allocate(transitions)
         if runs is None:
             runs = torch.arange(self.length.numel(), device=self.device)
         valid = valid.view(len(runs), -1).expand(len(runs), count)
@@ -94,7 +108,9 @@ class RunReplay:
         if rows.numel():
             order = valid.long().cumsum(1) - 1  # each kept transition's place in its run's batch
             positions = (self.cursor[runs[rows]] + order[rows, columns]) % self.capacity
-            self.storage[runs[rows], positions] = transitions[rows, columns]
+            flat = runs[rows] * self.capacity + positions
+            for key, leaf in self._flat.items():
+                leaf.index_copy_(0, flat, transitions.get(key)[rows, columns])
         step = valid.long().sum(1)
         self.cursor[runs] = (self.cursor[runs] + step) % self.capacity
         self.length[runs] = (self.length[runs] + step).clamp(max=self.capacity)
@@ -105,7 +121,11 @@ class RunReplay:
         if runs is None:
             runs = torch.arange(self.length.numel(), device=self.device)
         index = (uniform * self.length[runs, None]).long().clamp_(max=self.capacity - 1)
-        return self.storage[runs[:, None], index]
+        flat = (runs[:, None] * self.capacity + index).view(-1)
+        batch = TensorDict({}, batch_size=index.shape, device=self.storage.device)
+        for key, leaf in self._flat.items():
+            batch.set(key, leaf.index_select(0, flat).view(*index.shape, *leaf.shape[1:]))
+        return batch
 
     def clear(self, slot: int) -> None:
         self.length[slot] = 0
@@ -121,7 +141,7 @@ class RunReplay:
     def load_state_dict(self, state: dict) -> None:
         if state["storage"] is not None:
             storage = state["storage"]
-            self.storage = TensorDict(storage, batch_size=self.length.shape + (self.capacity,))
+            self._set_storage(TensorDict(storage, batch_size=self.length.shape + (self.capacity,)))
         self.length.copy_(state["length"])
         self.cursor.copy_(state["cursor"])
 
