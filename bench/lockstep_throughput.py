@@ -23,6 +23,11 @@ behind ``train.py``) and the lockstep trainer with one slot, on ``--baseline-run
 lockstep's on the CPU the MLP (the first line says which); ``--set
 agent.network.encoder=mlp`` (or conv) gives every run the same one.
 
+Each rate is given twice: over each whole training (setup, the first steps before
+``train.learning_starts`` and the last checkpoint included) and steady, over the second
+half of the batched steps alone (every run learning; what a study's long runs spend
+nearly all their time in).
+
 ``--encoders`` lists the lockstep encoder evaluations to time (``train.lockstep_encoder``:
 per_run, vmap, auto), each at every ``--slots``; ``--device`` runs everything there (e.g.
 cuda).
@@ -95,18 +100,49 @@ def synchronize(device: str) -> None:
         torch.cuda.synchronize(device)
 
 
-def one_at_a_time(base: Path, runs: int, steps: int, buffer: int, lockstep: bool, device: str) -> float:
-    """Run-steps/s of ``runs`` runs trained one after the other."""
+class StepClock:
+    """The wall-clock after each batched env step of a trainer (it wraps the trainer's
+    engine's ``step``), for the steady rate: the second half of the steps, past the
+    runs' setup and ``train.learning_starts``."""
+
+    def __init__(self, trainer: Trainer | LockstepTrainer, device: str) -> None:
+        self.times: list[float] = []
+        step = trainer.engine.step
+
+        def timed(*args, **kwargs):
+            out = step(*args, **kwargs)
+            synchronize(device)
+            self.times.append(time.perf_counter())
+            return out
+
+        trainer.engine.step = timed
+
+    def second_half(self) -> tuple[int, float]:
+        """(steps, seconds) from the end of the middle step to the end of the last one."""
+        half = len(self.times) // 2
+        return len(self.times) - half, self.times[-1] - self.times[half - 1]
+
+
+def one_at_a_time(
+    base: Path, runs: int, steps: int, buffer: int, lockstep: bool, device: str
+) -> tuple[float, float]:
+    """Run-steps/s of ``runs`` runs trained one after the other: over the whole of each
+    training (setup included) and steady (:class:`StepClock`)."""
+    steady_steps, steady_seconds = 0, 0.0
     with tempfile.TemporaryDirectory() as folder:
         start = time.perf_counter()
         for seed in range(runs):
             cfg = config(base, seed, Path(folder), steps, buffer, device)
             if lockstep:
-                LockstepTrainer([LockstepRun(cfg, Path(folder) / f"seed{seed}")]).train()
+                trainer = LockstepTrainer([LockstepRun(cfg, Path(folder) / f"seed{seed}")])
             else:
-                Trainer(cfg).train()
+                trainer = Trainer(cfg)
+            clock = StepClock(trainer, device)
+            trainer.train()
+            counted, seconds = clock.second_half()
+            steady_steps, steady_seconds = steady_steps + counted, steady_seconds + seconds
         synchronize(device)
-        return runs * steps / (time.perf_counter() - start)
+        return runs * steps / (time.perf_counter() - start), steady_steps / steady_seconds
 
 
 #: The kernels that do a run's arithmetic (the encoder's convolutions and the MLP layers).
@@ -147,13 +183,18 @@ def lockstep_shard(
     return LockstepTrainer(runs, slots=slots)
 
 
-def in_lockstep(base: Path, slots: int, steps: int, buffer: int, device: str, encoder: str) -> float:
+def in_lockstep(
+    base: Path, slots: int, steps: int, buffer: int, device: str, encoder: str
+) -> tuple[float, float]:
+    """Run-steps/s of one shard of ``slots`` runs: whole and steady, as :func:`one_at_a_time`."""
     with tempfile.TemporaryDirectory() as folder:
         trainer = lockstep_shard(base, slots, Path(folder), steps, buffer, device, encoder)
+        clock = StepClock(trainer, device)
         start = time.perf_counter()
         trainer.train()
         synchronize(device)
-        return slots * steps / (time.perf_counter() - start)
+        counted, seconds = clock.second_half()
+        return slots * steps / (time.perf_counter() - start), slots * counted / seconds
 
 
 def shard_memory_gib(base: Path, slots: int) -> float:
@@ -211,15 +252,22 @@ def main() -> None:
     single = one_at_a_time(
         args.config, args.baseline_runs, args.steps, args.buffer, lockstep=True, device=args.device
     )
-    print(f"one at a time, Trainer:            {plain:8.1f} run-steps/s")
-    print(f"one at a time, lockstep 1 slot:    {single:8.1f} run-steps/s ({single / plain:.2f}x)")
+    (plain, plain_steady), (single, single_steady) = plain, single
+    print("run-steps/s over each whole training (setup included) | steady (the second half of its steps)")
+    print(f"one at a time, Trainer:            {plain:8.1f} | {plain_steady:8.1f}")
+    print(
+        f"one at a time, lockstep 1 slot:    {single:8.1f} ({single / plain:.2f}x) | "
+        f"{single_steady:8.1f} ({single_steady / plain_steady:.2f}x)"
+    )
     for encoder in args.encoders:
         for slots in args.slots:
-            rate = in_lockstep(args.config, slots, args.steps, args.buffer, args.device, encoder)
+            rate, steady = in_lockstep(args.config, slots, args.steps, args.buffer, args.device, encoder)
             peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 2**20
             print(
-                f"lockstep K = {slots:4d}, encoder {encoder:7s}: {rate:8.1f} run-steps/s "
-                f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot; peak RSS {peak:.1f} GiB)"
+                f"lockstep K = {slots:4d}, encoder {encoder:7s}: {rate:8.1f} "
+                f"({rate / plain:.1f}x the Trainer, {rate / single:.1f}x one slot) | {steady:8.1f} "
+                f"({steady / plain_steady:.1f}x the Trainer, {steady / single_steady:.1f}x one slot); "
+                f"peak RSS {peak:.1f} GiB"
             )
     for slots in args.slots:
         estimate = shard_memory_gib(args.config, slots)

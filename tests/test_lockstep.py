@@ -273,3 +273,65 @@ def test_advantage_learning_switches_on_at_its_start_episode(tmp_path, trainer):
     early = rows(train("early", ["agent.dqn.advantage_learning=0.9"]))
     assert late[:4] == plain[:4] and late[4:] != plain[4:]
     assert [r["loss_instrumental"] for r in early[:4]] != [r["loss_instrumental"] for r in plain[:4]]
+
+
+def test_run_replay_stores_and_draws_each_runs_transitions_bit_for_bit():
+    """Leaves of every dtype the rings hold (uint8 patches moved as int32 words, uint8 rows
+    that are not, bool flags, float vectors) come back as they went in, each run from its
+    own ring, across the wrap."""
+    from tensordict import TensorDict
+
+    from pavrl.training.stacked_learner import RunReplay
+
+    runs, capacity, count = 3, 5, 4
+    generator = torch.Generator().manual_seed(0)
+    patch_shape = (runs, count, 2, 4, 3, 3)
+    ring = RunReplay(runs, capacity, torch.device("cpu"))
+    written = [[] for _ in range(runs)]  # each run's transitions in the order written
+    for write in range(3):
+        batch = TensorDict(
+            {
+                "patch": torch.randint(0, 256, patch_shape, generator=generator, dtype=torch.uint8),
+                "odd": torch.randint(0, 256, (runs, count, 3), generator=generator, dtype=torch.uint8),
+                "done": torch.rand(runs, count, 4, generator=generator) < 0.5,
+                "vector": torch.randn(runs, count, 2, 7, generator=generator),
+            },
+            batch_size=[runs, count],
+        )
+        valid = torch.rand(runs, count, generator=generator) < 0.7
+        valid = valid if write else torch.ones(runs, count, dtype=torch.bool)
+        ring.extend(batch, valid)
+        for run in range(runs):
+            written[run] += [batch[run, n] for n in range(count) if valid[run, n]]
+    draws = torch.tensor([[0.0, 0.5, 0.99]] * runs, dtype=torch.float64)
+    drawn = ring.sample(draws)
+    for run in range(runs):
+        assert int(ring.length[run]) == min(len(written[run]), capacity)
+        for column, u in enumerate(draws[run].tolist()):
+            slot = int(u * int(ring.length[run]))
+            # the transition in ring slot `slot`: the last one written there
+            expected = written[run][max(i for i in range(len(written[run])) if i % capacity == slot)]
+            for key in ("patch", "odd", "done", "vector"):
+                got = drawn[run, column][key]
+                assert got.dtype == expected[key].dtype and torch.equal(got, expected[key]), (run, key)
+
+
+def test_training_reuses_freed_memory_for_large_tensors():
+    """After the loop's malloc setting a second large tensor takes the pages the first freed
+    (glibc's default maps fresh pages for every block of 32 MiB or more)."""
+    import platform
+    import resource
+    import sys
+
+    from pavrl.training.memory import reuse_freed_memory
+
+    if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
+        pytest.skip("the setting is glibc's")
+    assert reuse_freed_memory()
+    pages = (64 << 20) // resource.getpagesize()
+    faults = []
+    for _ in range(5):  # the first ones grow the heap; then a block reuses freed pages
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        torch.ones(64 << 18)  # 64 MiB of float32, touched, then freed
+        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    assert faults[-1] < pages // 4, f"page faults {faults} for blocks of {pages} pages"

@@ -123,13 +123,21 @@ class RunAdam:
             correction1 = (1.0 - beta1**counted).float()
             correction2_sqrt = (1.0 - beta2**counted).sqrt().float()
             exp_avg, exp_avg_sq = self.exp_avg.get(key), self.exp_avg_sq.get(key)
-            new_avg = torch.lerp(exp_avg, grad, 1.0 - beta1)
-            new_sq = exp_avg_sq * beta2 + (1.0 - beta2) * grad * grad
+            everyone = bool(stepping.all())
+            if everyone:  # in place (the same arithmetic), no masked copies
+                new_avg = exp_avg.lerp_(grad, 1.0 - beta1)
+                new_sq = exp_avg_sq.mul_(beta2).add_((1.0 - beta2) * grad * grad)
+            else:
+                new_avg = torch.lerp(exp_avg, grad, 1.0 - beta1)
+                new_sq = exp_avg_sq * beta2 + (1.0 - beta2) * grad * grad
             denom = new_sq.sqrt() / correction2_sqrt.view(shape) + self.eps
             update = new_avg / denom * (self.lr[key] / correction1).view(shape)
-            exp_avg.copy_(torch.where(on, new_avg, exp_avg))
-            exp_avg_sq.copy_(torch.where(on, new_sq, exp_avg_sq))
-            param.copy_(torch.where(on, param - update, param))
+            if everyone:
+                param.sub_(update)
+            else:
+                exp_avg.copy_(torch.where(on, new_avg, exp_avg))
+                exp_avg_sq.copy_(torch.where(on, new_sq, exp_avg_sq))
+                param.copy_(torch.where(on, param - update, param))
         return norms
 
     def state_dict(self) -> dict:

@@ -103,9 +103,11 @@ class ObservationEncoder(nn.Module):
     def patch_features(self, patch: torch.Tensor) -> torch.Tensor:
         """The convolutions' flat output [..., A, F] for patches [..., A, C, P, P] (the
         encoder's first half: callers with repeated patches run it once per distinct one);
-        without convolutions, the flattened patch."""
+        without convolutions, the flattened patch in its own dtype: the concatenation in
+        :meth:`from_patch_features` converts it in the same pass (a separate ``float()``
+        first cost a second copy of the largest input, about as long as the concatenation)."""
         if self.conv is None:
-            return patch.flatten(-3).float()
+            return patch.flatten(-3)
         lead = patch.shape[:-4]
         num_agents = patch.shape[-4]
         # MultiAgentConvNet wants exactly [B, A, C, H, W] (ConvNet takes any leading dims).
@@ -113,7 +115,8 @@ class ObservationEncoder(nn.Module):
         return self.conv(image).reshape(*lead, num_agents, -1)
 
     def from_patch_features(self, features: torch.Tensor, vector: torch.Tensor) -> torch.Tensor:
-        """The latent [..., A, latent] from :meth:`patch_features` and the vector [..., A, V]."""
+        """The latent [..., A, latent] from :meth:`patch_features` and the vector [..., A, V]
+        (float32; the patch features may be any dtype, cast by the concatenation)."""
         inputs = [features, vector]
         if self.position_octaves:
             inputs.append(position_fourier_features(vector, self.position_octaves))

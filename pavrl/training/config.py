@@ -349,7 +349,10 @@ def flat_options(config: Any) -> dict[str, Any]:
 
 def save_config(config: Config, path: str | Path) -> None:
     """Write the resolved config as YAML (atomically)."""
-    atomic_write_text(path, yaml.safe_dump(to_dict(config), sort_keys=False))
+    # libyaml's emitter where PyYAML has it: the same text, a quarter of the time (a shard
+    # writes one per run it starts).
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    atomic_write_text(path, yaml.dump(to_dict(config), Dumper=dumper, sort_keys=False))
 
 
 def _field_comments(cls: type) -> dict[str, str]:

@@ -29,6 +29,7 @@ from pavrl.envs.engine import BatchedLocalization
 from pavrl.training.config import Config, to_dict
 from pavrl.training.episodes import accumulate, episode_row, restore_visit_counts, scheduled_regime
 from pavrl.training.learners import Learner
+from pavrl.training.memory import reuse_freed_memory
 from pavrl.training.metrics import MetricsLogger
 
 
@@ -108,6 +109,7 @@ def train_loop(book: RunBook) -> None:
     """Train ``book``'s runs until none has budget left (one batched step of every env per
     pass), reading top to bottom."""
     learner, engine = book.learner, book.engine
+    reuse_freed_memory()  # a step's large tensors from freed memory, not fresh pages
     while book.running():
         # 1. Act: softmax over Q (Q_hyb with arbitration) plus the Pavlovian bias (w_P fading
         # where it does), at each run's temperature.

@@ -3,13 +3,17 @@
 The replay buffers (torchrl's ``LazyTensorStorage``) allocate their whole capacity at the
 first transition, and the networks at construction: a config whose buffers or networks
 cannot fit would fail minutes into the run, after its folder exists. :func:`check_memory`
-refuses it first, saying what it needs against what the machine has.
+refuses it first, saying what it needs against what the machine has. :func:`reuse_freed_memory`
+sets how the process's C allocator serves the large tensors a training step makes.
 """
 
 from __future__ import annotations
 
+import ctypes
 import math
 import os
+import platform
+import sys
 from pathlib import Path
 
 import torch
@@ -22,6 +26,27 @@ from pavrl.training.config import Config, ConfigError
 #: first-step), cue counts, discounts, action, flags (an upper bound of what NStepWindow
 #: emits).
 _SCALARS_PER_AGENT = 16
+
+
+#: The largest block (bytes) that glibc's malloc serves from memory the process already holds.
+_HEAP_BLOCK_LIMIT = 1 << 30
+_M_TRIM_THRESHOLD, _M_MMAP_THRESHOLD = -1, -3  # glibc's mallopt parameters (malloc.h)
+
+
+def reuse_freed_memory() -> bool:
+    """Let glibc's malloc serve blocks of up to 1 GiB from memory the process has freed,
+    and keep up to 1 GiB of free heap, instead of mapping fresh pages for each large block
+    and unmapping them on free (its default for blocks of 32 MiB or more). A tensor that
+    size then costs a page fault per 4 KiB every time it is made: a lockstep shard of 64
+    runs makes several per step (each encoder input of a replayed batch is 35 MiB), and
+    these faults took about a fifth of its time (BENCHMARKS.md). Returns whether the
+    settings took effect (Linux with glibc; elsewhere the C library keeps its own policy)."""
+    if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
+        return False
+    mallopt = ctypes.CDLL(None).mallopt  # the running process's C library
+    return bool(mallopt(_M_MMAP_THRESHOLD, _HEAP_BLOCK_LIMIT)) and bool(
+        mallopt(_M_TRIM_THRESHOLD, _HEAP_BLOCK_LIMIT)
+    )
 
 
 def transition_bytes(observation_shapes: dict[str, list[int]]) -> int:

@@ -72,14 +72,18 @@ class RunReplay:
     run k samples only its own transitions, with indices from its own stream. Writes and
     draws go leaf by leaf through flat indices into each leaf's [K x capacity] view
     (``index_copy_`` / ``index_select``): TensorDict's advanced indexing with a tuple of
-    index tensors cost about a quarter of a shard's step (cProfile, K = 32).
+    index tensors cost about a quarter of a shard's step (cProfile, K = 32). A leaf of 1- or
+    2-byte elements (the uint8 patches) is moved as rows of 4-byte words, the same bytes:
+    torch's ``index_copy_`` on uint8 rows took 30x as long as on the same bytes as int32
+    (6.4 against 0.2 ms for a step's patches at K = 64).
     """
 
     def __init__(self, runs: int, capacity: int, device: torch.device) -> None:
         self.capacity = capacity
         self.device = device
         self.storage: TensorDict | None = None
-        self._flat: dict = {}  # leaf key: the leaf's [K x capacity, ...] view of the storage
+        self._flat: dict = {}  # leaf key: the leaf's [K x capacity, ...] rows (:func:`_rows`), a view
+        self._leaf_shapes: dict = {}  # leaf key: (dtype, shape of one transition's leaf)
         self.length = torch.zeros(runs, dtype=torch.long, device=device)
         self.cursor = torch.zeros(runs, dtype=torch.long, device=device)
 
@@ -89,10 +93,9 @@ class RunReplay:
 
     def _set_storage(self, storage: TensorDict) -> None:
         self.storage = storage
-        self._flat = {
-            key: leaf.view(-1, *leaf.shape[2:])
-            for key, leaf in storage.items(include_nested=True, leaves_only=True)
-        }
+        leaves = storage.items(include_nested=True, leaves_only=True)
+        self._flat = {key: _rows(leaf.flatten(0, 1)) for key, leaf in leaves}
+        self._leaf_shapes = {key: (leaf.dtype, leaf.shape[2:]) for key, leaf in storage.items(True, True)}
 
     def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
         """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
@@ -109,8 +112,11 @@ class RunReplay:
             order = valid.long().cumsum(1) - 1  # each kept transition's place in its run's batch
             positions = (self.cursor[runs[rows]] + order[rows, columns]) % self.capacity
             flat = runs[rows] * self.capacity + positions
+            every = rows.numel() == valid.numel()  # (rows, columns) then is every transition in order
             for key, leaf in self._flat.items():
-                leaf.index_copy_(0, flat, transitions.get(key)[rows, columns])
+                value = transitions.get(key)
+                value = value.flatten(0, 1) if every else value[rows, columns]
+                leaf.index_copy_(0, flat, _rows(value))
         step = valid.long().sum(1)
         self.cursor[runs] = (self.cursor[runs] + step) % self.capacity
         self.length[runs] = (self.length[runs] + step).clamp(max=self.capacity)
@@ -124,7 +130,8 @@ class RunReplay:
         flat = (runs[:, None] * self.capacity + index).view(-1)
         batch = TensorDict({}, batch_size=index.shape, device=self.storage.device)
         for key, leaf in self._flat.items():
-            batch.set(key, leaf.index_select(0, flat).view(*index.shape, *leaf.shape[1:]))
+            dtype, shape = self._leaf_shapes[key]
+            batch.set(key, leaf.index_select(0, flat).view(dtype).view(*index.shape, *shape))
         return batch
 
     def clear(self, slot: int) -> None:
@@ -144,6 +151,16 @@ class RunReplay:
             self._set_storage(TensorDict(storage, batch_size=self.length.shape + (self.capacity,)))
         self.length.copy_(state["length"])
         self.cursor.copy_(state["cursor"])
+
+
+def _rows(values: torch.Tensor) -> torch.Tensor:
+    """``values`` [N, ...] as the rows :class:`RunReplay` moves: [N, ...] itself, or for 1- and
+    2-byte elements whose row is a whole number of 4-byte words, those words [N, W] (int32,
+    the same bytes; ``values`` contiguous)."""
+    row_bytes = values[0].numel() * values.element_size()
+    if values.element_size() >= 4 or values.dim() < 2 or row_bytes % 4:
+        return values
+    return values.view(values.shape[0], -1).view(torch.int32)
 
 
 #: The per-slot counters of :class:`StackedLearner` a checkpoint holds.
