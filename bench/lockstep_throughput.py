@@ -34,11 +34,12 @@ cuda).
 
 ``--kernels`` (CPU only) also profiles one Trainer run and one lockstep shard of
 ``--kernel-slots`` runs (torch.profiler) and reports the time their convolution and
-matrix-multiply kernels take per run-step. Lockstep runs the encoder's kernels on the same per-run batches
-as the Trainer (each run's own weights), so the Trainer's time per run-step over its own
-kernel time bounds what batching runs can gain on this machine; over lockstep's kernel time
-(its heads are batched over runs) it bounds what lockstep could reach with no overhead at all.
-The profiler keeps every op it records: 64 runs x 300 steps outgrew this machine's 24 GiB.
+matrix-multiply kernels take per run-step, over the second half of the steps (the steady
+window). Lockstep does each run's arithmetic on that run's own weights, so it removes no
+kernel work: the Trainer's steady time per run-step over the Trainer's kernel time bounds
+what batching runs can gain on this machine, and over lockstep's kernel time (the same
+FLOPs in batched kernels) it bounds what lockstep could reach with no overhead at all. The
+profiler keeps every op it records: 64 runs x 300 steps outgrew this machine's 24 GiB.
 """
 
 from __future__ import annotations
@@ -156,9 +157,10 @@ KERNELS = (
 
 
 def kernel_ms(base: Path, steps: int, buffer: int, slots: int = 0) -> float:
-    """Milliseconds per run-step spent in :data:`KERNELS` (profiled run): the Trainer's one
-    run (``slots`` 0), else a lockstep shard of ``slots`` runs."""
-    from torch.profiler import ProfilerActivity, profile
+    """Milliseconds per run-step spent in :data:`KERNELS` over the second half of the steps
+    (the window of the steady rate; torch.profiler records that half alone): the Trainer's
+    one run (``slots`` 0), else a lockstep shard of ``slots`` runs."""
+    from torch.profiler import ProfilerActivity, profile, schedule
 
     with tempfile.TemporaryDirectory() as folder:
         root = Path(folder)
@@ -166,10 +168,20 @@ def kernel_ms(base: Path, steps: int, buffer: int, slots: int = 0) -> float:
             trainer = lockstep_shard(base, slots, root, steps, buffer)
         else:
             trainer = Trainer(config(base, 0, root, steps, buffer))
-        with profile(activities=[ProfilerActivity.CPU]) as profiler:
+        recorded = steps - steps // 2
+        window = schedule(wait=steps // 2 - 1, warmup=1, active=recorded, repeat=1)
+        with profile(activities=[ProfilerActivity.CPU], schedule=window) as profiler:
+            step = trainer.engine.step
+
+            def stepped(*args, **kwargs):
+                out = step(*args, **kwargs)
+                profiler.step()
+                return out
+
+            trainer.engine.step = stepped
             trainer.train()
     total_us = sum(e.self_cpu_time_total for e in profiler.key_averages() if e.key in KERNELS)
-    return total_us / 1000.0 / (steps * max(slots, 1))
+    return total_us / 1000.0 / (recorded * max(slots, 1))
 
 
 def lockstep_shard(
@@ -274,16 +286,17 @@ def main() -> None:
         print(f"lockstep K = {slots:4d} with the config's own buffers: {estimate:.1f} GiB estimated")
     if args.kernels:  # last: the profiler's memory would count in the peaks above
         kernels = kernel_ms(args.config, args.steps, args.buffer)
-        wall = 1000.0 / plain
+        wall = 1000.0 / plain_steady
         print(
-            f"Trainer: {wall:.2f} ms per run-step, {kernels:.2f} ms of it in convolution and matmul "
-            f"kernels: lockstep, running the same kernels per run, can gain at most {wall / kernels:.1f}x"
+            f"Trainer, steady: {wall:.2f} ms per run-step, {kernels:.2f} ms of it in convolution and "
+            f"matmul kernels: lockstep, running the same kernels per run, can gain at most "
+            f"{wall / kernels:.1f}x"
         )
         slots = args.kernel_slots
         lockstep_kernels = kernel_ms(args.config, args.steps, args.buffer, slots)
         print(
-            f"lockstep K = {slots}: {lockstep_kernels:.2f} ms per run-step in the same kernels: with no "
-            f"overhead at all it would run {wall / lockstep_kernels:.1f}x the Trainer"
+            f"lockstep K = {slots}, steady: {lockstep_kernels:.2f} ms per run-step in the same kernels: "
+            f"with no overhead at all it would run {wall / lockstep_kernels:.1f}x the Trainer"
         )
 
 

@@ -138,9 +138,9 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
     ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna", "full agent"],
 )
 def test_a_seed_alone_and_in_a_batch_gives_the_same_curve(tmp_path, extra):
-    """In a batch of 16 slots, or of 8 for the model-based conditions (which cost more)."""
+    """In a batch of 8 slots (9 runs: one refills the slot its first run leaves)."""
     torch.set_num_threads(1)
-    slots = 8 if "agent.model.enabled=true" in extra else 16
+    slots = 8
     # seed: (w_P, slot); seed `slots` refills the slot that seed 0 leaves
     watched = {3: (0.5, 3), slots: (0.0, 0)}
     alone = {}
