@@ -104,7 +104,11 @@ def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str,
         ma, mb = statistics.median(a), statistics.median(b)
         if regime == "sparse":
             ratio_ok = not math.isinf(ma) and (math.isinf(mb) or mb / ma >= 1.3)
-            measured = f"median {show(ma)} against {show(mb)} env-steps: {fold(mb, ma)} fewer"
+            ever = [sum(not math.isinf(v) for v in values) for values in (a, b)]
+            measured = (
+                f"median {show(ma)} against {show(mb)} env-steps: {fold(mb, ma)} fewer; ever "
+                f"competent {ever[0]} of {len(a)} against {ever[1]} of {len(b)}"
+            )
             claim = "(ii) reaches competence in >= 1.3x fewer real env-steps than (i)"
             verdict = "holds" if ratio_ok and p < ALPHA else "fails"
             return [(claim, measured, "Mann-Whitney, one-sided", f"{p:.3g}", f"r = {r:.2f}", verdict)]
