@@ -153,6 +153,7 @@ KERNELS = (
     "aten::addmm",
     "aten::mm",
     "aten::bmm",
+    "aten::baddbmm",
 )
 
 
