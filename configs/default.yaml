@@ -300,6 +300,11 @@ agent:
     pearce_hall_rate: 0.05
     # |RPE| at which the model-free system counts as fully surprised. Allowed: [1e-08, 1e+09].
     rpe_max: 10.0
+    # The SPE counts the outcome's reward too where this is > 0: SPE = 1 - p(move) (1 - min(|r -
+    # r_hat| / spe_reward_scale, 1)), r_hat the model's predicted reward, so a model that has not
+    # learned a moved goal's rewards loses reliability as one that mispredicts moves does; 0: the move
+    # alone (Lee's FORWARD learner). Allowed: [0, 1e+09].
+    spe_reward_scale: 0.0
     # Bin edges of the state prediction errors (small, medium, large).
     spe_bins: [0.3, 0.7]
     # Window of the SPE bin counts, in agent transitions (exponential discounting). Allowed: [1,
@@ -321,8 +326,18 @@ agent:
     bias_init: 0.0
     # Adam learning rate of kappa and bias. Allowed: [0, 1].
     lr: 0.01
+    # The return target y of the learned w's loss (the replay's n-step transitions): "model_free", the
+    # Double DQN target, bootstrapped on the model-free target network; "hybrid", bootstrapped on
+    # max_a of w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (algorithm_notes 1.4 B: a target of Q_MF's own
+    # pulls w toward the model-free system). "hybrid" costs a Q_MB lookahead over every next state of
+    # each batch.
+    target: model_free
     # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss. Allowed: [0, 1e+06].
     kl_weight: 0.1
+    # Gradient updates over which that weight falls linearly to 0 (algorithm_notes 1.4 B: "0.1,
+    # annealed to 0"), so that the learned w leaves Lee's fixed point once the loss has had time to
+    # say where it should go; 0: constant. Allowed: [0, 1e+12].
+    kl_anneal_updates: 0
   # The motivational gate: the internal state (the battery, env.task.battery_capacity > 0)
   motivation:
     # Use the gate.

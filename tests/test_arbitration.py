@@ -4,7 +4,7 @@ from conftest import MODEL_BASED_OVERRIDES
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import Arbitrator, hybrid_q
+from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
 from pavrl.agents.model_based import DynaPlanner, model_based_q, shift_patch
 from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
@@ -55,6 +55,23 @@ def test_lee_mode_uses_p_and_learned_mode_learns_towards_the_better_system():
     lee = Arbitrator(ArbitrationConfig(mode="lee"), num_agents=1)
     lee.activate()
     assert torch.equal(lee.weight(), lee.p_mb)
+
+
+def test_the_kl_anchor_fades_linearly_to_zero_over_its_updates():
+    constant = ArbitrationConfig(mode="learned", kl_weight=0.1)
+    assert kl_weight_after(constant, 10**6) == 0.1
+    annealed = ArbitrationConfig(mode="learned", kl_weight=0.1, kl_anneal_updates=200)
+    weights = [kl_weight_after(annealed, u) for u in (0, 100, 200, 10**6)]
+    assert weights == pytest.approx([0.1, 0.05, 0.0, 0.0])
+    per_run = kl_weight_after(annealed, torch.tensor([0, 100, 400]))  # one count per lockstep run
+    assert torch.allclose(per_run, torch.tensor([0.1, 0.05, 0.0]))
+    # The agent's arbitration loss past the anneal is the MSE alone.
+    arbitrator = Arbitrator(annealed, num_agents=2)
+    arbitrator.activate()
+    q_mb, q_mf, target = torch.randn(8, 2), torch.randn(8, 2), torch.randn(8, 2)
+    anchored = arbitrator.loss(q_mb, q_mf, target, kl_weight_after(annealed, 0))
+    free = arbitrator.loss(q_mb, q_mf, target, kl_weight_after(annealed, 200))
+    assert torch.equal(free, arbitrator.loss(q_mb, q_mf, target, 0.0)) and not torch.equal(anchored, free)
 
 
 def test_shift_patch_moves_the_view():
@@ -143,6 +160,31 @@ def test_multi_step_lookahead_by_hand(paper_map):
     assert torch.allclose(two, torch.stack(expected).mean(0), atol=1e-5)
     q_two, _ = model_based_q(agent, obs, 0.9, steps=2)
     assert torch.allclose(q_two.gather(-1, action.unsqueeze(-1)).squeeze(-1), two, atol=1e-5)
+
+
+def test_the_hybrid_target_bootstraps_on_the_mix_that_w_sets(paper_map):
+    """arbitration.target = hybrid: y = r + discount max_a (w Q_MB + (1 - w) Qbar_MF)(s', a);
+    w = 0 before the model-based system enters, and Lee's P_MB itself in "lee" mode."""
+    torch.manual_seed(0)
+    config = AgentConfig(
+        model=ModelConfig(enabled=True, members=2), arbitration=ArbitrationConfig(mode="lee", target="hybrid")
+    )
+    agent = PavlovianAgent(4, 11, 20, config)
+    engine = BatchedLocalization(paper_map, num_envs=3, seed=0)
+    nxt = engine.step(torch.randint(0, 5, (3, 4)))["next", "observation"]
+    discounts = torch.tensor([0.9, 0.5, 0.0])
+    transitions = {"next_observation": nxt, "reward": torch.randn(3, 4), "bootstrap_discount": discounts}
+    batch = TensorDict(transitions, batch_size=[3])
+    q_mf, _ = agent.target_network(nxt["patch"], nxt["vector"])
+    q_mb, _ = model_based_q(agent, nxt, config.dqn.gamma)
+    discount = batch["bootstrap_discount"][:, None]
+    torch.testing.assert_close(agent.hybrid_target(batch), batch["reward"] + discount * q_mf.amax(-1))
+    agent.arbitrator.activate()
+    agent.arbitrator.p_mb.fill_(1.0)  # w = P_MB = 1: the model-based values alone
+    torch.testing.assert_close(agent.hybrid_target(batch), batch["reward"] + discount * q_mb.amax(-1))
+    agent.arbitrator.p_mb.copy_(torch.tensor([0.0, 0.25, 0.5, 1.0]))
+    mixed = hybrid_q(q_mb, q_mf, agent.arbitrator.p_mb)
+    torch.testing.assert_close(agent.hybrid_target(batch), batch["reward"] + discount * mixed.amax(-1))
 
 
 def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):

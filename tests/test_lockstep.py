@@ -43,6 +43,9 @@ FULL_AGENT = [
     "agent.pavlovian.cues.mode=learned",
     "agent.arbitration.mode=learned",
     "agent.arbitration.warmup_steps=15",
+    "agent.arbitration.kl_anneal_updates=40",  # each run's own update count anneals its anchor
+    "agent.arbitration.spe_reward_scale=1.0",  # the SPE counts each run's reward misses
+    "agent.arbitration.target=hybrid",  # w's target bootstrapped on each run's Q_hyb
 ]
 
 

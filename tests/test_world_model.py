@@ -97,3 +97,21 @@ def test_arbitration_weight_falls_when_the_model_is_corrupted(trained_model):
     print(f"w with the trained model {w_trusting.mean():.3f}, corrupted {w_doubting.mean():.3f}")
     assert (w_doubting < w_trusting - 0.2).all()
     assert (doubting.p_mb < trusting.p_mb).all()
+
+
+def test_the_spe_counts_a_missed_reward_as_a_missed_move_where_asked():
+    """spe_reward_scale > 0: a reward the model predicts leaves the SPE of the move alone; a
+    reward off by the scale or more makes it 1, as a move the model ruled out does."""
+    torch.manual_seed(0)
+    model = TransitionEnsemble(8, 20, hidden=16, members=3)
+    inputs, action = torch.randn(6, 4, 8 + 36 + 20), torch.randint(0, 5, (6, 4))
+    next_vector = torch.zeros(6, 4, 20)
+    move_only = model.state_prediction_error(inputs, action, next_vector)
+    predicted = model(inputs, action)["reward_mean"].mean(dim=0)
+    assert torch.equal(model.state_prediction_error(inputs, action, next_vector, predicted, 0.0), move_only)
+    exact = model.state_prediction_error(inputs, action, next_vector, predicted, 2.0)
+    torch.testing.assert_close(exact, move_only)
+    half = model.state_prediction_error(inputs, action, next_vector, predicted + 1.0, 2.0)
+    torch.testing.assert_close(half, 1.0 - (1.0 - move_only) * 0.5)
+    missed = model.state_prediction_error(inputs, action, next_vector, predicted - 5.0, 2.0)
+    assert torch.equal(missed, torch.ones_like(missed))

@@ -34,7 +34,7 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from pavrl.agents.arbitration import Arbitrator, hybrid_q
+from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
 from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
 from pavrl.agents.model_free import double_dqn_targets, select_actions, td_loss
 from pavrl.agents.motivation import MotivationalGate
@@ -235,13 +235,16 @@ class PavlovianAgent(nn.Module):
         alpha: float | torch.Tensor | None = None,
         imagined_weight: torch.Tensor | None = None,
         arbitrate: bool | None = None,
+        updates: int | torch.Tensor | None = None,
     ) -> dict[str, torch.Tensor]:
         """Losses of a batch of real n-step team transitions [B] (and imagined ones [B'] for Q),
         with advantage learning at ``alpha`` (None: ``dqn.advantage_learning``).
         ``imagined_weight``: 1 or 0, whether the imagined batch counts (under vmap, a run
         with no imagined data yet gets a placeholder batch that weighs 0). ``arbitrate``:
         compute the learned arbitration's loss (it counts where the arbitrator is active);
-        None: when it is active (under vmap a run's activity is a tensor, not a bool)."""
+        None: when it is active (under vmap a run's activity is a tensor, not a bool).
+        ``updates``: the gradient updates so far, which anneal the arbitration's KL weight
+        (None: this agent's own count; under vmap each run's, a tensor)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
         q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
@@ -271,13 +274,15 @@ class PavlovianAgent(nn.Module):
             arbitrate = arbitrator is not None and bool(arbitrator.active)
         if arbitrate and self.config.arbitration.mode == "learned":
             # w as it will be once this batch's RPE is observed (update() keeps it).
+            arbitration = self.config.arbitration
             q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
-            q_mb = model_based_q_taken(
-                self, obs, batch["action"], self.config.dqn.gamma, self.config.arbitration.lookahead_steps
-            )
-            losses["arbitration"] = arbitrator.active * arbitrator.loss(
-                q_mb, q_taken, target, self.config.arbitration.kl_weight, arbitrator.next_chi_mf(td_error)
-            )
+            gamma, lookahead = self.config.dqn.gamma, arbitration.lookahead_steps
+            q_mb = model_based_q_taken(self, obs, batch["action"], gamma, lookahead)
+            kl_weight = kl_weight_after(arbitration, self.updates if updates is None else updates)
+            chi_mf = arbitrator.next_chi_mf(td_error)
+            returns = target if arbitration.target == "model_free" else self.hybrid_target(batch, chi_mf)
+            arbitration_loss = arbitrator.loss(q_mb, q_taken, returns, kl_weight, chi_mf)
+            losses["arbitration"] = arbitrator.active * arbitration_loss
         if self.model is not None:
             done = batch["step_terminated"][:, None].expand_as(batch["action"])
             inputs = model_inputs(latent, obs["patch"], obs["vector"])
@@ -289,19 +294,35 @@ class PavlovianAgent(nn.Module):
         return losses
 
     @torch.no_grad()
+    def hybrid_target(self, batch: TensorDict, chi_mf: torch.Tensor | None = None) -> torch.Tensor:
+        """The learned w's return target with ``arbitration.target`` "hybrid" [B, A]: the
+        n-step reward plus the bootstrap discount times max_a of the hybrid target values
+        w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (w at ``chi_mf``; Q_MB's lookahead as in acting)."""
+        nxt = batch["next_observation"]
+        arbitration = self.config.arbitration
+        q_mb, _ = model_based_q(self, nxt, self.config.dqn.gamma, arbitration.lookahead_steps)
+        q_mf, _ = self.target_network(nxt["patch"], nxt["vector"])
+        q_hyb = hybrid_q(q_mb, q_mf, self.arbitrator.weight(chi_mf))
+        return batch["reward"] + batch["bootstrap_discount"][:, None] * q_hyb.amax(dim=-1)
+
+    @torch.no_grad()
     def state_prediction_error(
         self,
         observation: TensorDict,
         action: torch.Tensor,
         next_vector: torch.Tensor,
         latent: torch.Tensor | None = None,
+        reward: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """SPE [E, A] of real transitions under the current model (1 - p(observed move));
-        ``latent``: the encoder's output for ``observation`` when the caller has it."""
+        """SPE [E, A] of real transitions under the current model (1 - p(observed move), and
+        the reward's miss with ``arbitration.spe_reward_scale`` > 0: reward [E, A], the step's
+        instrumental reward); ``latent``: the encoder's output for ``observation`` when the
+        caller has it."""
         if latent is None:
             latent = self.network.encoder(observation["patch"], observation["vector"])
         inputs = model_inputs(latent, observation["patch"], observation["vector"])
-        return self.model.state_prediction_error(inputs, action, next_vector)
+        scale = self.config.arbitration.spe_reward_scale
+        return self.model.state_prediction_error(inputs, action, next_vector, reward, scale)
 
     def update(
         self,

@@ -13,7 +13,8 @@ Per agent (algorithm_notes section 1, Lee et al. 2014; Geerts et al. 2020):
   B = ln(A / rate_at_one - 1);
 * the learned weight w = sigmoid(kappa (chi_MB - chi_MF) + b), trained to make
   Q_hyb = w sg(Q_MB) + (1 - w) sg(Q_MF) match the return target, plus
-  kl_weight * KL(Bern(w) || Bern(P)) (algorithm_notes 1.4 B).
+  kl_weight * KL(Bern(w) || Bern(P)) (algorithm_notes 1.4 B), the weight annealed to 0 over
+  ``kl_anneal_updates`` updates where that is set.
 
 ``mode``: "none" (w = 0, no model-based values), "lee" (w = P, no learning), "learned".
 Before ``warmup_steps`` real steps w = 0; then P starts at 0.5.
@@ -67,6 +68,17 @@ def p_mb_after(
     beta = rate(chi_mb, config.mb_to_mf_amplitude, config.mb_to_mf_at_one)
     moved = (p_mb + config.dt * (alpha * (1.0 - p_mb) - beta * p_mb)).clamp(0.0, 1.0)
     return torch.where(active.unsqueeze(-1), moved, p_mb)
+
+
+def kl_weight_after(config: ArbitrationConfig, updates: int | torch.Tensor) -> float | torch.Tensor:
+    """The arbitration loss's KL weight after ``updates`` gradient updates (an int, or one per
+    run): ``kl_weight``, falling linearly to 0 over ``kl_anneal_updates`` (0: constant)."""
+    if config.kl_anneal_updates <= 0:
+        return config.kl_weight
+    left = 1.0 - updates / config.kl_anneal_updates
+    if isinstance(left, torch.Tensor):
+        return config.kl_weight * left.clamp(min=0.0)
+    return config.kl_weight * max(left, 0.0)
 
 
 def arbitration_weight(
@@ -161,7 +173,7 @@ class Arbitrator(nn.Module):
         q_mb: torch.Tensor,
         q_mf: torch.Tensor,
         target: torch.Tensor,
-        kl_weight: float,
+        kl_weight: float | torch.Tensor,
         chi_mf: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """MSE of w sg(Q_MB) + (1 - w) sg(Q_MF) to the return target, plus KL to Lee's P (w

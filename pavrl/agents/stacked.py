@@ -303,18 +303,24 @@ class StackedAgents:
         params = self.params.detach()[runs]
         return vmap(self._predict)(params, observation, action, latent)
 
-    def _state_prediction_error(self, params, observation, action, next_vector, latent):
+    def _state_prediction_error(self, params, observation, action, next_vector, latent, reward):
         with self._swapped_in(params) as agent:
-            return agent.state_prediction_error(observation, action, next_vector, latent)
+            return agent.state_prediction_error(observation, action, next_vector, latent, reward)
 
     @torch.no_grad()
     def state_prediction_error(
-        self, observation: TensorDict, action: torch.Tensor, next_vector: torch.Tensor, latent: torch.Tensor
+        self,
+        observation: TensorDict,
+        action: torch.Tensor,
+        next_vector: torch.Tensor,
+        latent: torch.Tensor,
+        reward: torch.Tensor,
     ) -> torch.Tensor:
-        """SPE [K, E, A] of the real transitions of observations [K, E] (with their latents)
-        under each run's model (:meth:`PavlovianAgent.state_prediction_error`)."""
+        """SPE [K, E, A] of the real transitions of observations [K, E] (with their latents
+        and instrumental rewards [K, E, A]) under each run's model
+        (:meth:`PavlovianAgent.state_prediction_error`)."""
         return vmap(self._state_prediction_error)(
-            self.params.detach(), observation, action, next_vector, latent
+            self.params.detach(), observation, action, next_vector, latent, reward
         )
 
     # ------------------------------------------------------------------ arbitration
@@ -376,6 +382,7 @@ class StackedAgents:
                 alpha=extra.get("alpha"),
                 imagined_weight=extra.get("imagined_weight"),
                 arbitrate=self._arbitrate,
+                updates=extra["updates"],
             )
             if agent.arbitrator is not None:  # chi_MF after this batch's RPE
                 losses["chi_mf"] = agent.arbitrator.next_chi_mf(losses["rpe"])
@@ -401,6 +408,7 @@ class StackedAgents:
         [K] is 1), then their target-network updates. Returns per-run losses [K]."""
         extra = {"alpha": alpha, "imagined": imagined, "imagined_weight": imagined_weight}
         extra = {key: value for key, value in extra.items() if value is not None}
+        extra["updates"] = self.updates  # each run's own count (the arbitration's KL anneal)
         arbitration = self.arbitration
         # The learned arbitration's loss, where any run's model-based system is in (it counts
         # in those runs alone; the others' kappa and b get no step, as alone).

@@ -212,6 +212,11 @@ class ArbitrationConfig:
     pearce_hall_rate: float = ranged(0.05, 1e-8, 1.0)
     #: |RPE| at which the model-free system counts as fully surprised.
     rpe_max: float = ranged(10.0, 1e-8, 1e9)
+    #: The SPE counts the outcome's reward too where this is > 0: SPE = 1 - p(move) (1 -
+    #: min(|r - r_hat| / spe_reward_scale, 1)), r_hat the model's predicted reward, so a
+    #: model that has not learned a moved goal's rewards loses reliability as one that
+    #: mispredicts moves does; 0: the move alone (Lee's FORWARD learner).
+    spe_reward_scale: float = ranged(0.0, 0.0, 1e9)
     #: Bin edges of the state prediction errors (small, medium, large).
     spe_bins: tuple[float, float] = (0.3, 0.7)
     #: Window of the SPE bin counts, in agent transitions (exponential discounting).
@@ -232,8 +237,18 @@ class ArbitrationConfig:
     bias_init: float = 0.0
     #: Adam learning rate of kappa and bias.
     lr: float = ranged(1e-2, 0.0, 1.0)
+    #: The return target y of the learned w's loss (the replay's n-step transitions):
+    #: "model_free", the Double DQN target, bootstrapped on the model-free target network;
+    #: "hybrid", bootstrapped on max_a of w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (algorithm_notes
+    #: 1.4 B: a target of Q_MF's own pulls w toward the model-free system). "hybrid" costs a
+    #: Q_MB lookahead over every next state of each batch.
+    target: Literal["model_free", "hybrid"] = "model_free"
     #: Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss.
     kl_weight: float = ranged(0.1, 0.0, 1e6)
+    #: Gradient updates over which that weight falls linearly to 0 (algorithm_notes 1.4 B:
+    #: "0.1, annealed to 0"), so that the learned w leaves Lee's fixed point once the loss
+    #: has had time to say where it should go; 0: constant.
+    kl_anneal_updates: int = ranged(0, 0, 10**12)
 
 
 @dataclass(frozen=True)

@@ -141,9 +141,23 @@ class TransitionEnsemble(nn.Module):
 
     @torch.no_grad()
     def state_prediction_error(
-        self, inputs: torch.Tensor, action: torch.Tensor, next_vector: torch.Tensor
+        self,
+        inputs: torch.Tensor,
+        action: torch.Tensor,
+        next_vector: torch.Tensor,
+        reward: torch.Tensor | None = None,
+        reward_scale: float = 0.0,
     ) -> torch.Tensor:
-        """SPE = 1 - p(observed displacement) per agent-transition, ensemble mean."""
-        probs = torch.softmax(self(inputs, action)["displacement"], dim=-1).mean(dim=0)
+        """SPE = 1 - p(observed displacement) per agent-transition, ensemble mean. With
+        ``reward`` (the step's, per agent) and ``reward_scale`` > 0 the outcome's reward
+        counts too: SPE = 1 - p(move) (1 - min(|r - r_hat| / reward_scale, 1)), r_hat the
+        ensemble's mean reward, so a reward off by ``reward_scale`` or more is as surprising
+        as a move the model ruled out."""
+        prediction = self(inputs, action)
+        probs = torch.softmax(prediction["displacement"], dim=-1).mean(dim=0)
         target = displacement_class(action, next_vector)
-        return 1.0 - probs.gather(-1, target.unsqueeze(-1)).squeeze(-1)
+        predicted_move = probs.gather(-1, target.unsqueeze(-1)).squeeze(-1)
+        if reward is None or reward_scale <= 0:
+            return 1.0 - predicted_move
+        miss = (reward - prediction["reward_mean"].mean(dim=0)).abs() / reward_scale
+        return 1.0 - predicted_move * (1.0 - miss.clamp(max=1.0))

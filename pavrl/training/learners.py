@@ -256,7 +256,10 @@ class DeepLearner(Learner):
             )
         if not self.has_model:
             return {}
-        spe = self.agent.state_prediction_error(observation, actions, nxt["observation", "vector"])
+        reward = nxt["reward", "instrumental"]  # what the model learns to predict (with any bonus)
+        reward = reward if bonus is None else reward + bonus
+        next_vector = nxt["observation", "vector"]
+        spe = self.agent.state_prediction_error(observation, actions, next_vector, reward=reward)
         if self.agent.arbitrator is not None:
             # Reliabilities follow the prediction errors; the MB system enters after warm-up.
             self.agent.arbitrator.observe_step(spe, env_steps)

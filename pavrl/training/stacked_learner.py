@@ -338,11 +338,14 @@ class StackedLearner(Learner):
         if not self.has_model:
             return {}
         next_vector = nxt["observation", "vector"]
+        reward = nxt["reward", "instrumental"]  # what the model learns to predict (with any bonus)
+        reward = reward if bonus is None else reward + bonus
         spe = self.stacked.state_prediction_error(
             observation.reshape(k, e),
             actions.view(k, e, -1),
             next_vector.reshape(k, e, *next_vector.shape[1:]),
             self._acting["latent"],
+            reward.view(k, e, -1),
         )
         if self.stacked.has_arbitrator:  # reliabilities follow the prediction errors
             self.stacked.observe_step(spe, env_steps, self.live)
