@@ -3,7 +3,8 @@
 Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study>/runs.csv, writes claims.md
 
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
-hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading); a regime
+hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
+nonstationary_arbitration); a regime
 whose study has not run is listed as such. The criteria are the README's, fixed before any
 run:
 
@@ -39,7 +40,7 @@ STUDIES = {
     "stationary": ["stationary"],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
-    "nonstationary": ["nonstationary"],
+    "nonstationary": ["nonstationary", "nonstationary_arbitration"],
 }
 
 
