@@ -50,7 +50,11 @@ def shift_patch(patch: torch.Tensor, displacement: torch.Tensor) -> torch.Tensor
 
 @torch.no_grad()
 def predict(
-    agent, observation: TensorDict, action: torch.Tensor, latent: torch.Tensor | None = None
+    agent,
+    observation: TensorDict,
+    action: torch.Tensor,
+    latent: torch.Tensor | None = None,
+    per_member: bool = False,
 ) -> dict[str, torch.Tensor]:
     """Per-member predictions for taking ``action`` [..., A] in ``observation`` [...], without
     the successor patches (most of imagining's cost; :func:`imagine` renders them).
@@ -60,11 +64,14 @@ def predict(
     probabilities, ``probs`` of the displacement, and ``disagreement`` [...] (Jensen-Shannon
     divergence of the members' displacement distributions, max over agents; no member dim).
     ``latent``: the encoder's output for ``observation`` when the caller has it already.
+    ``per_member``: ``observation`` [M, ...] and ``action`` [M, ..., A] are one branch per
+    member, each predicted by its own member only (M times less work than every member on
+    every branch).
     """
     if latent is None:
         latent = agent.network.encoder(observation["patch"], observation["vector"])
     inputs = model_inputs(latent, observation["patch"], observation["vector"])
-    pred = agent.model(inputs, action)
+    pred = agent.model(inputs, action, per_member)
     probs = torch.softmax(pred["displacement"], dim=-1)  # [M, ..., A, 5]
     mean = probs.mean(dim=0)
     entropy = lambda p: -(p * torch.log(p.clamp_min(1e-8))).sum(-1)  # noqa: E731
@@ -86,13 +93,17 @@ def imagine(
     action: torch.Tensor,
     latent: torch.Tensor | None = None,
     member: int | None = None,
+    per_member: bool = False,
 ) -> dict[str, torch.Tensor]:
     """:func:`predict`'s predictions plus ``patch``, the imagined successor patches [M, ...]
     of every member, or, with ``member``, only that member's [...] (for a caller that uses
-    one member's successor)."""
-    outcome = predict(agent, observation, action, latent)
+    one member's successor); ``per_member`` as in :func:`predict`, each member's successor
+    of its own branch [M, ...]."""
+    outcome = predict(agent, observation, action, latent, per_member)
     displacement = outcome["displacement"]
-    if member is None:
+    if per_member:
+        outcome["patch"] = shift_patch(observation["patch"], displacement)
+    elif member is None:
         members = displacement.shape[0]
         patch = observation["patch"].expand(members, *observation["patch"].shape)
         outcome["patch"] = shift_patch(patch, displacement)
@@ -120,12 +131,6 @@ def imagined_step(
     )
     keep = outcome["disagreement"] <= max_disagreement
     return outcome["reward"][member], next_observation, terminated, keep
-
-
-def _member_diagonal(tensor: torch.Tensor) -> torch.Tensor:
-    """[M, M, ...] predictions of every member for every member's branch -> [M, ...] own branch."""
-    members = torch.arange(tensor.shape[0], device=tensor.device)
-    return tensor[members, members]
 
 
 @torch.no_grad()
@@ -179,14 +184,11 @@ def _lookahead(
             return _target_q_of_shifted(agent, base_patch, outcome["displacement"], state["vector"])
         return agent.target_network(state["patch"], state["vector"])[0]
 
-    for k in range(1, steps):
-        step = imagine(agent, state, target_q(k - 1, state).argmax(dim=-1))
-        total = total + (gamma**k) * alive * _member_diagonal(step["reward"])
-        alive = alive * (1.0 - _member_diagonal(step["done"]))
-        state = TensorDict(
-            {"patch": _member_diagonal(step["patch"]), "vector": _member_diagonal(step["vector"])},
-            batch_size=state.batch_size,
-        )
+    for k in range(1, steps):  # each member on its own imagined branch
+        step = imagine(agent, state, target_q(k - 1, state).argmax(dim=-1), per_member=True)
+        total = total + (gamma**k) * alive * step["reward"]
+        alive = alive * (1.0 - step["done"])
+        state = TensorDict({"patch": step["patch"], "vector": step["vector"]}, batch_size=state.batch_size)
     q_end = target_q(steps - 1, state)
     return total + (gamma**steps) * alive * q_end.max(dim=-1).values
 

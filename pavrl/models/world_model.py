@@ -78,12 +78,20 @@ class TransitionEnsemble(nn.Module):
             ]
         )
 
-    def forward(self, inputs: torch.Tensor, action: torch.Tensor) -> dict[str, torch.Tensor]:
-        """Predictions [M, ..., k] for ``inputs`` [..., d] and ``action`` [...] (one entry per agent)."""
-        lead = action.shape
+    def forward(
+        self, inputs: torch.Tensor, action: torch.Tensor, per_member: bool = False
+    ) -> dict[str, torch.Tensor]:
+        """Predictions [M, ..., k] for ``inputs`` [..., d] and ``action`` [...] (one entry per
+        agent), every member on every input; ``per_member``: ``inputs`` [M, ..., d] and
+        ``action`` [M, ...] hold one branch per member, and each member predicts its own."""
         one_hot = nn.functional.one_hot(action, NUM_ACTIONS).float()
         x = torch.cat([inputs, one_hot], dim=-1)
-        x = x.reshape(1, -1, x.shape[-1]).expand(self.members, -1, -1)
+        if per_member:
+            lead = action.shape[1:]
+            x = x.reshape(self.members, -1, x.shape[-1])
+        else:
+            lead = action.shape
+            x = x.reshape(1, -1, x.shape[-1]).expand(self.members, -1, -1)
         for layer in self.layers[:-1]:
             x = torch.relu(layer(x))
         out = self.layers[-1](x).view(self.members, *lead, self.outputs)
