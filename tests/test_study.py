@@ -463,3 +463,19 @@ def test_recompetence_and_the_rise_of_w_are_measured_at_each_move_of_the_target(
     no_arbitration = [{**r, "arbitration_weight": ""} for r in rows]
     assert after_switches(no_arbitration, evaluations, 10, 0.9) == (pytest.approx(7.0), None)
     assert after_switches(rows, evaluations, 0, 0.9) == (None, None)
+
+
+def test_the_value_contrast_compares_cells_with_the_free_cells_around_them():
+    from pavrl.study.aggregate import value_contrast
+
+    cells = np.zeros((7, 7), dtype=bool)
+    cells[3, 3] = True
+    free = np.ones((7, 7), dtype=bool)
+    free[5, :] = False  # a row of obstacles, two rows off: inside the ring
+    values = np.zeros((2, 7, 7))
+    values[:, 3, 3] = 5.0
+    values[:, 1, 1] = 1.0  # two cells off: in the ring
+    values[:, 6, 6] = 100.0  # three cells off: outside it
+    values[:, 5, 3] = -50.0  # an obstacle: not counted
+    assert value_contrast(values, cells, free) == pytest.approx(5.0 - 1.0 / 19)
+    assert value_contrast(values, np.zeros_like(cells), free) is None  # no such cells

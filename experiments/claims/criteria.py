@@ -10,6 +10,8 @@ run:
 
 * stationary: >= 95% of the runs of every condition competent at the final evaluation
   (final_success_rate >= the study's competent_success, 0.9), with its own evaluation policy;
+  and the value maps of the conditions with cues: median gate_value_contrast > 0 and median
+  gps_denied_value_contrast < 0, each by a one-sided Wilcoxon signed-rank test (p < 0.05);
 * sparse: paper_pavlovian needs >= 1.3x fewer real env-steps to competence than
   paper_instrumental (medians; a run never competent counts as needing more than any
   competent one), one-sided Mann-Whitney p < 0.05;
@@ -85,15 +87,45 @@ def fold(a: float, b: float) -> str:
     return f"{a / b:.2f}x"
 
 
+#: The conditions every regime compares, and those with cues whose value maps are judged.
+FOUR_CONDITIONS = ("paper_instrumental", "paper_pavlovian", "paper_dyna", "paper_full")
+CUED_CONDITIONS = ("paper_pavlovian", "paper_full", "paper_pavlovian_fixed")
+
+
+def value_maps(condition: str, rows: list[dict]) -> tuple[str, str, str, str, str, str]:
+    """The value-map criterion of one condition: median gate contrast > 0 and median
+    GPS-denied contrast < 0, each by a one-sided Wilcoxon signed-rank test (p < 0.05)."""
+    gate = column(rows, "gate_value_contrast", math.nan)
+    denied = column(rows, "gps_denied_value_contrast", math.nan)
+    gate, denied = [v for v in gate if not math.isnan(v)], [v for v in denied if not math.isnan(v)]
+    if not gate or not denied:
+        return (f"{condition}'s value maps", "no value-map contrasts in runs.csv", "-", "-", "-", "undecided")
+    p_gate = float(stats.wilcoxon(gate, alternative="greater").pvalue)
+    p_denied = float(stats.wilcoxon(denied, alternative="less").pvalue)
+    holds = statistics.median(gate) > 0 and statistics.median(denied) < 0 and max(p_gate, p_denied) < ALPHA
+    return (
+        f"{condition}'s V_P higher at the gates, lower in GPS-denied cells, than around them",
+        f"median contrast {statistics.median(gate):+.3g} at the gates, {statistics.median(denied):+.3g} "
+        "in GPS-denied cells",
+        "Wilcoxon signed-rank, one-sided",
+        f"{p_gate:.3g}, {p_denied:.3g}",
+        "-",
+        "holds" if holds else "fails",
+    )
+
+
 def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str, str, str, str]]:
     """(claim, measured, test, p, effect size, verdict) rows of ``regime``'s criteria."""
     if regime == "stationary":
         out = []
         for condition, rows in runs.items():
-            share = competent_fraction(rows)
-            verdict = "holds" if share >= 0.95 else "fails"
-            measured = f"{share:.0%} of {len(rows)}"
-            out.append((f"{condition} competent at the end", measured, "-", "-", "-", verdict))
+            if condition in FOUR_CONDITIONS:
+                share = competent_fraction(rows)
+                verdict = "holds" if share >= 0.95 else "fails"
+                measured = f"{share:.0%} of {len(rows)}"
+                out.append((f"{condition} competent at the end", measured, "-", "-", "-", verdict))
+            if condition in CUED_CONDITIONS:
+                out.append(value_maps(condition, rows))
         return out
     if regime in ("sparse", "hazard"):
         pav, ins = runs.get("paper_pavlovian"), runs.get("paper_instrumental")

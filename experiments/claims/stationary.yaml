@@ -22,3 +22,7 @@ study:
       config: ../../configs/paper_dyna.yaml
     - name: paper_full
       config: ../../configs/paper_full.yaml
+    # The value maps' fixed cues (added 2026-12-22, before any run of this study): (ii) with
+    # the paper's fixed cue values; judged by the value-map criterion only.
+    - name: paper_pavlovian_fixed
+      config: ../../configs/paper_pavlovian_fixed.yaml

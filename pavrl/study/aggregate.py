@@ -50,6 +50,12 @@ RUN_COLUMNS: tuple[str, ...] = (
     # of w, its largest value in the 5 episodes after a move less its value at the move
     "recompetence_episodes",
     "w_rise_after_switch",
+    # V_P at the end (the last checkpoint's, pavrl.training.evaluate.pavlovian_values): its mean
+    # over the gate cells less its mean over the free cells around them (within 2 cells), and
+    # the same for the GPS-denied cells, mean over agents (empty: the map has none, or the
+    # run folder no checkpoint)
+    "gate_value_contrast",
+    "gps_denied_value_contrast",
     "collisions_per_episode",  # mean over training episodes
     "final_arbitration_weight",  # w at the last episode (empty: no arbitration)
     "training_success_tail",  # fraction of the last TRAINING_TAIL training episodes (softmax) that succeeded
@@ -67,6 +73,40 @@ ORACLE_CACHE = "oracle_cache.json"
 def read_csv(path: Path) -> list[dict]:
     with path.open(newline="") as handle:
         return list(csv.DictReader(handle))
+
+
+#: Cells (Chebyshev distance) around a set of cells that :func:`value_contrast` compares it with.
+AROUND_CELLS = 2
+
+
+def value_contrast(values: np.ndarray, cells: np.ndarray, free: np.ndarray) -> float | None:
+    """Mean of ``values`` [A, H, W] over the bool mask ``cells`` [H, W] less its mean over the
+    free cells within :data:`AROUND_CELLS` of them that are not in it, averaged over agents
+    (None: no such cells or none around)."""
+    from scipy.ndimage import binary_dilation
+
+    around = binary_dilation(cells, structure=np.ones((2 * AROUND_CELLS + 1,) * 2, dtype=bool))
+    inside, ring = cells & free, around & free & ~cells
+    if not inside.any() or not ring.any():
+        return None
+    return float(np.mean([np.nanmean(v[inside]) - np.nanmean(v[ring]) for v in values]))
+
+
+def value_map_contrasts(spec: RunSpec, run_dir: Path) -> tuple[float | None, float | None]:
+    """(gate, GPS-denied) :func:`value_contrast` of the run's V_P map at its last checkpoint
+    (None, None: the run folder holds no checkpoint)."""
+    from pavrl.envs.maps import map_from_spec
+    from pavrl.training.evaluate import load_agent, pavlovian_values
+
+    last = run_dir / "checkpoints" / "last.pt"
+    if not last.exists():
+        return None, None
+    grid_map = map_from_spec(spec.config.env.map)
+    values = pavlovian_values(load_agent(last), grid_map, spec.config.env.task)
+    return (
+        value_contrast(values, grid_map.gates, grid_map.free),
+        value_contrast(values, grid_map.gps_denied, grid_map.free),
+    )
 
 
 def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
@@ -88,6 +128,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     switch = spec.config.env.target_switch_episodes
     recompetence, w_rise = after_switches(rows, evaluations, switch, competent)
     weight = rows[-1].get("arbitration_weight")
+    gate_contrast, gps_denied_contrast = value_map_contrasts(spec, run_dir)
     return {
         "condition": spec.condition,
         "seed": spec.seed,
@@ -107,6 +148,8 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         "hazard_entries_first_quarter": sum(int(r["gps_denied_entries"]) for r in rows[: episodes // 4])
         if rows[0].get("gps_denied_entries")
         else None,
+        "gate_value_contrast": gate_contrast,
+        "gps_denied_value_contrast": gps_denied_contrast,
         "collisions_per_episode": statistics.mean(int(r["collisions"]) for r in rows),
         "final_arbitration_weight": float(weight) if weight else None,
         "recompetence_episodes": recompetence,
