@@ -328,9 +328,9 @@ agent:
     lr: 0.01
     # The return target y of the learned w's loss (the replay's n-step transitions): "model_free", the
     # Double DQN target, bootstrapped on the model-free target network; "hybrid", bootstrapped on
-    # max_a of w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (algorithm_notes 1.4 B: a target of Q_MF's own
-    # pulls w toward the model-free system). "hybrid" costs a Q_MB lookahead over every next state of
-    # each batch.
+    # max_a of w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) with the one-step Q_MB (algorithm_notes 1.4 B: a
+    # target of Q_MF's own pulls w toward the model-free system). "hybrid" costs a one-step lookahead
+    # over every next state of each batch.
     target: model_free
     # Weight of KL(Bern(w) || Bern(P_MB)) in the arbitration loss. Allowed: [0, 1e+06].
     kl_weight: 0.1

@@ -297,10 +297,11 @@ class PavlovianAgent(nn.Module):
     def hybrid_target(self, batch: TensorDict, chi_mf: torch.Tensor | None = None) -> torch.Tensor:
         """The learned w's return target with ``arbitration.target`` "hybrid" [B, A]: the
         n-step reward plus the bootstrap discount times max_a of the hybrid target values
-        w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (w at ``chi_mf``; Q_MB's lookahead as in acting)."""
+        w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (w at ``chi_mf``). Q_MB(s') here is the one-step
+        one whatever ``lookahead_steps`` acting uses: a longer lookahead over every next state
+        of every batch cost (iv) 3x its step (experiments/claims/README.md)."""
         nxt = batch["next_observation"]
-        arbitration = self.config.arbitration
-        q_mb, _ = model_based_q(self, nxt, self.config.dqn.gamma, arbitration.lookahead_steps)
+        q_mb, _ = model_based_q(self, nxt, self.config.dqn.gamma, steps=1)
         q_mf, _ = self.target_network(nxt["patch"], nxt["vector"])
         q_hyb = hybrid_q(q_mb, q_mf, self.arbitrator.weight(chi_mf))
         return batch["reward"] + batch["bootstrap_discount"][:, None] * q_hyb.amax(dim=-1)
