@@ -299,7 +299,7 @@ class PavlovianAgent(nn.Module):
         n-step reward plus the bootstrap discount times max_a of the hybrid target values
         w Q_MB(s', a) + (1 - w) Qbar_MF(s', a) (w at ``chi_mf``). Q_MB(s') here is the one-step
         one whatever ``lookahead_steps`` acting uses: a longer lookahead over every next state
-        of every batch cost (iv) 3x its step (experiments/claims/README.md)."""
+        of every batch multiplied the full agent's cost (experiments/claims/README.md)."""
         nxt = batch["next_observation"]
         q_mb, _ = model_based_q(self, nxt, self.config.dqn.gamma, steps=1)
         q_mf, _ = self.target_network(nxt["patch"], nxt["vector"])

@@ -37,10 +37,10 @@ def reuse_freed_memory() -> bool:
     """Let glibc's malloc serve blocks of up to 1 GiB from memory the process has freed,
     and keep up to 1 GiB of free heap, instead of mapping fresh pages for each large block
     and unmapping them on free (its default for blocks of 32 MiB or more). A tensor that
-    size then costs a page fault per 4 KiB every time it is made: a lockstep shard of 64
-    runs makes several per step (each encoder input of a replayed batch is 35 MiB), and
-    these faults took about a fifth of its time (BENCHMARKS.md). Returns whether the
-    settings took effect (Linux with glibc; elsewhere the C library keeps its own policy)."""
+    size then costs a page fault per 4 KiB every time it is made, and a lockstep shard of
+    many runs makes several per step (its replayed batches' encoder inputs; BENCHMARKS.md).
+    Returns whether the settings took effect (Linux with glibc; elsewhere the C library
+    keeps its own policy)."""
     if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
         return False
     mallopt = ctypes.CDLL(None).mallopt  # the running process's C library

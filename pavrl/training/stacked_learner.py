@@ -74,8 +74,8 @@ class RunReplay:
     (``index_copy_`` / ``index_select``): TensorDict's advanced indexing with a tuple of
     index tensors cost about a quarter of a shard's step (cProfile, K = 32). A leaf of 1- or
     2-byte elements (the uint8 patches) is moved as rows of 4-byte words, the same bytes:
-    torch's ``index_copy_`` on uint8 rows took 30x as long as on the same bytes as int32
-    (6.4 against 0.2 ms for a step's patches at K = 64).
+    torch's ``index_copy_`` is far slower on uint8 rows than on the same bytes as int32
+    (BENCHMARKS.md).
     """
 
     def __init__(self, runs: int, capacity: int, device: torch.device) -> None:
