@@ -104,9 +104,9 @@ def synchronize(device: str) -> None:
 class StepClock:
     """The wall-clock after each batched env step of a trainer (it wraps the trainer's
     engine's ``step``), for the steady rate: the second half of the steps, past the
-    runs' setup and ``train.learning_starts``."""
+    runs' setup and ``train.learning_starts``. ``after``: also called after each step."""
 
-    def __init__(self, trainer: Trainer | LockstepTrainer, device: str) -> None:
+    def __init__(self, trainer: Trainer | LockstepTrainer, device: str, after=None) -> None:
         self.times: list[float] = []
         step = trainer.engine.step
 
@@ -114,6 +114,8 @@ class StepClock:
             out = step(*args, **kwargs)
             synchronize(device)
             self.times.append(time.perf_counter())
+            if after is not None:
+                after()
             return out
 
         trainer.engine.step = timed
@@ -172,14 +174,7 @@ def kernel_ms(base: Path, steps: int, buffer: int, slots: int = 0) -> float:
         recorded = steps - steps // 2
         window = schedule(wait=steps // 2 - 1, warmup=1, active=recorded, repeat=1)
         with profile(activities=[ProfilerActivity.CPU], schedule=window) as profiler:
-            step = trainer.engine.step
-
-            def stepped(*args, **kwargs):
-                out = step(*args, **kwargs)
-                profiler.step()
-                return out
-
-            trainer.engine.step = stepped
+            StepClock(trainer, "cpu", after=profiler.step)  # the profiler's window counts steps
             trainer.train()
     total_us = sum(e.self_cpu_time_total for e in profiler.key_averages() if e.key in KERNELS)
     return total_us / 1000.0 / (recorded * max(slots, 1))

@@ -320,7 +320,7 @@ def test_run_replay_stores_and_draws_each_runs_transitions_bit_for_bit():
 
 
 def test_training_reuses_freed_memory_for_large_tensors():
-    """After the loop's malloc setting a second large tensor takes the pages the first freed
+    """After the loop's malloc setting a large tensor takes pages an earlier one freed
     (glibc's default maps fresh pages for every block of 32 MiB or more)."""
     import platform
     import resource

@@ -28,6 +28,14 @@ from tensordict import TensorDict
 from pavrl.envs.engine import CUE_COLUMNS
 
 
+def stored_reward(nxt: TensorDict, bonus: torch.Tensor | None = None) -> torch.Tensor:
+    """The reward [E, A] of an engine step (its ``"next"`` TensorDict) as the learner stores
+    it and its transition model learns to predict it: the instrumental reward, plus the
+    exploration ``bonus`` [E, A] where there is one."""
+    reward = nxt["reward", "instrumental"]
+    return reward if bonus is None else reward + bonus
+
+
 class NStepWindow:
     """Turns a stream of batched steps into n-step team transitions (TensorDict [E])."""
 
@@ -59,11 +67,10 @@ class NStepWindow:
     ) -> TensorDict | None:
         """:meth:`push` of one engine step: ``nxt`` is the step's ``"next"`` TensorDict;
         ``reward_bonus`` [E, A] (an exploration bonus) is added to its instrumental reward."""
-        reward = nxt["reward", "instrumental"]
         return self.push(
             observation,
             action,
-            reward if reward_bonus is None else reward + reward_bonus,
+            stored_reward(nxt, reward_bonus),
             nxt["observation"],
             nxt["terminated"],
             nxt["done"],

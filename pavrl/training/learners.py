@@ -35,7 +35,7 @@ from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedR
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.model_based import DynaPlanner
 from pavrl.agents.model_free import advantage_alpha
-from pavrl.agents.nstep import NStepWindow
+from pavrl.agents.nstep import NStepWindow, stored_reward
 from pavrl.agents.pavlovian import CueAssociation, faded_weight
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
@@ -256,9 +256,7 @@ class DeepLearner(Learner):
             )
         if not self.has_model:
             return {}
-        reward = nxt["reward", "instrumental"]  # what the model learns to predict (with any bonus)
-        reward = reward if bonus is None else reward + bonus
-        next_vector = nxt["observation", "vector"]
+        next_vector, reward = nxt["observation", "vector"], stored_reward(nxt, bonus)
         spe = self.agent.state_prediction_error(observation, actions, next_vector, reward=reward)
         if self.agent.arbitrator is not None:
             # Reliabilities follow the prediction errors; the MB system enters after warm-up.

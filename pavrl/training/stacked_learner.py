@@ -32,7 +32,7 @@ from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.arbitration import hybrid_q, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
-from pavrl.agents.nstep import NStepWindow
+from pavrl.agents.nstep import NStepWindow, stored_reward
 from pavrl.agents.pavlovian import CueAssociation, bias_term, fade_factor, pavlovian_bias
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
@@ -93,9 +93,10 @@ class RunReplay:
 
     def _set_storage(self, storage: TensorDict) -> None:
         self.storage = storage
-        leaves = storage.items(include_nested=True, leaves_only=True)
-        self._flat = {key: _rows(leaf.flatten(0, 1)) for key, leaf in leaves}
-        self._leaf_shapes = {key: (leaf.dtype, leaf.shape[2:]) for key, leaf in storage.items(True, True)}
+        self._flat, self._leaf_shapes = {}, {}
+        for key, leaf in storage.items(include_nested=True, leaves_only=True):
+            self._flat[key] = _rows(leaf.flatten(0, 1))
+            self._leaf_shapes[key] = (leaf.dtype, leaf.shape[2:])
 
     def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
         """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
@@ -338,8 +339,7 @@ class StackedLearner(Learner):
         if not self.has_model:
             return {}
         next_vector = nxt["observation", "vector"]
-        reward = nxt["reward", "instrumental"]  # what the model learns to predict (with any bonus)
-        reward = reward if bonus is None else reward + bonus
+        reward = stored_reward(nxt, bonus)
         spe = self.stacked.state_prediction_error(
             observation.reshape(k, e),
             actions.view(k, e, -1),
