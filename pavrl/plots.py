@@ -12,6 +12,9 @@ writes into STUDY_DIR:
   agents), per condition, as the learning rate's curves;
 * ``arbitration_weight.png``: the arbitration weight w over training, for the conditions
   that arbitrate;
+* ``target_moves.png``: for a study whose target moves (``env.target_switch_episodes``), w
+  and the greedy success rate against the training episodes played since each move, per
+  condition, over every move and seed;
 * ``pavlovian_values_<condition>.png``: the Pavlovian state value over every free cell, per
   agent (the others at their starts), at each snapshot of the condition's first seed
   (``train.snapshot_episodes``, e.g. episodes 1 and 400: the paper's Fig. "Pavlovian values");
@@ -132,6 +135,73 @@ def arbitration_figure(study_dir: Path) -> Path | None:
     return _save(fig, study_dir / "arbitration_weight.png")
 
 
+#: Training episodes before each move of the target that target_moves.png shows.
+MOVE_LEAD_EPISODES = 10
+
+
+def _move_windows(series: np.ndarray, moves: list[int], block: int) -> tuple[np.ndarray, np.ndarray]:
+    """Per-episode ``series`` [seeds, episodes] (column k: after k + 1 episodes) cut around
+    each move (the number of episodes finished when the target moved): the x axis (training
+    episodes played since the move, -MOVE_LEAD_EPISODES .. block - 1) and the windows
+    [seeds x moves, len(x)]."""
+    x = np.arange(-MOVE_LEAD_EPISODES, block)
+    windows = [series[:, move + x - 1] for move in moves if move + block - 1 <= series.shape[1]]
+    return x, np.concatenate(windows) if windows else np.empty((0, len(x)))
+
+
+def target_moves_figure(study_dir: Path) -> Path | None:
+    """w and the greedy success rate aligned to the target's moves (episodes since a move on
+    the x axis), per condition: mean over seeds and moves, band = 95% confidence interval;
+    None for a study whose target never moves."""
+    from pavrl.study.aggregate import W_RISE_EPISODES
+
+    metrics = read_csv(study_dir / "metrics.csv")
+    if not metrics or "target_site" not in metrics[0]:
+        return None
+    sites = next(iter(per_condition(metrics, "target_site").values()))[0]
+    # The schedule goes by the episode count alone, so every run's moves are the same.
+    moves = [int(k) for k in np.flatnonzero(sites[1:] != sites[:-1]) + 1]
+    if not moves:
+        return None
+    block = moves[1] - moves[0] if len(moves) > 1 else moves[0]
+    plt = _pyplot()
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
+    for condition, w in per_condition(metrics, "arbitration_weight").items():
+        if np.isnan(w).all():
+            continue
+        x, windows = _move_windows(w, moves, block)
+        mean, low, high = mean_confidence_interval(windows)
+        (line,) = top.plot(x, mean, label=f"{condition} ({w.shape[0]} seeds x {len(moves)} moves)")
+        top.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
+    top.axvspan(0.5, W_RISE_EPISODES + 0.5, color="grey", alpha=0.15, label="window of w_rise_after_switch")
+    top.set_ylabel("arbitration weight w\n(share of Q_MB in Q_hyb)")
+    top.set_ylim(0, 1)
+    top.set_title("After each move of the target: mean over seeds and moves, band = 95% interval")
+    evaluations = [e for e in read_csv(study_dir / "evaluations.csv") if e.get("served") != "0"]
+    success = per_condition(evaluations, "success_rate")
+    episodes = per_condition(evaluations, "episode")
+    for condition, rates in success.items():
+        at = episodes[condition][0].astype(int)
+        x, windows = None, []
+        for move in moves:
+            keep = (at - move >= -MOVE_LEAD_EPISODES) & (at - move < block)
+            x = at[keep] - move if x is None else x
+            if np.array_equal(at[keep] - move, x):
+                windows.append(rates[:, keep])
+        windows = np.concatenate(windows)
+        mean, low, high = mean_confidence_interval(windows)
+        (line,) = bottom.plot(x, mean, marker=".", label=condition)
+        bottom.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
+    for ax in (top, bottom):
+        ax.axvline(0, color="black", linewidth=0.8)
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=8)
+    bottom.set_ylabel("greedy success rate\n(at the site of its episode)")
+    bottom.set_ylim(-0.02, 1.02)
+    bottom.set_xlabel("training episodes played since the target moved")
+    return _save(fig, study_dir / "target_moves.png")
+
+
 def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
     """Each condition's first-seed run folder."""
     seed = settings["seeds"][0]
@@ -226,7 +296,7 @@ def study_figures(study_dir: str | Path) -> list[Path]:
     settings = yaml.safe_load((study_dir / "study.yaml").read_text())["study"]
     window = settings["smoothing_window"]
     figures = [learning_rate_figure(study_dir, window), hazard_figure(study_dir, window)]
-    figures.append(arbitration_figure(study_dir))
+    figures += [arbitration_figure(study_dir), target_moves_figure(study_dir)]
     figures += pavlovian_value_figures(study_dir, settings)
     figures.append(trajectories_figure(study_dir, settings))
     return [f for f in figures if f is not None]

@@ -465,6 +465,51 @@ def test_recompetence_and_the_rise_of_w_are_measured_at_each_move_of_the_target(
     assert after_switches(rows, evaluations, 0, 0.9) == (None, None)
 
 
+def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):
+    from pavrl.plots import MOVE_LEAD_EPISODES, _move_windows, target_moves_figure
+
+    # Column k holds the value after k + 1 episodes: the window's x = 0 is the last episode
+    # at the old site, x = 1 the first at the new one.
+    episodes = np.arange(1, 31, dtype=float)[None].repeat(2, axis=0)
+    x, windows = _move_windows(episodes, [10, 20], block=10)
+    assert x[0] == -MOVE_LEAD_EPISODES and x[-1] == 9
+    assert windows.shape == (4, len(x))
+    assert windows[:, x == 0].ravel().tolist() == [10, 10, 20, 20]
+    assert windows[:, x == 1].ravel().tolist() == [11, 11, 21, 21]
+    # A study folder whose target moves after 10 and 20 of 30 episodes, and one where it stays.
+    for moving in (True, False):
+        study = tmp_path / ("moving" if moving else "still")
+        study.mkdir()
+        metrics = [
+            {
+                "condition": c,
+                "seed": seed,
+                "episode": e,
+                "arbitration_weight": 0.1 if c == "full" else "",
+                "target_site": (e - 1) // 10 % 3 if moving else 0,
+            }
+            for c in ("plain", "full")
+            for seed in (0, 1)
+            for e in range(1, 31)
+        ]
+        evaluations = [
+            {"condition": c, "seed": seed, "episode": e, "success_rate": float(e % 10 > 4), "served": 1}
+            for c in ("plain", "full")
+            for seed in (0, 1)
+            for e in range(0, 31, 2)
+        ]
+        for name, rows in (("metrics.csv", metrics), ("evaluations.csv", evaluations)):
+            with (study / name).open("w", newline="") as handle:
+                writer = csv.DictWriter(handle, list(rows[0]))
+                writer.writeheader()
+                writer.writerows(rows)
+        path = target_moves_figure(study)
+        if moving:
+            assert path == study / "target_moves.png" and path.read_bytes()[:4] == b"\x89PNG"
+        else:
+            assert path is None and not (study / "target_moves.png").exists()
+
+
 def test_the_value_contrast_compares_cells_with_the_free_cells_around_them():
     from pavrl.study.aggregate import value_contrast
 
