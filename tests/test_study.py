@@ -151,6 +151,30 @@ def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypa
         runner_module.run_study(changed, figures=False, log=lambda _: None)
 
 
+def test_finished_runs_copied_into_another_study_folder_count_there(tmp_path):
+    from pavrl.study.runner import _check_same_config
+    from pavrl.training.config import save_config
+
+    _, specs = load_study(write_study(tmp_path))
+    spec = specs[0]
+    for name, gamma in (("copied", spec.config.agent.dqn.gamma), ("changed", 0.5)):
+        config = dataclasses.replace(
+            spec.config,
+            train=dataclasses.replace(spec.config.train, runs_dir=str(tmp_path / "other_study" / "runs")),
+            agent=dataclasses.replace(
+                spec.config.agent, dqn=dataclasses.replace(spec.config.agent.dqn, gamma=gamma)
+            ),
+        )
+        run_dir = tmp_path / name / spec.name
+        run_dir.mkdir(parents=True)
+        save_config(config, run_dir / "config.yaml")
+        if name == "copied":
+            _check_same_config(spec, run_dir)  # trained elsewhere, with the same options
+        else:
+            with pytest.raises(ConfigError, match="agent.dqn.gamma"):
+                _check_same_config(spec, run_dir)
+
+
 def _fake_run(run_dir: Path, steps: list[int], competent_at: int | None, seconds: float) -> None:
     run_dir.mkdir(parents=True)
     with (run_dir / "metrics.csv").open("w", newline="") as handle:

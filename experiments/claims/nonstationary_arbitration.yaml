@@ -6,6 +6,13 @@
 # surprising as an unpredicted move), w's return target bootstrapped on the hybrid target
 # values, and the KL anchor to Lee's P_MB annealed to 0 over 2,000 updates (before the first
 # move). Same seeds, conditions and criterion as attempt 1.
+# (i) reads none of the arbitration options, so its 20 runs are attempt 1's: its run folders
+# are copied from nonstationary/runs/ before this study starts, and the runner skips them as
+# finished (the same config). (iv)'s runs take several sessions (the claims README: about 2x
+# attempt 1's cost), so its shards keep their replay in their checkpoints
+# (train.save_buffer=true, learning unchanged) and a shard killed at the end of a session
+# resumes exactly in the next (tests/test_lockstep.py's killed shard).
+#   cp -r experiments/claims/nonstationary/runs/paper_instrumental_seed* experiments/claims/nonstationary_arbitration/runs/
 #   python train.py --config experiments/claims/nonstationary_arbitration.yaml   # writes experiments/claims/nonstationary_arbitration/
 study:
   out_dir: experiments/claims/nonstationary_arbitration
@@ -28,4 +35,5 @@ study:
                   env.target_switch_episodes=150, env.task.slip_probability=0.2,
                   env.slip_in_alternate_blocks=true,
                   agent.arbitration.lookahead_steps=3, agent.arbitration.spe_reward_scale=1.0,
-                  agent.arbitration.target=hybrid, agent.arbitration.kl_anneal_updates=2000]
+                  agent.arbitration.target=hybrid, agent.arbitration.kl_anneal_updates=2000,
+                  train.save_buffer=true]
