@@ -160,7 +160,9 @@ def test_finished_runs_copied_into_another_study_folder_count_there(tmp_path):
     for name, gamma in (("copied", spec.config.agent.dqn.gamma), ("changed", 0.5)):
         config = dataclasses.replace(
             spec.config,
-            train=dataclasses.replace(spec.config.train, runs_dir=str(tmp_path / "other_study" / "runs")),
+            train=dataclasses.replace(
+                spec.config.train, runs_dir=str(tmp_path / "other_study" / "runs"), save_buffer=True
+            ),
             agent=dataclasses.replace(
                 spec.config.agent, dqn=dataclasses.replace(spec.config.agent.dqn, gamma=gamma)
             ),
@@ -169,7 +171,7 @@ def test_finished_runs_copied_into_another_study_folder_count_there(tmp_path):
         run_dir.mkdir(parents=True)
         save_config(config, run_dir / "config.yaml")
         if name == "copied":
-            _check_same_config(spec, run_dir)  # trained elsewhere, with the same options
+            _check_same_config(spec, run_dir)  # trained elsewhere, with the same learning options
         else:
             with pytest.raises(ConfigError, match="agent.dqn.gamma"):
                 _check_same_config(spec, run_dir)

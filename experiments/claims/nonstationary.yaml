@@ -7,6 +7,10 @@
 # trained one run per job: about 2.6 h on the 2 cores then). Criterion: (iv) regains competence after a move >= 2x sooner
 # than (i) (runs.csv's recompetence_episodes, p < 0.05), and its median w rises by >= 0.3
 # within 5 episodes of a move (w_rise_after_switch).
+# train.save_buffer=true (added 2026-12-22, after 32 of the 40 runs had finished in one
+# session; it changes no learning, and the study's config check ignores it): the shards of
+# the last 8 runs of (iv) keep their replay in their checkpoints, so that a shard killed at
+# the end of a session resumes exactly in the next.
 #   python train.py --config experiments/claims/nonstationary.yaml   # writes experiments/claims/nonstationary/
 study:
   out_dir: experiments/claims/nonstationary
@@ -23,7 +27,7 @@ study:
       config: ../../configs/paper_instrumental.yaml
       overrides: &moving [train.episodes=600, "env.task.target_sites=[[34, 22], [34, 15]]",
                           env.target_switch_episodes=150, env.task.slip_probability=0.2,
-                          env.slip_in_alternate_blocks=true]
+                          env.slip_in_alternate_blocks=true, train.save_buffer=true]
     - name: paper_full
       config: ../../configs/paper_full.yaml
       overrides: *moving

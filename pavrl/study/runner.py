@@ -36,11 +36,12 @@ from pavrl.training.trainer import Trainer
 
 #: Config keys that may differ from a run folder's: they do not change the training (threads,
 #: progress, device and the lockstep encoder's evaluation beyond float rounding; snapshots
-#: only add files and greedy evaluations; the folder the runs lie in, so that finished runs
-#: copied into another study's folder count there), or (the budget) a
-#: shorter run is continued to the new one.
+#: only add files and greedy evaluations; whether checkpoints hold the replay; the folder
+#: the runs lie in, so that finished runs copied into another study's folder count there),
+#: or (the budget) a shorter run is continued to the new one.
 _IGNORED_KEYS = (
     "train.runs_dir",
+    "train.save_buffer",
     "train.threads",
     "train.progress_seconds",
     "train.device",
