@@ -3,7 +3,7 @@
     pavrl train [--config configs/paper_full.yaml] [dotted.key=value ...]
     pavrl resume runs/paper_full [train.episodes=600 ...]
     pavrl evaluate runs/paper_full/checkpoints/best.pt [--episodes 16] [--render PNG] ...
-    pavrl study configs/study_paper.yaml
+    pavrl study configs/study_paper.yaml [--finished]
     pavrl generalize CHECKPOINT --group NAME=SPEC ... (pavrl.study.generalization)
     pavrl plots results/paper_study
     pavrl show --map paper --out scenario.png
@@ -251,6 +251,27 @@ def _first_is(flag: str, what: str, study: bool = False):
     return run
 
 
+def _study(argv: list[str], prog: str) -> int:
+    """``pavrl study STUDY.yaml`` (train it, or resume it) or ``pavrl study STUDY.yaml
+    --finished`` (aggregate the runs finished so far, training nothing)."""
+    if argv[1:] != ["--finished"]:
+        return _first_is("--config", "study file", True)(argv, prog)
+    from pavrl.study.config import is_study_file
+    from pavrl.study.runner import aggregate_finished
+    from pavrl.training.config import ConfigError
+    from pavrl.training.runlock import RunLockedError
+
+    if not is_study_file(argv[0]):
+        print(f"{prog}: error: {argv[0]} is not a study file", file=sys.stderr)
+        return 2
+    try:
+        aggregate_finished(argv[0])
+    except (ConfigError, RunLockedError) as error:
+        print(f"{prog}: error: {error}", file=sys.stderr)
+        return 2
+    return 0
+
+
 def _module_main(module: str):
     """A subcommand that is another module's ``main(argv)``."""
 
@@ -267,7 +288,7 @@ SUBCOMMANDS = {
     "train": ("train a run from a config (and overrides)", _train),
     "resume": ("continue a run from its last checkpoint", _first_is("--resume", "run folder")),
     "evaluate": ("evaluate a checkpoint or run folder", _first_is("--evaluate", "checkpoint")),
-    "study": ("run (or resume) a study file: conditions x seeds", _first_is("--config", "study file", True)),
+    "study": ("run (or resume) a study file: conditions x seeds (--finished: aggregate)", _study),
     "generalize": ("evaluate a checkpoint on groups of maps", _module_main("pavrl.study.generalization")),
     "plots": ("draw a study's figures", _module_main("pavrl.plots")),
     "show": ("draw a map and a scripted episode on it", _module_main("pavrl.envs.show")),

@@ -26,6 +26,8 @@ def test_help_lists_every_subcommand_and_bad_ones_exit_2(cli):
     assert code == 2 and "give the run folder first" in err
     code, err = cli("study", SMOKE, pavrl=True)
     assert code == 2 and "is not one study file" in err
+    code, err = cli("study", SMOKE, "--finished", pavrl=True)
+    assert code == 2 and "is not a study file" in err and len(err.strip().splitlines()) == 1
 
 
 def test_train_resume_evaluate_and_show_through_pavrl(tmp_path, cli):

@@ -104,7 +104,10 @@ def test_train_cli_runs_a_study_file(tmp_path):
 
 
 def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypatch):
-    settings, specs = load_study(write_study(tmp_path, lockstep=False))
+    study_file = write_study(tmp_path, lockstep=False)
+    settings, specs = load_study(study_file)
+    with pytest.raises(ConfigError, match="no run of the study has finished yet"):
+        runner_module.aggregate_finished(study_file, figures=False, log=lambda _: None)
     real_train_run = runner_module.train_run
     calls = []
 
@@ -119,6 +122,12 @@ def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypa
         run_specs(settings, specs, figures=False, log=lambda _: None)
     out = Path(settings.out_dir)
     finished = {name: (out / "runs" / name / "metrics.csv").stat().st_mtime_ns for name in calls}
+    # The results so far: the two finished runs, nothing trained.
+    so_far = runner_module.aggregate_finished(study_file, figures=False, log=lambda _: None)
+    assert sum(c["runs"] for c in so_far["conditions"]) == 2
+    with (out / "runs.csv").open() as handle:
+        assert sorted(f"{r['condition']}_seed{r['seed']}" for r in csv.DictReader(handle)) == sorted(calls)
+    assert all((out / "runs" / name / "metrics.csv").stat().st_mtime_ns == t for name, t in finished.items())
     # The fourth run was killed mid-way: it has a checkpoint but never finished.
     partial = specs[3]
     short = dataclasses.replace(partial.config, train=dataclasses.replace(partial.config.train, episodes=2))

@@ -255,6 +255,10 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
         for job, seconds in executor.run(_train_job, jobs):
             log(f"[{job.indices[0] + 1}/{len(specs)}] {job.label}: {seconds:.0f} s")
         summary = aggregate(settings, specs, run_dirs)
+    return _finish(out, summary, figures, log)
+
+
+def _finish(out: Path, summary: dict, figures: bool, log) -> dict:
     if figures:
         from pavrl.plots import study_figures
 
@@ -262,3 +266,21 @@ def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = Tru
             log(f"wrote {figure}")
     log(f"study summary: {out / 'summary.md'}")
     return summary
+
+
+def aggregate_finished(path: str | Path, figures: bool = True, log=print) -> dict:
+    """Aggregate the runs of the study file at ``path`` that have finished, training nothing
+    (a long study's results so far, or one stopped early); return its summary. The summary
+    counts each condition's runs, so a partial grid shows as one."""
+    settings, specs = load_study(path)
+    out = Path(settings.out_dir)
+    run_dirs = {spec.name: out / "runs" / spec.name for spec in specs}
+    for spec in specs:
+        _check_same_config(spec, run_dirs[spec.name])
+    finished = [spec for spec in specs if run_status(spec, run_dirs[spec.name]) == "done"]
+    if not finished:
+        raise ConfigError(f"{path}: no run of the study has finished yet (under {out / 'runs'})")
+    log(f"{out}: aggregating the {len(finished)} of {len(specs)} runs that have finished")
+    with RunLock(out, "study"):
+        summary = aggregate(settings, finished, run_dirs)
+    return _finish(out, summary, figures, log)
