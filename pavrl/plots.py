@@ -149,6 +149,23 @@ def _move_windows(series: np.ndarray, moves: list[int], block: int) -> tuple[np.
     return x, np.concatenate(windows) if windows else np.empty((0, len(x)))
 
 
+def _latest_evaluations(
+    episodes: np.ndarray, rates: np.ndarray, moves: list[int], block: int
+) -> tuple[np.ndarray, np.ndarray]:
+    """Greedy success around each move on :func:`_move_windows`' x axis: at each x, the rate
+    of the run's latest evaluation at or before it (NaN before the first). ``episodes`` and
+    ``rates`` [seeds, evaluations] come per run, as each run's evaluations fall: a lockstep
+    run's episodes finish several at a time, so its evaluations need not land on the same
+    episodes as another run's."""
+    x = np.arange(-MOVE_LEAD_EPISODES, block)
+    windows = []
+    for move in moves:
+        for at, rate in zip(episodes, rates, strict=True):
+            latest = np.searchsorted(at - move, x, side="right") - 1
+            windows.append(np.where(latest >= 0, rate[np.maximum(latest, 0)], np.nan))
+    return x, np.array(windows)
+
+
 def target_moves_figure(study_dir: Path) -> Path | None:
     """w and the greedy success rate aligned to the target's moves (episodes since a move on
     the x axis), per condition: mean over seeds and moves, band = 95% confidence interval;
@@ -181,16 +198,9 @@ def target_moves_figure(study_dir: Path) -> Path | None:
     success = per_condition(evaluations, "success_rate")
     episodes = per_condition(evaluations, "episode")
     for condition, rates in success.items():
-        at = episodes[condition][0].astype(int)
-        x, windows = None, []
-        for move in moves:
-            keep = (at - move >= -MOVE_LEAD_EPISODES) & (at - move < block)
-            x = at[keep] - move if x is None else x
-            if np.array_equal(at[keep] - move, x):
-                windows.append(rates[:, keep])
-        windows = np.concatenate(windows)
+        x, windows = _latest_evaluations(episodes[condition], rates, moves, block)
         mean, low, high = mean_confidence_interval(windows)
-        (line,) = bottom.plot(x, mean, marker=".", label=condition)
+        (line,) = bottom.plot(x, mean, label=condition)
         bottom.fill_between(x, low, high, color=line.get_color(), alpha=0.2)
     for ax in (top, bottom):
         ax.axvline(0, color="black", linewidth=0.8)

@@ -501,7 +501,7 @@ def test_recompetence_and_the_rise_of_w_are_measured_at_each_move_of_the_target(
 
 
 def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):
-    from pavrl.plots import MOVE_LEAD_EPISODES, _move_windows, target_moves_figure
+    from pavrl.plots import MOVE_LEAD_EPISODES, _latest_evaluations, _move_windows, target_moves_figure
 
     # Column k holds the value after k + 1 episodes: the window's x = 0 is the last episode
     # at the old site, x = 1 the first at the new one.
@@ -511,6 +511,13 @@ def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):
     assert windows.shape == (4, len(x))
     assert windows[:, x == 0].ravel().tolist() == [10, 10, 20, 20]
     assert windows[:, x == 1].ravel().tolist() == [11, 11, 21, 21]
+    # Evaluations where each run's fall (run 1's a step later): the latest one at or before x.
+    at = np.array([[6, 8, 10, 12], [7, 9, 11, 13]])
+    rate = np.array([[0.0, 0.25, 0.5, 1.0], [0.0, 0.25, 0.5, 1.0]])
+    x, success = _latest_evaluations(at, rate, [10], block=3)
+    assert x.tolist() == list(range(-MOVE_LEAD_EPISODES, 3))
+    assert np.isnan(success[:, x == -5]).all()  # before either run's first evaluation
+    assert success[:, x >= -1].tolist() == [[0.25, 0.5, 0.5, 1.0], [0.25, 0.25, 0.5, 0.5]]
     # A study folder whose target moves after 10 and 20 of 30 episodes, and one where it stays.
     for moving in (True, False):
         study = tmp_path / ("moving" if moving else "still")

@@ -7,10 +7,11 @@
 # trained one run per job: about 2.6 h on the 2 cores then). Criterion: (iv) regains competence after a move >= 2x sooner
 # than (i) (runs.csv's recompetence_episodes, p < 0.05), and its median w rises by >= 0.3
 # within 5 episodes of a move (w_rise_after_switch).
-# train.save_buffer=true (added 2026-12-22, after 32 of the 40 runs had finished in one
-# session; it changes no learning, and the study's config check ignores it): the shards of
-# the last 8 runs of (iv) keep their replay in their checkpoints, so that a shard killed at
-# the end of a session resumes exactly in the next.
+# train.save_buffer=true (added 2026-12-22, after this study's first session, which finished
+# the 20 runs of (i) and 1 of (iv); it changes no learning, and the study's config check
+# ignores it): shards started from then on keep their replay in their checkpoints, so that a
+# shard killed at the end of a session resumes exactly in the next. The two (iv) shards
+# started before it cannot (claims README, attempt 1).
 #   python train.py --config experiments/claims/nonstationary.yaml   # writes experiments/claims/nonstationary/
 study:
   out_dir: experiments/claims/nonstationary

@@ -238,12 +238,18 @@ def run_study(path: str | Path, figures: bool = True, log=print) -> dict:
     return run_specs(settings, specs, figures=figures, log=log)
 
 
+def _checked_run_dirs(settings: StudySettings, specs: list[RunSpec]) -> dict[str, Path]:
+    """Each run's folder, every one checked against its config before any compute."""
+    run_dirs = {spec.name: Path(settings.out_dir) / "runs" / spec.name for spec in specs}
+    for spec in specs:
+        _check_same_config(spec, run_dirs[spec.name])
+    return run_dirs
+
+
 def run_specs(settings: StudySettings, specs: list[RunSpec], figures: bool = True, log=print) -> dict:
     """Train every run not yet finished, then aggregate (and draw the figures)."""
     out = Path(settings.out_dir)
-    run_dirs = {spec.name: out / "runs" / spec.name for spec in specs}
-    for spec in specs:  # all checked before any compute
-        _check_same_config(spec, run_dirs[spec.name])
+    run_dirs = _checked_run_dirs(settings, specs)
     with RunLock(out, "study") as lock:
         if lock.took_over:
             log(f"{out}: took over the lock left by {lock.took_over}, which has ended")
@@ -274,9 +280,7 @@ def aggregate_finished(path: str | Path, figures: bool = True, log=print) -> dic
     counts each condition's runs, so a partial grid shows as one."""
     settings, specs = load_study(path)
     out = Path(settings.out_dir)
-    run_dirs = {spec.name: out / "runs" / spec.name for spec in specs}
-    for spec in specs:
-        _check_same_config(spec, run_dirs[spec.name])
+    run_dirs = _checked_run_dirs(settings, specs)
     finished = [spec for spec in specs if run_status(spec, run_dirs[spec.name]) == "done"]
     if not finished:
         raise ConfigError(f"{path}: no run of the study has finished yet (under {out / 'runs'})")
