@@ -566,3 +566,48 @@ def test_the_value_contrast_compares_cells_with_the_free_cells_around_them():
     values[:, 5, 3] = -50.0  # an obstacle: not counted
     assert value_contrast(values, cells, free) == pytest.approx(5.0 - 1.0 / 19)
     assert value_contrast(values, np.zeros_like(cells), free) is None  # no such cells
+
+
+WORKER_JOB = """
+import os, sys, time
+from pathlib import Path
+
+def job(folder):
+    Path(folder, "worker.pid").write_text(str(os.getpid()))
+    time.sleep(120)
+
+if __name__ == "__main__":
+    from pavrl.study.executors import ProcessExecutor
+    list(ProcessExecutor(1).run(job, [sys.argv[1]]))
+"""
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="workers end with their parent on Linux")
+def test_the_workers_of_a_killed_study_end_with_it(tmp_path):
+    """A study killed by SIGKILL (no cleanup runs) takes its local worker processes with it,
+    instead of leaving them training into its folders."""
+    import os
+    import signal
+    import time
+
+    (tmp_path / "killed_study.py").write_text(WORKER_JOB)
+    study = subprocess.Popen([sys.executable, "killed_study.py", str(tmp_path)], cwd=tmp_path)
+    pid_file = tmp_path / "worker.pid"
+    try:
+        deadline = time.monotonic() + 120
+        while not pid_file.exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert pid_file.exists(), "the worker never started"
+        worker = int(pid_file.read_text())
+        study.send_signal(signal.SIGKILL)
+        study.wait()
+        deadline = time.monotonic() + 30
+        while Path(f"/proc/{worker}").exists() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        status = Path(f"/proc/{worker}/status")
+        alive = status.exists() and "zombie" not in status.read_text()
+        if alive:
+            os.kill(worker, signal.SIGKILL)
+        assert not alive, "the worker outlived its killed study"
+    finally:
+        study.kill()

@@ -126,6 +126,9 @@ def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str,
                 out.append((f"{condition} competent at the end", measured, "-", "-", "-", verdict))
             if condition in CUED_CONDITIONS:
                 out.append(value_maps(condition, rows))
+        for condition in FOUR_CONDITIONS:
+            if condition not in runs:
+                out.append((f"{condition} competent at the end", "not run yet", "-", "-", "-", "undecided"))
         return out
     if regime in ("sparse", "hazard"):
         pav, ins = runs.get("paper_pavlovian"), runs.get("paper_instrumental")

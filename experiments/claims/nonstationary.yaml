@@ -12,6 +12,10 @@
 # ignores it): shards started from then on keep their replay in their checkpoints, so that a
 # shard killed at the end of a session resumes exactly in the next. The two (iv) shards
 # started before it cannot (claims README, attempt 1).
+# Its run folders were lost before they were aggregated (2026-12-24: the project machine kept
+# only the repository), with 20 runs of (i) and 12 of (iv) trained; the numbers measured on
+# them are in the claims README. Rerunning this attempt's 20 runs of (iv) takes about 5.6 h
+# on the 2 cores, more than a session: the criterion is left to attempt 2.
 #   python train.py --config experiments/claims/nonstationary.yaml   # writes experiments/claims/nonstationary/
 study:
   out_dir: experiments/claims/nonstationary

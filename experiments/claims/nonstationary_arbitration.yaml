@@ -6,13 +6,15 @@
 # surprising as an unpredicted move), w's return target bootstrapped on the hybrid target
 # values, and the KL anchor to Lee's P_MB annealed to 0 over 2,000 updates (before the first
 # move). Same seeds, conditions and criterion as attempt 1.
-# (i) reads none of the arbitration options, so its 20 runs are attempt 1's: its run folders
-# are copied from nonstationary/runs/ before this study starts, and the runner skips them as
-# finished (the same config). (iv)'s runs take several sessions (the claims README: about 2x
-# attempt 1's cost), so its shards keep their replay in their checkpoints
-# (train.save_buffer=true, learning unchanged) and a shard killed at the end of a session
-# resumes exactly in the next (tests/test_lockstep.py's killed shard).
-#   cp -r experiments/claims/nonstationary/runs/paper_instrumental_seed* experiments/claims/nonstationary_arbitration/runs/
+# Amended 2026-12-24, before any run of this attempt: (iv) also fades its Pavlovian bias as
+# hazard_fading.yaml does (w_P to 0 over the first half, B_P limited to the spread of Q, cues
+# learned throughout against a state-value baseline, gamma_P = 0.99): with attempt 1's
+# constant bias 8 of 12 runs of (iv) were never competent, so there was nothing to regain.
+# (i) reads none of these options, so its runs are attempt 1's config exactly.
+# (iv)'s runs take several sessions (the claims README: about 2x attempt 1's cost), so its
+# shards keep their replay in their checkpoints (train.save_buffer=true, learning unchanged)
+# and a shard killed within a session resumes exactly; the project machine keeps only the
+# repository between sessions, so the study runs in seed blocks that each finish in a session.
 #   python train.py --config experiments/claims/nonstationary_arbitration.yaml   # writes experiments/claims/nonstationary_arbitration/
 study:
   out_dir: experiments/claims/nonstationary_arbitration
@@ -36,4 +38,7 @@ study:
                   env.slip_in_alternate_blocks=true,
                   agent.arbitration.lookahead_steps=3, agent.arbitration.spe_reward_scale=1.0,
                   agent.arbitration.target=hybrid, agent.arbitration.kl_anneal_updates=2000,
+                  agent.pavlovian.fade_fraction=0.5, agent.pavlovian.bias_limit=q_spread,
+                  agent.pavlovian.cues.baseline=state_value,
+                  agent.pavlovian.cues.learning_fraction=1.0, agent.pavlovian.gamma=0.99,
                   train.save_buffer=true]

@@ -7,10 +7,16 @@ depend on the executor (tested)."""
 
 from __future__ import annotations
 
+import ctypes
 import multiprocessing
+import os
+import signal
+import sys
 from collections.abc import Callable, Iterable, Iterator
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from typing import Any
+
+_PR_SET_PDEATHSIG = 1  # prctl's option (linux/prctl.h)
 
 
 class SerialExecutor:
@@ -22,8 +28,22 @@ class SerialExecutor:
             yield job, fn(job)
 
 
+def end_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker (SIGTERM) when the study's process ``parent`` ends,
+    however it ends. A study killed by a signal runs no cleanup, and its workers would go on
+    training into its folders, holding their shards' locks; each shard resumes from its last
+    checkpoint when the study is run again. Linux only (elsewhere workers outlive a killed
+    study, as before)."""
+    if not sys.platform.startswith("linux"):
+        return
+    ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_PDEATHSIG, signal.SIGTERM)
+    if os.getppid() != parent:  # the parent ended before the request took effect
+        os._exit(1)
+
+
 class ProcessExecutor:
-    """Jobs in ``workers`` fresh local processes (spawned, so no torch state is inherited)."""
+    """Jobs in ``workers`` fresh local processes (spawned, so no torch state is inherited),
+    which end with the study's process."""
 
     def __init__(self, workers: int) -> None:
         self.workers = workers
@@ -31,7 +51,9 @@ class ProcessExecutor:
     def run(self, fn: Callable[[Any], Any], jobs: Iterable[Any]) -> Iterator[tuple[Any, Any]]:
         """Yield (job, fn(job)) as jobs finish; ``fn`` must be importable (a module-level function)."""
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=self.workers, mp_context=context) as pool:
+        with ProcessPoolExecutor(
+            max_workers=self.workers, mp_context=context, initializer=end_with_parent, initargs=(os.getpid(),)
+        ) as pool:
             futures = {pool.submit(fn, job): job for job in jobs}
             for future in as_completed(futures):
                 yield futures[future], future.result()
