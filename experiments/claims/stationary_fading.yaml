@@ -3,9 +3,10 @@
 # stationary.yaml, with the Pavlovian system as the fading prior of hazard_fading.yaml (w_P to
 # 0 over the first half of training, B_P limited to the spread of Q, cues learned throughout
 # against a state-value baseline, gamma_P = 0.99) in (ii) and (iv). Same seeds and criteria.
-# (i) and (iii) act on Q alone, so their runs are attempt 1's, config for config: their run
-# folders are copied from stationary/runs/ before this study starts, and the runner skips them
-# as finished.
+# (i) and (iii) act on Q alone, so their runs are attempt 1's, config for config: where
+# stationary/runs/ is at hand its folders are copied before this study starts, and the runner
+# skips them as finished; on a fresh clone the study trains them again (another sample of
+# the same runs). All four take about 1.5 h of the 2 cores (stationary's shards, 2026-12-24).
 #   mkdir -p experiments/claims/stationary_fading/runs
 #   cp -r experiments/claims/stationary/runs/paper_{instrumental,dyna}_seed* experiments/claims/stationary_fading/runs/
 #   python train.py --config experiments/claims/stationary_fading.yaml   # writes experiments/claims/stationary_fading/
