@@ -2,8 +2,11 @@ import csv
 import dataclasses
 import json
 import math
+import os
+import signal
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -586,10 +589,6 @@ if __name__ == "__main__":
 def test_the_workers_of_a_killed_study_end_with_it(tmp_path):
     """A study killed by SIGKILL (no cleanup runs) takes its local worker processes with it,
     instead of leaving them training into its folders."""
-    import os
-    import signal
-    import time
-
     (tmp_path / "killed_study.py").write_text(WORKER_JOB)
     study = subprocess.Popen([sys.executable, "killed_study.py", str(tmp_path)], cwd=tmp_path)
     pid_file = tmp_path / "worker.pid"

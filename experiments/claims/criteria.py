@@ -4,7 +4,7 @@ Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study
 
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
-nonstationary_arbitration); a regime
+stationary_fading, nonstationary_arbitration); a regime
 whose study has not run is listed as such. The criteria are the README's, fixed before any
 run:
 
@@ -39,7 +39,7 @@ COMPETENT = 0.9
 ALPHA = 0.05
 #: The studies of each regime, in the order of the attempts.
 STUDIES = {
-    "stationary": ["stationary"],
+    "stationary": ["stationary", "stationary_fading"],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
     "nonstationary": ["nonstationary", "nonstationary_arbitration"],

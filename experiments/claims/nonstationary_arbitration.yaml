@@ -11,10 +11,11 @@
 # learned throughout against a state-value baseline, gamma_P = 0.99): with attempt 1's
 # constant bias 8 of 12 runs of (iv) were never competent, so there was nothing to regain.
 # (i) reads none of these options, so its runs are attempt 1's config exactly.
-# (iv)'s runs take several sessions (the claims README: about 2x attempt 1's cost), so its
-# shards keep their replay in their checkpoints (train.save_buffer=true, learning unchanged)
-# and a shard killed within a session resumes exactly; the project machine keeps only the
-# repository between sessions, so the study runs in seed blocks that each finish in a session.
+# Not run at 20 seeds: its pilot (nonstationary_pilot.yaml, claims README) showed w falling
+# after a move and the greedy policy never competent before it. (iv)'s 20 runs would take
+# about 20 CPU-hours, more than a session; its shards keep their replay in their checkpoints
+# (train.save_buffer=true, learning unchanged), so a shard killed within a session resumes
+# exactly, but the project machine keeps only the repository between sessions.
 #   python train.py --config experiments/claims/nonstationary_arbitration.yaml   # writes experiments/claims/nonstationary_arbitration/
 study:
   out_dir: experiments/claims/nonstationary_arbitration

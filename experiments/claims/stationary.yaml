@@ -4,8 +4,9 @@
 # evaluation, with the condition's own evaluation policy; and the value maps of the
 # conditions with cues.
 # The project machine keeps only the repository between sessions, so the study must finish
-# within one (its shards' checkpoints resume a study killed within a session): on its 2 cores
-# (i), (ii) and the fixed cues took 21 minutes, (iii) and (iv) about an hour (2026-12-24).
+# within one (its shards' checkpoints resume a study killed within a session). On its 2 cores,
+# with a pilot and the test suite beside it, (i), (ii) and the fixed cues took 02:05-02:54 UTC,
+# (iii) and (iv) 02:34-04:31, when one run of (iv) was still at episode 206 (2026-12-24).
 #   python train.py --config experiments/claims/stationary.yaml   # writes experiments/claims/stationary/
 study:
   out_dir: experiments/claims/stationary
@@ -15,9 +16,9 @@ study:
   launcher: processes
   workers: 2
   # A run of (iii) or (iv) with the paper's buffers holds about 1.6 GB of replay: two shards of
-  # 6 side by side fit this 24 GiB machine (BENCHMARKS.md, peak memory of a shard). ((i), (ii)
-  # and the fixed cues, half that, ran in shards of 10 slots: a
-  # layout gives another sample of each run from the same distribution, README Lockstep.)
+  # 6 side by side fit this 24 GiB machine (BENCHMARKS.md, peak memory of a shard). (i), (ii)
+  # and the fixed cues, with half that, ran in shards of 10 slots: another layout gives another
+  # sample of each run from the same distribution (README, Scaling out).
   lockstep_slots: 6
   conditions:
     - name: paper_instrumental

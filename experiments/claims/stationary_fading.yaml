@@ -6,7 +6,8 @@
 # (i) and (iii) act on Q alone, so their runs are attempt 1's, config for config: where
 # stationary/runs/ is at hand its folders are copied before this study starts, and the runner
 # skips them as finished; on a fresh clone the study trains them again (another sample of
-# the same runs). All four take about 1.5 h of the 2 cores (stationary's shards, 2026-12-24).
+# the same runs). stationary.yaml's four took about 2.4 h of the 2 cores with a pilot and the
+# test suite beside them (2026-12-24): run this study first in a session, and alone.
 #   mkdir -p experiments/claims/stationary_fading/runs
 #   cp -r experiments/claims/stationary/runs/paper_{instrumental,dyna}_seed* experiments/claims/stationary_fading/runs/
 #   python train.py --config experiments/claims/stationary_fading.yaml   # writes experiments/claims/stationary_fading/
