@@ -319,22 +319,50 @@ def test_run_replay_stores_and_draws_each_runs_transitions_bit_for_bit():
                 assert got.dtype == expected[key].dtype and torch.equal(got, expected[key]), (run, key)
 
 
+_PAGE_FAULTS_OF_LARGE_TENSORS = """
+import resource, sys
+import torch
+from pavrl.training.memory import reuse_freed_memory
+if sys.argv[1] == "set":
+    assert reuse_freed_memory()
+faults = []
+for _ in range(5):  # the first ones grow the heap; then a block reuses freed pages
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    torch.ones(64 << 18)  # 64 MiB of float32, touched, then freed
+    faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+print(*faults)
+"""
+
+
+def _page_faults_of_large_tensors(setting: str) -> list[int]:
+    """Minor page faults of each of five 64 MiB tensors made and freed in turn by a fresh
+    interpreter, as train.py's process is at the start of a run (a long-lived process's
+    heap, pytest's after hundreds of tests, can be fragmented in ways a run's is not)."""
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [sys.executable, "-c", _PAGE_FAULTS_OF_LARGE_TENSORS, setting],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
+    assert result.returncode == 0, result.stderr
+    return [int(n) for n in result.stdout.split()]
+
+
 def test_training_reuses_freed_memory_for_large_tensors():
-    """After the loop's malloc setting a large tensor takes pages an earlier one freed
-    (glibc's default maps fresh pages for every block of 32 MiB or more)."""
+    """After the loop's malloc setting a large tensor takes pages an earlier one freed;
+    without it (glibc's default maps fresh pages for every block of 32 MiB or more) each one
+    faults in all its pages."""
     import platform
     import resource
     import sys
 
-    from pavrl.training.memory import reuse_freed_memory
-
     if not sys.platform.startswith("linux") or platform.libc_ver()[0] != "glibc":
         pytest.skip("the setting is glibc's")
-    assert reuse_freed_memory()
     pages = (64 << 20) // resource.getpagesize()
-    faults = []
-    for _ in range(5):  # the first ones grow the heap; then a block reuses freed pages
-        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
-        torch.ones(64 << 18)  # 64 MiB of float32, touched, then freed
-        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+    default = _page_faults_of_large_tensors("default")
+    assert default[-1] >= pages // 2, f"the control: page faults {default} for blocks of {pages} pages"
+    faults = _page_faults_of_large_tensors("set")
     assert faults[-1] < pages // 4, f"page faults {faults} for blocks of {pages} pages"
