@@ -296,8 +296,14 @@ agent:
     # Model steps of the Q_MB lookahead (1: one model step plus the target network's tail; H > 1
     # follows the target network's greedy actions through the model, MVE-style). Allowed: [1, 20].
     lookahead_steps: 1
-    # Pearce-Hall rate of the model-free reliability. Allowed: [1e-08, 1].
+    # Pearce-Hall rate of the model-free reliability (per gradient update with ``rpe_source``
+    # "replay", per finished episode with "episode"). Allowed: [1e-08, 1].
     pearce_hall_rate: 0.05
+    # The model-free reliability's evidence: "replay", the RPEs of each replayed batch; "episode", at
+    # each finished episode its discounted return less max_a Q_MF of its first state (a moved goal
+    # shows at the first episode that misses it, where replayed batches, nearly all of older episodes,
+    # hardly change).
+    rpe_source: replay
     # |RPE| at which the model-free system counts as fully surprised. Allowed: [1e-08, 1e+09].
     rpe_max: 10.0
     # The SPE counts the outcome's reward too where this is > 0: SPE = 1 - p(move) (1 - min(|r -

@@ -4,7 +4,7 @@ from conftest import MODEL_BASED_OVERRIDES
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
+from pavrl.agents.arbitration import Arbitrator, EpisodeSurprise, hybrid_q, kl_weight_after
 from pavrl.agents.model_based import DynaPlanner, model_based_q, shift_patch
 from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
@@ -55,6 +55,42 @@ def test_lee_mode_uses_p_and_learned_mode_learns_towards_the_better_system():
     lee = Arbitrator(ArbitrationConfig(mode="lee"), num_agents=1)
     lee.activate()
     assert torch.equal(lee.weight(), lee.p_mb)
+
+
+def test_episode_surprise_is_each_episodes_return_against_its_first_states_value():
+    """Two runs of two envs, one agent, gamma 0.5: each finished episode's |G - V_MF(s_0)|
+    / rpe_max, averaged over the run's episodes that ended at that step."""
+    surprise = EpisodeSurprise(num_envs=4, num_agents=1, gamma=0.5, rpe_max=10.0, device="cpu", num_runs=2)
+    no = torch.zeros(4, dtype=torch.bool)
+    assert surprise.needs_values()
+    values = torch.tensor([[4.0], [1.0], [2.0], [30.0]])
+    mean, ended = surprise.observe(values, torch.tensor([[1.0], [2.0], [0.0], [1.0]]), no)
+    assert not ended.any() and not surprise.needs_values()
+    # Values of later states are not predictions of the episode's return: ignored.
+    done = torch.tensor([True, False, True, True])
+    mean, ended = surprise.observe(None, torch.tensor([[2.0], [8.0], [4.0], [1.0]]), done)
+    # env 0: G = 1 + 0.5 * 2 = 2 against 4; env 2: G = 0 + 0.5 * 4 = 2 against 2; env 3:
+    # G = 1.5 against 30, clipped at rpe_max: surprise 1.
+    assert ended.tolist() == [True, True]
+    torch.testing.assert_close(mean, torch.tensor([[0.2], [(0.0 + 1.0) / 2]]))
+    assert surprise.needs_values()
+    values = torch.tensor([[5.0], [99.0], [0.0], [0.0]])  # env 1 goes on: its 99 is ignored
+    done = torch.tensor([True, True, False, False])
+    mean, ended = surprise.observe(values, torch.tensor([[5.0], [0.0], [0.0], [0.0]]), done)
+    # env 0's new episode: G = 5 against 5; env 1: G = 2 + 0.5 * 8 + 0.25 * 0 = 6 against 1.
+    assert ended.tolist() == [True, False]
+    torch.testing.assert_close(mean[0], torch.tensor([(0.0 + 0.5) / 2]))
+
+
+def test_the_episode_source_moves_chi_mf_per_episode_and_not_per_batch():
+    arbitrator = Arbitrator(ArbitrationConfig(mode="learned", rpe_source="episode", pearce_hall_rate=0.5), 2)
+    arbitrator.observe_rpe(torch.full((64, 2), 10.0))  # replayed batches are no evidence
+    assert torch.equal(arbitrator.chi_mf, torch.full((2,), 0.5))
+    arbitrator.observe_episodes(torch.tensor([1.0, 0.0]))
+    torch.testing.assert_close(arbitrator.chi_mf, torch.tensor([0.25, 0.75]))
+    replayed = Arbitrator(ArbitrationConfig(mode="learned", pearce_hall_rate=0.5), 2)
+    replayed.observe_rpe(torch.full((64, 2), 10.0))
+    torch.testing.assert_close(replayed.chi_mf, torch.full((2,), 0.25))
 
 
 def test_the_kl_anchor_fades_linearly_to_zero_over_its_updates():

@@ -136,7 +136,8 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
         # Conditions (iii) and (iv), on the MLP encoder, which keeps the test short (the
         # others cover the conv one); (iv)'s model-based system enters at step 15.
         ["agent.network.encoder=mlp", *DYNA],
-        ["agent.network.encoder=mlp", *FULL_AGENT],
+        # The full agent's chi_MF from each run's own episodes (rpe_source=episode).
+        ["agent.network.encoder=mlp", *FULL_AGENT, "agent.arbitration.rpe_source=episode"],
     ],
     ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna", "full agent"],
 )

@@ -399,6 +399,7 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
         "agent.pavlovian.weight=1.0",
         "train.save_buffer=true",
         "train.eval_episodes=1",
+        "agent.arbitration.rpe_source=episode",  # its episode outcomes resume too
     ]
     config = smoke_config(tmp_path, "train.episodes=8", *full)
     first = Trainer(config)
@@ -408,6 +409,9 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
         assert torch.equal(tensor, resumed.agent.model.state_dict()[name]), name
     for name, tensor in first.agent.arbitrator.state_dict().items():
         assert torch.equal(tensor, resumed.agent.arbitrator.state_dict()[name]), name
+    assert not torch.equal(first.agent.arbitrator.chi_mf, torch.full_like(first.agent.arbitrator.chi_mf, 0.5))
+    for name, tensor in first.learner.episode_surprise.state_dict().items():
+        assert torch.equal(tensor, resumed.learner.episode_surprise.state_dict()[name]), name
     assert resumed.learner.planner.generated == first.learner.planner.generated > 0
     assert len(resumed.learner.planner.buffer) == len(first.learner.planner.buffer)
     assert resumed.learner.model_accuracy == first.learner.model_accuracy

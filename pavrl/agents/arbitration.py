@@ -3,7 +3,10 @@
 Per agent (algorithm_notes section 1, Lee et al. 2014; Geerts et al. 2020):
 
 * model-free reliability, Pearce-Hall on reward prediction errors:
-  chi_MF <- chi_MF + eta (1 - min(|RPE|, d_max) / d_max - chi_MF);
+  chi_MF <- chi_MF + eta (1 - min(|RPE|, d_max) / d_max - chi_MF), the RPEs those of each
+  replayed batch (``rpe_source`` "replay") or, once per finished episode, the episode's
+  discounted return less the model-free value of its first state (``rpe_source`` "episode",
+  :class:`EpisodeSurprise`);
 * model-based reliability from state prediction errors: SPEs binned into [0, b1), [b1, b2),
   [b2, 1], discounted counts n_k over a window, Dirichlet(1 + n) posterior, and
   chi_MB = (E_0 / V_0) / sum_k (E_k / V_k), the normalised inverse Fano factor of the
@@ -28,6 +31,73 @@ import torch
 from torch import nn
 
 from pavrl.config.agent import ArbitrationConfig
+
+
+def chi_mf_after(config: ArbitrationConfig, chi_mf: torch.Tensor, surprise: torch.Tensor) -> torch.Tensor:
+    """chi_MF [..., A] after one Pearce-Hall step toward 1 - ``surprise`` [..., A] (in [0, 1])."""
+    return chi_mf + config.pearce_hall_rate * (1.0 - surprise - chi_mf)
+
+
+class EpisodeSurprise:
+    """The model-free system's surprise at each episode's outcome, batched over N envs x A
+    agents (R runs of N / R envs each, run-major, as in lockstep training): the episode's
+    discounted return G = sum_t gamma^t r_t against V_MF(s_0) = max_a Q_MF(s_0, a), the value
+    the model-free system predicted at the episode's first state, as
+    min(|G - V_MF(s_0)|, rpe_max) / rpe_max.
+
+    A moved goal shows here at once (the predicted success does not come), where the RPEs of
+    replayed batches, nearly all from before the move and each of one step, hardly change.
+    """
+
+    def __init__(
+        self, num_envs: int, num_agents: int, gamma: float, rpe_max: float, device, num_runs: int = 1
+    ) -> None:
+        if num_envs % num_runs:
+            raise ValueError(f"num_envs ({num_envs}) must be a multiple of num_runs ({num_runs})")
+        self.gamma, self.rpe_max, self.num_runs = gamma, rpe_max, num_runs
+        self.predicted = torch.zeros(num_envs, num_agents, device=device)
+        self.returns = torch.zeros(num_envs, num_agents, device=device)
+        self.discount = torch.ones(num_envs, device=device)
+        #: Envs whose next step is an episode's first.
+        self.starting = torch.ones(num_envs, dtype=torch.bool, device=device)
+
+    def needs_values(self) -> bool:
+        """Whether the next :meth:`observe` needs the state values (an episode starts)."""
+        return bool(self.starting.any())
+
+    def observe(
+        self, values: torch.Tensor | None, reward: torch.Tensor, done: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """One batched step: ``values`` [N, A] V_MF of the states acted on (None where
+        :meth:`needs_values` was False), its ``reward`` [N, A] and ``done`` [N]. Returns each
+        run's mean surprise over its episodes that ended now [R, A] and whether any did [R]."""
+        if values is not None:
+            self.predicted = torch.where(self.starting[:, None], values, self.predicted)
+        self.returns += self.discount[:, None] * reward
+        self.discount = self.discount * self.gamma
+        error = (self.returns - self.predicted).abs().clamp(max=self.rpe_max)
+        surprise = error / self.rpe_max * done[:, None]
+        runs = self.num_runs
+        ended = done.view(runs, -1).float().sum(dim=1)
+        mean = surprise.view(runs, -1, surprise.shape[-1]).sum(dim=1) / ended.clamp(min=1.0)[:, None]
+        self.returns = torch.where(done[:, None], torch.zeros_like(self.returns), self.returns)
+        self.discount = torch.where(done, torch.ones_like(self.discount), self.discount)
+        self.starting = done.clone()
+        return mean, ended > 0
+
+    def restart(self, runs: torch.Tensor) -> None:
+        """Start afresh the envs of the runs in bool mask ``runs`` [R] (a new run in a slot)."""
+        envs = runs.repeat_interleave(self.starting.numel() // runs.numel())
+        self.starting[envs] = True
+        self.returns[envs] = 0.0
+        self.discount[envs] = 1.0
+
+    def state_dict(self) -> dict:
+        return {key: getattr(self, key) for key in ("predicted", "returns", "discount", "starting")}
+
+    def load_state_dict(self, state: dict) -> None:
+        for key, value in state.items():
+            getattr(self, key).copy_(value)
 
 
 def spe_counts_after(config: ArbitrationConfig, counts: torch.Tensor, spe: torch.Tensor) -> torch.Tensor:
@@ -119,15 +189,24 @@ class Arbitrator(nn.Module):
     # ------------------------------------------------------------------ reliabilities
     @torch.no_grad()
     def next_chi_mf(self, rpe: torch.Tensor) -> torch.Tensor:
-        """chi_MF [A] after reward prediction errors [B, A] (Pearce-Hall), without keeping it."""
+        """chi_MF [A] after reward prediction errors [B, A] (Pearce-Hall), without keeping it;
+        with ``rpe_source`` "episode" the kept one (replayed batches are no evidence then)."""
+        if self.config.rpe_source == "episode":
+            return self.chi_mf.clone()
         d_max = self.config.rpe_max
         surprise = rpe.abs().clamp(max=d_max).mean(dim=0) / d_max
-        return self.chi_mf + self.config.pearce_hall_rate * (1.0 - surprise - self.chi_mf)
+        return chi_mf_after(self.config, self.chi_mf, surprise)
 
     @torch.no_grad()
     def observe_rpe(self, rpe: torch.Tensor) -> None:
         """Update chi_MF from reward prediction errors [B, A] (once per gradient update)."""
         self.chi_mf.copy_(self.next_chi_mf(rpe))
+
+    @torch.no_grad()
+    def observe_episodes(self, surprise: torch.Tensor) -> None:
+        """Update chi_MF from the mean surprise [A] of the episodes that just ended
+        (:class:`EpisodeSurprise`; ``rpe_source`` "episode")."""
+        self.chi_mf.copy_(chi_mf_after(self.config, self.chi_mf, surprise))
 
     @torch.no_grad()
     def observe_step(self, spe: torch.Tensor, env_steps: int) -> None:

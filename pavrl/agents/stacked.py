@@ -21,7 +21,13 @@ from tensordict import TensorDict
 from torch.func import vmap
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import arbitration_weight, p_mb_after, reliability_mb, spe_counts_after
+from pavrl.agents.arbitration import (
+    arbitration_weight,
+    chi_mf_after,
+    p_mb_after,
+    reliability_mb,
+    spe_counts_after,
+)
 from pavrl.agents.model_based import model_based_q, model_successors, predict
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
@@ -371,6 +377,14 @@ class StackedAgents:
         p_mb = p_mb_after(config, p_mb, state["chi_mf"], reliability_mb(counts), active & runs)
         state["spe_counts"] = torch.where(runs.view(-1, 1, 1), counts, state["spe_counts"])
         state["active"], state["p_mb"] = active, p_mb
+
+    @torch.no_grad()
+    def observe_episodes(self, surprise: torch.Tensor, runs: torch.Tensor) -> None:
+        """chi_MF of the runs in bool mask ``runs`` [K] after the mean surprise [K, A] of
+        their episodes that just ended (:meth:`Arbitrator.observe_episodes`)."""
+        config, state = self.template.config.arbitration, self.arbitration
+        moved = chi_mf_after(config, state["chi_mf"], surprise)
+        state["chi_mf"] = torch.where(runs.unsqueeze(-1), moved, state["chi_mf"])
 
     # ------------------------------------------------------------------ learning
     def _losses(self, params, target, batch, cue_values, extra, arbitration):

@@ -208,8 +208,14 @@ class ArbitrationConfig:
     #: Model steps of the Q_MB lookahead (1: one model step plus the target network's tail;
     #: H > 1 follows the target network's greedy actions through the model, MVE-style).
     lookahead_steps: int = ranged(1, 1, 20)
-    #: Pearce-Hall rate of the model-free reliability.
+    #: Pearce-Hall rate of the model-free reliability (per gradient update with
+    #: ``rpe_source`` "replay", per finished episode with "episode").
     pearce_hall_rate: float = ranged(0.05, 1e-8, 1.0)
+    #: The model-free reliability's evidence: "replay", the RPEs of each replayed batch;
+    #: "episode", at each finished episode its discounted return less max_a Q_MF of its first
+    #: state (a moved goal shows at the first episode that misses it, where replayed batches,
+    #: nearly all of older episodes, hardly change).
+    rpe_source: Literal["replay", "episode"] = "replay"
     #: |RPE| at which the model-free system counts as fully surprised.
     rpe_max: float = ranged(10.0, 1e-8, 1e9)
     #: The SPE counts the outcome's reward too where this is > 0: SPE = 1 - p(move) (1 -

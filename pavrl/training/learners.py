@@ -33,6 +33,7 @@ from tensordict import TensorDict
 from torchrl.data import LazyTensorStorage, ReplayBuffer, TensorDictPrioritizedReplayBuffer
 
 from pavrl.agents.agent import PavlovianAgent
+from pavrl.agents.arbitration import EpisodeSurprise
 from pavrl.agents.model_based import DynaPlanner
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow, stored_reward
@@ -62,6 +63,18 @@ def make_replay(
             generator=generator,
         )
     return ReplayBuffer(storage=storage, batch_size=train.batch_size)
+
+
+def episode_surprise(
+    config: Config, engine: BatchedLocalization, device: torch.device, runs: int = 1
+) -> EpisodeSurprise | None:
+    """The model-free reliability's episode outcomes (``agent.arbitration.rpe_source``
+    "episode", arbitration on), over the engine's envs of ``runs`` runs; else None."""
+    arbitration = config.agent.arbitration
+    if arbitration.mode == "none" or arbitration.rpe_source != "episode":
+        return None
+    gamma = config.agent.dqn.gamma
+    return EpisodeSurprise(engine.num_envs, engine.num_agents, gamma, arbitration.rpe_max, device, runs)
 
 
 def _fresh_losses() -> dict[str, float]:
@@ -205,6 +218,7 @@ class DeepLearner(Learner):
             train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
         )
         self.has_model = self.agent.model is not None
+        self.episode_surprise = episode_surprise(config, engine, device)
         self.use_bias = pav.weight > 0
         self.model_accuracy = 0.0  # running mean over updates
         self.update_credit = 0.0
@@ -261,6 +275,12 @@ class DeepLearner(Learner):
         if self.agent.arbitrator is not None:
             # Reliabilities follow the prediction errors; the MB system enters after warm-up.
             self.agent.arbitrator.observe_step(spe, env_steps)
+        if self.episode_surprise is not None:
+            starting = self.episode_surprise.needs_values()
+            values = self.agent.state_values(observation) if starting else None
+            surprise, ended = self.episode_surprise.observe(values, reward, nxt["done"])
+            if bool(ended[0]):
+                self.agent.arbitrator.observe_episodes(surprise[0])
         return {"spe": spe.mean(dim=-1)}
 
     def _planning(self, env_steps: int) -> bool:
@@ -364,6 +384,8 @@ class DeepLearner(Learner):
             state["planner"] = self.planner.state_dict()
         if self.replay_generator is not None:
             state["replay_rng"] = self.replay_generator.get_state()
+        if self.episode_surprise is not None:
+            state["episode_surprise"] = self.episode_surprise.state_dict()
         if save_buffer:
             state["replay"] = self.replay.state_dict()
             if self.planner is not None:
@@ -386,6 +408,8 @@ class DeepLearner(Learner):
             self.replay_generator.set_state(state["replay_rng"])
         if "replay" in state:
             self.replay.load_state_dict(state["replay"])
+        if self.episode_surprise is not None and "episode_surprise" in state:
+            self.episode_surprise.load_state_dict(state["episode_surprise"])
 
 
 class TabularLearner(Learner):

@@ -196,7 +196,7 @@ def loop_state(book: RunBook, save_buffer: bool) -> dict:
 
 
 #: The learner's parts of a checkpoint besides agent, counters, window and losses.
-_LEARNER_PARTS = ("planner", "replay_rng", "streams", "replay", "imagined_replay")
+_LEARNER_PARTS = ("planner", "replay_rng", "streams", "replay", "imagined_replay", "episode_surprise")
 
 
 def restore_loop_state(book: RunBook, state: dict, source: str | Path) -> None:

@@ -38,7 +38,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
 from pavrl.training.config import Config
-from pavrl.training.learners import Learner
+from pavrl.training.learners import Learner, episode_surprise
 from pavrl.training.memory import check_deep_run_memory
 
 # Stream purposes (the second part of every stream key); _NOISE keys the engine's position
@@ -212,6 +212,7 @@ class StackedLearner(Learner):
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
         self.replay = RunReplay(k, config.train.buffer_size, device)
         self.has_model = config.agent.model.enabled
+        self.episode_surprise = episode_surprise(config, self.engine, device, k)
         self.imagined = RunReplay(k, dyna.buffer_size, device) if dyna.enabled else None
         self.imagined_batch = round(
             config.train.batch_size * dyna.imagined_fraction / (1.0 - dyna.imagined_fraction)
@@ -257,6 +258,8 @@ class StackedLearner(Learner):
         mask = torch.zeros(self.num_slots, dtype=torch.bool, device=self.device)
         mask[slot] = True
         self.cues.restart(mask)
+        if self.episode_surprise is not None:
+            self.episode_surprise.restart(mask)
         self.replay.clear(slot)
         if self.imagined is not None:
             self.imagined.clear(slot)
@@ -349,6 +352,10 @@ class StackedLearner(Learner):
         )
         if self.stacked.has_arbitrator:  # reliabilities follow the prediction errors
             self.stacked.observe_step(spe, env_steps, self.live)
+        if self.episode_surprise is not None:
+            values = self._acting["q_mf"].amax(-1).flatten(0, 1)  # V_MF of the states acted on
+            surprise, ended = self.episode_surprise.observe(values, reward, nxt["done"])
+            self.stacked.observe_episodes(surprise, ended & self.live)
         return {"spe": spe.mean(dim=-1).view(k * e)}
 
     def learn_cues(self, observation: TensorDict, nxt: TensorDict, learning: torch.Tensor) -> None:
@@ -540,6 +547,8 @@ class StackedLearner(Learner):
                 "planning": self.planning_streams.state_dict(),
             },
         }
+        if self.episode_surprise is not None:
+            state["episode_surprise"] = self.episode_surprise.state_dict()
         if save_buffer:
             state["replay"] = self.replay.state_dict()
             if self.imagined is not None:
@@ -561,6 +570,8 @@ class StackedLearner(Learner):
             self.replay.load_state_dict(state["replay"])
         if "imagined_replay" in state:
             self.imagined.load_state_dict(state["imagined_replay"])
+        if self.episode_surprise is not None and "episode_surprise" in state:
+            self.episode_surprise.load_state_dict(state["episode_surprise"])
 
 
 def _spend(credit: torch.Tensor, earned: torch.Tensor, update) -> None:
