@@ -4,7 +4,8 @@ Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study
 
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
-stationary_fading, nonstationary_arbitration); a regime
+stationary_fading; attempt 3: nonstationary_arbitration; attempt 4:
+nonstationary_reliability); a regime
 whose study has not run is listed as such. The criteria are the README's, fixed before any
 run:
 
@@ -42,7 +43,7 @@ STUDIES = {
     "stationary": ["stationary", "stationary_fading"],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
-    "nonstationary": ["nonstationary", "nonstationary_arbitration"],
+    "nonstationary": ["nonstationary", "nonstationary_arbitration", "nonstationary_reliability"],
 }
 
 
