@@ -55,7 +55,9 @@ def trained_model(paper_map):
     optimizer = torch.optim.Adam(model.parameters(), lr=2e-3)
     train_inputs = inputs(train[0], train[1])
     n = train_inputs.shape[0]
-    for _ in range(1500):
+    # 800 updates: on an AMD EPYC the test accuracy is 1.0 from update 200 on and the mean
+    # SPE under 0.025 from 300 (0.003 at 800), against the tests' 0.99 and 0.05.
+    for _ in range(800):
         i = torch.randint(0, n, (256,), generator=generator)
         loss, _ = model.loss(train_inputs[i], train[1][i], train[2][i], train[4][i], train[3][i], train[5][i])
         optimizer.zero_grad()
