@@ -231,7 +231,7 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
             continue
         config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
         grid_map = map_from_spec(config.env.map)
-        maps = [pavlovian_values(load_agent(path), grid_map, config.env.task) for path in snapshots]
+        maps = [pavlovian_values(load_agent(path), grid_map, config.env.task, True) for path in snapshots]
         episodes = [int(path.stem.split("_")[1]) for path in snapshots]
         low, high = np.nanmin(maps), np.nanmax(maps)
         agents = maps[0].shape[0]
@@ -250,8 +250,9 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
                 ax.set_title(f"agent {k + 1}, after episode {episode}", fontsize=9)
                 ax.set_xlabel("x (m)", fontsize=8)
                 ax.set_ylabel("y (m)", fontsize=8)
-        fig.colorbar(image, ax=axes, label="Pavlovian value V_P (obstacles blank)")
-        fig.suptitle(f"{condition}: Pavlovian state value over the free cells (others at their starts)")
+        ranked = "r_P + gamma_P V_P" if config.agent.pavlovian.successor_value == "cue_and_value" else "V_P"
+        fig.colorbar(image, ax=axes, label=f"Pavlovian value of arriving, {ranked} (obstacles blank)")
+        fig.suptitle(f"{condition}: what the bias ranks a move into each free cell by (others at starts)")
         written.append(_save(fig, study_dir / f"pavlovian_values_{condition}.png", layout=False))
     return written
 

@@ -1,6 +1,7 @@
 import dataclasses
 import math
 
+import numpy as np
 import pytest
 import torch
 from tensordict import TensorDict
@@ -199,6 +200,58 @@ def test_bias_reads_successor_values():
     bias = pavlovian_bias(values)
     assert bias.shape == (1, 2, 5)
     assert bias[0, 0].tolist() == [-9.0, -8.0, -7.0, -6.0, 0.0]
+
+
+def test_the_bias_can_rank_successors_by_their_cue_reward_plus_discounted_value(paper_map):
+    """successor_value=cue_and_value: B_P from r_P(s') + gamma_P V_P(s') of each successor,
+    r_P its arrival's cue events times the cue values; the value map ranked the same way."""
+    from pavrl.envs.engine import CUE_COLUMNS
+    from pavrl.training.evaluate import pavlovian_values
+
+    engine = BatchedLocalization(paper_map, num_envs=3, seed=0)
+    obs = engine.reset()["observation"]
+    for _ in range(6):  # up towards the gates, some successors enter one
+        obs = engine.step(torch.full((3, 4), 0))["observation"]
+    successors = engine.successor_observations()
+    pav = PavlovianConfig(weight=1.0, gamma=0.9, successor_value="cue_and_value")
+    torch.manual_seed(0)
+    agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
+    agent.cue_values = torch.tensor([5.0, -5.0, -2.0])
+    _, bias = agent.action_preferences(obs, successors)
+    with torch.no_grad():
+        _, v = agent.network(successors["patch"], successors["vector"])  # [E, 5, A]
+    events = successors["vector"][..., CUE_COLUMNS]
+    assert events.any(), "the test needs a successor with a cue event"
+    ranked = events @ agent.cue_values + 0.9 * v
+    torch.testing.assert_close(bias, pavlovian_bias(ranked))
+    by_value = dataclasses.replace(pav, successor_value="value")
+    agent.config = dataclasses.replace(agent.config, pavlovian=by_value)
+    _, plain = agent.action_preferences(obs, successors)
+    torch.testing.assert_close(plain, pavlovian_bias(v))
+    # The map: a gate cell's value holds the gate cue, a GPS-denied cell's the GPS-denied one.
+    agent.config = dataclasses.replace(agent.config, pavlovian=pav)
+    state_values = pavlovian_values(agent, paper_map, engine.config)
+    arriving = pavlovian_values(agent, paper_map, engine.config, ranked=True)
+    for mask, cue in ((paper_map.gates, 5.0), (paper_map.gps_denied, -5.0)):
+        cells = mask & paper_map.free
+        difference = arriving[:, cells] - 0.9 * state_values[:, cells]
+        # float32 sums of magnitude < 16: within a few ulps (1e-6 each) of the cue, or of
+        # the cue plus NLOS's where the cell has no line of sight.
+        near = np.isclose(difference, cue, atol=1e-5) | np.isclose(difference, cue - 2.0, atol=1e-5)
+        assert near.all(), difference
+
+
+def test_a_checkpoints_cue_values_read_from_either_format():
+    """A run's cue learner state and a lockstep run's saved values give the same cue values."""
+    from pavrl.agents.pavlovian import checkpoint_cue_values
+
+    config = CueConfig(mode="learned")
+    cues = CueAssociation(config, num_envs=2, num_agents=1, gamma=0.9, device="cpu")
+    cues.weights += torch.tensor([[1.0, -2.0, 50.0]])
+    assert torch.equal(checkpoint_cue_values(config, cues.state_dict()), cues.values())
+    assert torch.equal(checkpoint_cue_values(config, {"values": cues.values()}), cues.values())
+    fixed = CueConfig(mode="fixed")
+    assert checkpoint_cue_values(fixed, cues.state_dict()).tolist() == list(fixed.fixed_values)
 
 
 def test_temperature_schedule_matches_the_paper():

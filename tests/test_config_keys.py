@@ -81,6 +81,8 @@ AGENT_KEYS = {
     "agent.dyna.max_disagreement": (FULL, "0.0"),
     "agent.arbitration.lookahead_steps": (FULL, "2"),
     "agent.arbitration.pearce_hall_rate": (FULL, "0.5"),
+    "agent.arbitration.rpe_source": (FULL, "episode"),
+    "agent.pavlovian.successor_value": (FIXED_CUES, "cue_and_value"),  # learned ones start at 0
     "agent.arbitration.rpe_max": (FULL, "0.1"),
     "agent.arbitration.spe_bins": (FULL, "[5.0, 10.0]"),  # an untrained model's errors are large
     "agent.arbitration.spe_window": (FULL, "5.0"),

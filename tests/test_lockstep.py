@@ -126,6 +126,7 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "agent.pavlovian.bias_limit=q_spread",
             "agent.pavlovian.cues.baseline=state_value",
             "agent.pavlovian.cues.learning_fraction=1.0",
+            "agent.pavlovian.successor_value=cue_and_value",  # each run's own cue values
         ],
         [
             "env.task.target_sites=[[30, 21], [30, 4]]",

@@ -109,6 +109,9 @@ class PavlovianAgent(nn.Module):
         #: w_P now: ``pavlovian.weight``, faded by the training loop as episodes pass
         #: (:func:`~pavrl.agents.pavlovian.faded_weight`).
         self.pavlovian_weight = config.pavlovian.weight
+        #: The cue values [3] the bias's cue rewards use (agent.pavlovian.successor_value
+        #: "cue_and_value"): the learner's, a checkpoint's for inference.
+        self.cue_values: torch.Tensor | None = None
         # Inference needs no optimizer (nor replay, nor cue learner).
         self.optimizer = None if for_inference else torch.optim.Adam(groups)
         self._base_lrs = [group["lr"] for group in groups]
@@ -152,8 +155,8 @@ class PavlovianAgent(nn.Module):
             return q, torch.zeros_like(q)
         # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
         gain = self.gate.pavlovian_gain(observation["vector"])
-        limit = self.config.pavlovian.bias_limit
-        return q, pavlovian_preferences(self.network, successors, weight, gain, q, limit)
+        pav = self.config.pavlovian
+        return q, pavlovian_preferences(self.network, successors, weight, gain, q, pav, self.cue_values)
 
     @torch.no_grad()
     def state_values(self, observation: TensorDict) -> torch.Tensor:

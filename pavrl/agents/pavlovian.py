@@ -40,6 +40,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.config.agent import CueConfig, PavlovianConfig
+from pavrl.envs.engine import CUE_COLUMNS
 from pavrl.envs.geometry import HOVER
 
 NUM_CUES = 3
@@ -79,6 +80,22 @@ def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") 
         largest = bias.abs().amax(-1, keepdim=True)
         bias = bias * torch.where(largest > spread, spread / largest.clamp(min=1e-30), 1.0)
     return weight * bias
+
+
+def cue_values_of(config: CueConfig, weights: torch.Tensor) -> torch.Tensor:
+    """Cue values [..., 3] of association ``weights`` [..., 3]: the fixed ones, or the
+    scaled and clipped weights."""
+    if config.mode == "fixed":
+        return torch.tensor(config.fixed_values, device=weights.device).expand_as(weights)
+    return (config.scale * weights).clamp(-config.max_abs, config.max_abs)
+
+
+def checkpoint_cue_values(config: CueConfig, state: dict) -> torch.Tensor:
+    """The cue values [3] a checkpoint's ``cues`` entry holds: a lockstep run's ``values``,
+    or a run's :meth:`CueAssociation.state_dict`."""
+    if "values" in state:
+        return torch.as_tensor(state["values"]).float().view(NUM_CUES)
+    return cue_values_of(config, torch.as_tensor(state["weights"]).float().view(-1, NUM_CUES)[0])
 
 
 class CueAssociation:
@@ -121,11 +138,7 @@ class CueAssociation:
 
     def values(self) -> torch.Tensor:
         """Cue values v [3] ([R, 3] with ``num_runs``) used for the Pavlovian reward."""
-        if self.config.mode == "fixed":
-            values = torch.tensor(self.config.fixed_values, device=self.weights.device)
-            values = values.expand_as(self.weights)
-        else:
-            values = (self.config.scale * self.weights).clamp(-self.config.max_abs, self.config.max_abs)
+        values = cue_values_of(self.config, self.weights)
         return values if self.num_runs else values[0]
 
     def freeze(self, runs: torch.Tensor | None = None) -> None:
@@ -240,15 +253,35 @@ def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
     return values - values[..., HOVER : HOVER + 1]
 
 
+def successor_values(
+    config: PavlovianConfig, values: torch.Tensor, vector: torch.Tensor, cue_values: torch.Tensor | None
+) -> torch.Tensor:
+    """What the bias ranks the successors by [..., 5, A] (``config.successor_value``): their
+    V_P ``values`` [..., 5, A], or r_P(s') + gamma_P V_P(s'), r_P the cue events of the
+    successors' observation vectors [..., 5, A, F] times ``cue_values`` (broadcast against
+    [..., 5, A, 3])."""
+    if config.successor_value == "value":
+        return values
+    if cue_values is None:
+        raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
+    cue_reward = (vector[..., CUE_COLUMNS] * cue_values).sum(dim=-1)
+    return cue_reward + config.gamma * values
+
+
 def pavlovian_preferences(
     network,
     successors: TensorDict,
     weight: float,
     gain: torch.Tensor | float = 1.0,
     q: torch.Tensor | None = None,
-    limit: str = "none",
+    config: PavlovianConfig | None = None,
+    cue_values: torch.Tensor | None = None,
 ):
     """w_P * gain * B_P [..., A, 5] of ``network`` over ``successors`` [..., 5, A] (``gain``:
-    the motivational gate's factor, [..., A, 1] or 1; ``q`` and ``limit``: see :func:`bias_term`)."""
+    the motivational gate's factor, [..., A, 1] or 1; ``q``: see :func:`bias_term`;
+    ``config``: its ``bias_limit`` and ``successor_value``, None: the defaults; ``cue_values``
+    [3]: the run's, which ``successor_value`` "cue_and_value" needs)."""
+    config = config or PavlovianConfig()
     latent = network.encoder(successors["patch"], successors["vector"])
-    return bias_term(pavlovian_bias(network.pavlovian_value(latent)), q, weight * gain, limit)
+    values = successor_values(config, network.pavlovian_value(latent), successors["vector"], cue_values)
+    return bias_term(pavlovian_bias(values), q, weight * gain, config.bias_limit)

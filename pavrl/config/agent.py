@@ -120,6 +120,12 @@ class PavlovianConfig:
     #: scaled down to that spread, so that w_P = 1 reorders the actions at most as far as Q
     #: separates them.
     bias_limit: Literal["none", "q_spread"] = "none"
+    #: What the bias ranks an agent's successors s' by: "value", V_P(s') (algorithm_notes
+    #: section 2: B_P = V_P(s') - V_P(s)); "cue_and_value", r_P(s') + gamma V_P(s'), the cue
+    #: reward of arriving at s' (its arrival's cue events times the cue values) plus its
+    #: discounted value: V_P(s') alone lacks the cue of s' itself, which V_P's target counts
+    #: in the state before it.
+    successor_value: Literal["value", "cue_and_value"] = "value"
     #: Discount of the Pavlovian value (short: the system is reflexive).
     gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).

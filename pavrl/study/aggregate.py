@@ -50,7 +50,9 @@ RUN_COLUMNS: tuple[str, ...] = (
     # of w, its largest value in the 5 episodes after a move less its value at the move
     "recompetence_episodes",
     "w_rise_after_switch",
-    # V_P at the end (the last checkpoint's, pavrl.training.evaluate.pavlovian_values): its mean
+    # What the bias ranks a move into each cell by at the end (the last checkpoint's
+    # pavrl.training.evaluate.pavlovian_values, ranked: V_P, or r_P + gamma_P V_P with
+    # agent.pavlovian.successor_value=cue_and_value): its mean
     # over the gate cells less its mean over the free cells around them (within 2 cells), and
     # the same for the GPS-denied cells, mean over agents (empty: the map has none, or the
     # run folder no checkpoint)
@@ -93,8 +95,9 @@ def value_contrast(values: np.ndarray, cells: np.ndarray, free: np.ndarray) -> f
 
 
 def value_map_contrasts(spec: RunSpec, run_dir: Path) -> tuple[float | None, float | None]:
-    """(gate, GPS-denied) :func:`value_contrast` of the run's V_P map at its last checkpoint
-    (None, None: the run folder holds no checkpoint)."""
+    """(gate, GPS-denied) :func:`value_contrast` of the run's map of what its bias ranks a
+    move into each cell by (V_P, or r_P + gamma_P V_P with ``agent.pavlovian.successor_value``
+    "cue_and_value") at its last checkpoint (None, None: the run folder holds no checkpoint)."""
     from pavrl.envs.maps import map_from_spec
     from pavrl.training.evaluate import load_agent, pavlovian_values
 
@@ -102,7 +105,7 @@ def value_map_contrasts(spec: RunSpec, run_dir: Path) -> tuple[float | None, flo
     if not last.exists():
         return None, None
     grid_map = map_from_spec(spec.config.env.map)
-    values = pavlovian_values(load_agent(last), grid_map, spec.config.env.task)
+    values = pavlovian_values(load_agent(last), grid_map, spec.config.env.task, ranked=True)
     return (
         value_contrast(values, grid_map.gates, grid_map.free),
         value_contrast(values, grid_map.gps_denied, grid_map.free),

@@ -20,10 +20,10 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.model_free import select_actions
-from pavrl.agents.pavlovian import faded_weight
+from pavrl.agents.pavlovian import checkpoint_cue_values, faded_weight, successor_values
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
-from pavrl.envs.engine import BatchedLocalization
+from pavrl.envs.engine import CUE_COLUMNS, LOS_COLUMN, BatchedLocalization
 from pavrl.envs.maps import GridMap
 from pavrl.envs.torchrl_env import GROUP
 from pavrl.files import atomic_write_text
@@ -265,7 +265,10 @@ def load_agent(
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
     agent.pavlovian_weight = _checkpoint_pavlovian_weight(config, state)
-    return InferenceAgent(agent.to(device), config, shapes, network)
+    agent = agent.to(device)
+    if "cues" in state:  # the bias's cue rewards (agent.pavlovian.successor_value)
+        agent.cue_values = checkpoint_cue_values(config.agent.pavlovian.cues, state["cues"]).to(device)
+    return InferenceAgent(agent, config, shapes, network)
 
 
 def _checkpoint_pavlovian_weight(config: Config, state: dict) -> float:
@@ -439,9 +442,16 @@ def write_report(report: dict[str, Any], path: str | Path) -> None:
 
 
 @torch.no_grad()
-def pavlovian_values(agent: Any, grid_map: GridMap, task: LocalizationConfig) -> np.ndarray:
+def pavlovian_values(
+    agent: Any, grid_map: GridMap, task: LocalizationConfig, ranked: bool = False
+) -> np.ndarray:
     """The Pavlovian state value V_P [A, H, W] of each agent at each free cell (NaN on
-    obstacles), with the other agents at their starts, at the start of an episode."""
+    obstacles), with the other agents at their starts, at the start of an episode.
+
+    ``ranked``: instead, what the bias ranks a move into each cell by
+    (``agent.pavlovian.successor_value``): V_P itself, or r_P + gamma_P V_P, r_P the cue
+    reward of arriving there from outside its gate or GPS-denied area (and NLOS where the
+    cell has no line of sight), at the agent's cue values."""
     learner = agent.agent if isinstance(agent, InferenceAgent) else agent
     free = np.flatnonzero(grid_map.free.ravel())
     if isinstance(learner, TabularAgent):  # its critic is a table over the agent's own cell
@@ -466,5 +476,19 @@ def pavlovian_values(agent: Any, grid_map: GridMap, task: LocalizationConfig) ->
         )
         observation = engine.observe(state)
         _, v = network(observation["patch"], observation["vector"])
-        values[k, free] = v[:, k].cpu().numpy()
+        v = v[:, k]
+        if ranked:
+            vector = observation["vector"][:, k]
+            arrival = torch.stack(
+                [
+                    torch.from_numpy(grid_map.gates.ravel()[free]),
+                    torch.from_numpy(grid_map.gps_denied.ravel()[free]),
+                    vector[:, LOS_COLUMN] < 0.5,
+                ],
+                dim=-1,
+            ).to(vector)
+            vector = vector.clone()
+            vector[:, CUE_COLUMNS] = arrival
+            v = successor_values(learner.config.pavlovian, v, vector, learner.cue_values)
+        values[k, free] = v.cpu().numpy()
     return values.reshape(a, grid_map.height, grid_map.width)

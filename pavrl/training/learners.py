@@ -232,6 +232,7 @@ class DeepLearner(Learner):
         """Softmax over Q (Q_hyb with arbitration) plus the Pavlovian bias at ``tau``; the true
         state acted on when the oracle planner needs it."""
         self._fade_pavlovian_weight(episodes)
+        self.agent.cue_values = self.cues.values()
         successors = self.agent.successors(observation, self.engine) if self.use_bias else None
         actions = self.agent.act(observation, successors, tau, self.generator)
         oracle = self.planner is not None and self.planner.oracle is not None

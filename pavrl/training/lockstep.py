@@ -158,6 +158,7 @@ class SlotRun:
         that scores it; the shard's checkpoint is what resumes it."""
         shard = self.shard
         shard.learner.stacked.export(self.slot, self.agent)
+        self.agent.cue_values = shard.cues.values()[self.slot].clone()
         score, served_network = checkpoint_evaluation(
             self.agent, self.config, shard.grid_map, self.episodes, self.env_steps, shard.device, logger
         )

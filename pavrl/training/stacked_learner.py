@@ -33,7 +33,14 @@ from pavrl.agents.arbitration import hybrid_q, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow, stored_reward
-from pavrl.agents.pavlovian import CueAssociation, bias_term, fade_factor, pavlovian_bias
+from pavrl.agents.pavlovian import (
+    NUM_CUES,
+    CueAssociation,
+    bias_term,
+    fade_factor,
+    pavlovian_bias,
+    successor_values,
+)
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.streams import CounterStreams, sample_categorical, stream_key
@@ -306,6 +313,8 @@ class StackedLearner(Learner):
                     modelled = biased[trusting]
                     successors[trusting] = self.stacked.model_successors(observation[modelled], modelled)
             values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
+            cue_values = self.cues.values()[biased].view(-1, 1, 1, 1, NUM_CUES)
+            values = successor_values(pav, values, successors["vector"], cue_values)
             weight = self.pavlovian_weight[biased] * fade_factor(
                 pav, episodes[biased], self.episode_budget[biased]
             )
