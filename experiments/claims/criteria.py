@@ -5,7 +5,8 @@ Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
 stationary_fading; attempt 3: nonstationary_arbitration; attempt 4:
-nonstationary_reliability); a regime
+nonstationary_reliability; attempt 5: stationary_successor, with (i)'s and (iii)'s rows from
+stationary); a regime
 whose study has not run is listed as such. The criteria are the README's, fixed before any
 run:
 
@@ -40,15 +41,21 @@ COMPETENT = 0.9
 ALPHA = 0.05
 #: The studies of each regime, in the order of the attempts.
 STUDIES = {
-    "stationary": ["stationary", "stationary_fading"],
+    "stationary": ["stationary", "stationary_fading", "stationary_successor"],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
     "nonstationary": ["nonstationary", "nonstationary_arbitration", "nonstationary_reliability"],
 }
 
 
+#: Studies that train some conditions only: the others' rows come from an earlier study
+#: whose runs of them have the same configs.
+REUSED = {"stationary_successor": ("stationary", ("paper_instrumental", "paper_dyna"))}
+
+
 def read_runs(study: str) -> dict[str, list[dict]] | None:
-    """runs.csv of ``study`` grouped by condition (None: not run yet)."""
+    """runs.csv of ``study`` grouped by condition, with the rows :data:`REUSED` names (None:
+    not run yet)."""
     path = HERE / study / "runs.csv"
     if not path.exists():
         return None
@@ -57,6 +64,10 @@ def read_runs(study: str) -> dict[str, list[dict]] | None:
     grouped: dict[str, list[dict]] = {}
     for row in rows:
         grouped.setdefault(row["condition"], []).append(row)
+    if study in REUSED:
+        source, conditions = REUSED[study]
+        earlier = read_runs(source) or {}
+        grouped.update({c: earlier[c] for c in conditions if c in earlier})
     return grouped
 
 
