@@ -116,7 +116,8 @@ def value_maps(condition: str, rows: list[dict]) -> tuple[str, str, str, str, st
     p_denied = float(stats.wilcoxon(denied, alternative="less").pvalue)
     holds = statistics.median(gate) > 0 and statistics.median(denied) < 0 and max(p_gate, p_denied) < ALPHA
     return (
-        f"{condition}'s V_P higher at the gates, lower in GPS-denied cells, than around them",
+        f"{condition}'s value map (what its bias ranks) higher at the gates, lower in GPS-denied "
+        "cells, than around them",
         f"median contrast {statistics.median(gate):+.3g} at the gates, {statistics.median(denied):+.3g} "
         "in GPS-denied cells",
         "Wilcoxon signed-rank, one-sided",
