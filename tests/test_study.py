@@ -3,6 +3,7 @@ import dataclasses
 import json
 import math
 import os
+import re
 import signal
 import subprocess
 import sys
@@ -62,6 +63,56 @@ def test_grid_expansion(tmp_path):
         yaml.safe_dump({"study": {"seeds": [0], "conditions": [{"name": "a", "config": "mine.yaml"}]}})
     )
     assert load_study(path)[1][0].config.train.episodes == 9
+
+
+def test_a_part_file_trains_some_seeds_and_conditions_of_its_study_with_the_same_configs(tmp_path):
+    # The study's conditions name configs relative to its folder, the part lies elsewhere.
+    (tmp_path / "whole" / "configs").mkdir(parents=True)
+    (tmp_path / "whole" / "configs" / "mine.yaml").write_text("train:\n  episodes: 9\n")
+    whole = write_study(
+        tmp_path / "whole",
+        seeds=[0, 1, 2, 3],
+        conditions=[
+            {"name": "plain", "config": "configs/mine.yaml", "overrides": ["agent.pavlovian.weight=0.0"]},
+            {"name": "biased", "config": "configs/mine.yaml"},
+        ],
+    )
+    (tmp_path / "parts").mkdir()
+    part = tmp_path / "parts" / "part.yaml"
+    part.write_text(
+        yaml.safe_dump(
+            {
+                "extends": "../whole/study.yaml",
+                "study": {"out_dir": str(tmp_path / "part"), "seeds": [2, 3], "conditions": ["plain"]},
+            }
+        )
+    )
+    settings, runs = load_study(part)
+    _, whole_runs = load_study(whole)
+    assert [r.name for r in runs] == ["plain_seed2", "plain_seed3"]
+    assert settings.episodes == 4 and settings.eval_every == 2  # the study's own settings
+    expected = {r.name: r.config for r in whole_runs}
+    for run in runs:
+        # The same run as in the whole study, but for the folder it is written to.
+        assert run.config.train.runs_dir == str(tmp_path / "part" / "runs")
+        moved = dataclasses.replace(run.config.train, runs_dir=expected[run.name].train.runs_dir)
+        assert dataclasses.replace(run.config, train=moved) == expected[run.name]
+    # Without conditions the part trains all of them.
+    part.write_text(yaml.safe_dump({"extends": "../whole/study.yaml", "study": {"seeds": [5]}}))
+    assert [r.name for r in load_study(part)[1]] == ["plain_seed5", "biased_seed5"]
+    for text, message in [
+        ({"extends": "../whole/study.yaml", "study": {"conditions": ["fancy"]}}, "names ['fancy'], not"),
+        ({"extends": "../whole/study.yaml", "study": {"conditions": [{"name": "plain"}]}}, "lists the names"),
+        ({"extends": "../whole/study.yaml"}, "its 'study' section is missing"),
+        ({"extends": "../whole/study.yaml", "study": {}, "seeds": [1]}, "not ['seeds']"),
+        ({"extends": "nowhere.yaml", "study": {}}, "study file not found"),
+        ({"extends": "part.yaml", "study": {}}, "itself a part"),
+        ({"extends": "../whole/configs/mine.yaml", "study": {}}, "not a study file"),
+        ({"extends": "../whole/study.yaml", "study": {"seedz": [1]}}, "did you mean 'seeds'"),
+    ]:
+        part.write_text(yaml.safe_dump(text))
+        with pytest.raises(ConfigError, match=re.escape(message)):
+            load_study(part)
 
 
 @pytest.mark.parametrize(

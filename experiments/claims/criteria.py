@@ -5,9 +5,9 @@ Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
 stationary_fading; attempt 3: nonstationary_arbitration; attempt 4:
-nonstationary_reliability; attempt 5: stationary_successor, with (i)'s and (iii)'s rows from
-stationary); a regime
-whose study has not run is listed as such. The criteria are the README's, fixed before any
+nonstationary_reliability, in parts; attempt 5: stationary_successor, with (i)'s and (iii)'s
+rows from stationary); a regime whose study has not run is listed as such, and a comparison
+of two conditions is undecided until each has its 20 runs. The criteria are the README's, fixed before any
 run:
 
 * stationary: >= 95% of the runs of every condition competent at the final evaluation
@@ -51,19 +51,31 @@ STUDIES = {
 #: Studies that train some conditions only: the others' rows come from an earlier study
 #: whose runs of them have the same configs.
 REUSED = {"stationary_successor": ("stationary", ("paper_instrumental", "paper_dyna"))}
+#: Studies run in parts (part files that extend the study file, each with its own folder,
+#: one session of this machine each): their rows are the parts'.
+PARTS = {
+    "nonstationary_reliability": [
+        "nonstationary_reliability_instrumental",
+        "nonstationary_reliability_full_seeds0-9",
+        "nonstationary_reliability_full_seeds10-19",
+    ]
+}
+#: Runs per condition that a comparison between conditions needs (seeds 0-19).
+SEEDS = 20
 
 
 def read_runs(study: str) -> dict[str, list[dict]] | None:
-    """runs.csv of ``study`` grouped by condition, with the rows :data:`REUSED` names (None:
-    not run yet)."""
-    path = HERE / study / "runs.csv"
-    if not path.exists():
+    """runs.csv of ``study`` (or of its :data:`PARTS`) grouped by condition, with the rows
+    :data:`REUSED` names (None: not run yet)."""
+    paths = [HERE / name / "runs.csv" for name in (study, *PARTS.get(study, ()))]
+    paths = [path for path in paths if path.exists()]
+    if not paths:
         return None
-    with path.open(newline="") as handle:
-        rows = list(csv.DictReader(handle))
     grouped: dict[str, list[dict]] = {}
-    for row in rows:
-        grouped.setdefault(row["condition"], []).append(row)
+    for path in paths:
+        with path.open(newline="") as handle:
+            for row in csv.DictReader(handle):
+                grouped.setdefault(row["condition"], []).append(row)
     if study in REUSED:
         source, conditions = REUSED[study]
         earlier = read_runs(source) or {}
@@ -147,6 +159,9 @@ def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str,
         pav, ins = runs.get("paper_pavlovian"), runs.get("paper_instrumental")
         if not pav or not ins:
             return [("(ii) against (i)", "a condition is missing", "-", "-", "-", "undecided")]
+        if min(len(pav), len(ins)) < SEEDS:
+            so_far = f"{len(pav)} and {len(ins)} of {SEEDS} runs so far"
+            return [("(ii) against (i)", so_far, "-", "-", "-", "undecided")]
         key = "env_steps_to_competence" if regime == "sparse" else "hazard_entries_first_quarter"
         a, b = column(pav, key), column(ins, key)
         p, r = one_sided(a, b)
@@ -172,8 +187,9 @@ def judge(regime: str, runs: dict[str, list[dict]]) -> list[tuple[str, str, str,
         claim = "(ii) enters GPS-denied cells >= 30% less in the first quarter, competent as often"
         return [(claim, measured, "Mann-Whitney, one-sided", f"{p:.3g}", f"r = {r:.2f}", verdict)]
     full, ins = runs.get("paper_full"), runs.get("paper_instrumental")
-    if not full or not ins:
-        return [("(iv) against (i)", "a condition is missing", "-", "-", "-", "undecided")]
+    if not full or not ins or min(len(full), len(ins)) < SEEDS:
+        runs_so_far = f"{len(full or ())} and {len(ins or ())} of {SEEDS} runs so far"
+        return [("(iv) against (i)", runs_so_far, "-", "-", "-", "undecided")]
     a, b = column(full, "recompetence_episodes"), column(ins, "recompetence_episodes")
     p, r = one_sided(a, b)
     ma, mb = statistics.median(a), statistics.median(b)

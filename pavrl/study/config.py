@@ -12,6 +12,19 @@ A study YAML has one top-level section, ``study``::
           config: paper_full.yaml
           overrides: [agent.dyna.planning_steps=8]
 
+A study too long for one machine or session runs in parts: a part file names the study it
+is a part of and replaces some of its settings, typically the seeds, the folder and which
+conditions (by name) it trains::
+
+    extends: claims.yaml                     # relative to this file's folder
+    study:
+      out_dir: results/claims_seeds10-19
+      seeds: [10, 11, 12, 13, 14, 15, 16, 17, 18, 19]
+      conditions: [paper_full]               # the conditions of claims.yaml it trains
+
+Each part is a study of its own (its folder, runs.csv and summary); a run's result is the
+same in any part or in the whole study, so the parts' runs.csv together are the study's.
+
 ``python train.py --config STUDY.yaml`` runs it (see :mod:`pavrl.study.runner`). Loading is
 strict like the training configs': unknown keys name the closest valid key, and every
 condition's training config (with its overrides and the study's own settings) is built
@@ -20,6 +33,7 @@ and validated before the first run starts.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
@@ -116,6 +130,53 @@ class RunSpec:
         return f"{self.condition}_seed{self.seed}"
 
 
+def _read_yaml(path: Path) -> Any:
+    if not path.is_file():
+        raise ConfigError(f"study file not found: {path}")
+    try:
+        return yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+
+
+def _resolve_part(path: Path, loaded: dict) -> dict:
+    """A part file's study: the study it ``extends``, with the part's settings in place of
+    its own and only the conditions the part names (the module docstring)."""
+    if set(loaded) != {"extends", "study"}:
+        extra = sorted(set(loaded) - {"extends", "study"})
+        raise ConfigError(
+            f"{path}: a part file holds 'extends' and 'study' only"
+            + (f", not {extra}" if extra else ": its 'study' section is missing")
+        )
+    if not isinstance(loaded["extends"], str) or not loaded["extends"]:
+        raise ConfigError(f"{path}: extends = {loaded['extends']!r} must name a study file")
+    base_path = path.parent / loaded["extends"]
+    base = _read_yaml(base_path)
+    if not isinstance(base, dict) or "study" not in base:
+        raise ConfigError(f"{path}: extends {base_path}, which is not a study file")
+    if "extends" in base:
+        raise ConfigError(f"{path}: extends {base_path}, itself a part; extend the whole study")
+    part, study = loaded["study"] or {}, dict(base["study"] or {})
+    if not isinstance(part, dict):
+        raise ConfigError(f"{path}: study must be a mapping of study keys, got {part!r}")
+    conditions = {}
+    for condition in study.get("conditions") or ():
+        condition = dict(condition)
+        if condition.get("config") and not Path(condition["config"]).is_absolute():
+            # Relative to the base's folder there, to this file's here.
+            condition["config"] = os.path.relpath(base_path.parent / condition["config"], path.parent)
+        conditions[condition.get("name")] = condition
+    names = part.get("conditions", list(conditions))
+    if not isinstance(names, list) or not all(isinstance(name, str) for name in names):
+        raise ConfigError(f"{path}: study.conditions of a part lists the names of {base_path}'s conditions")
+    unknown = [name for name in names if name not in conditions]
+    if unknown:
+        raise ConfigError(
+            f"{path}: study.conditions names {unknown}, not conditions of {base_path}: {list(conditions)}"
+        )
+    return {"study": {**study, **part, "conditions": [conditions[name] for name in names]}}
+
+
 def is_study_file(path: str | Path) -> bool:
     """Whether the YAML at ``path`` is a study file (its top level has a ``study`` section)."""
     try:
@@ -126,14 +187,12 @@ def is_study_file(path: str | Path) -> bool:
 
 
 def load_study(path: str | Path) -> tuple[StudySettings, list[RunSpec]]:
-    """Read a study file and resolve every run's training config (all checked up front)."""
+    """Read a study file (or a part of one) and resolve every run's training config (all
+    checked up front)."""
     path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f"study file not found: {path}")
-    try:
-        loaded: Any = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ConfigError(f"{path}: not valid YAML ({error})") from None
+    loaded = _read_yaml(path)
+    if isinstance(loaded, dict) and "extends" in loaded:
+        loaded = _resolve_part(path, loaded)
     try:
         settings = build_dataclass(StudyConfig, loaded, str(path)).study
     except (ValueError, TypeError) as error:
