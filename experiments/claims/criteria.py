@@ -55,10 +55,18 @@ REUSED = {"stationary_successor": ("stationary", ("paper_instrumental", "paper_d
 #: one session of this machine each): their rows are the parts'.
 PARTS = {
     "nonstationary_reliability": [
-        "nonstationary_reliability_instrumental",
-        "nonstationary_reliability_full_seeds0-9",
-        "nonstationary_reliability_full_seeds10-19",
-    ]
+        "parts/nonstationary_reliability_instrumental",
+        "parts/nonstationary_reliability_full_seeds0-9",
+        "parts/nonstationary_reliability_full_seeds10-19",
+    ],
+    **{
+        study: [
+            f"parts/{study}_{condition}_seeds{seeds}"
+            for condition in ("dyna", "full")
+            for seeds in ("0-9", "10-19")
+        ]
+        for study in ("hazard_fading", "sparse_fading")
+    },
 }
 #: Runs per condition that a comparison between conditions needs (seeds 0-19).
 SEEDS = 20

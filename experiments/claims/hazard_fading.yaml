@@ -13,7 +13,7 @@ study:
   conditions:
     - name: paper_instrumental
       config: ../../configs/paper_instrumental.yaml
-      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp,
+      overrides: &hazard_fading [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp,
                   agent.pavlovian.fade_fraction=0.5,
                   agent.pavlovian.bias_limit=q_spread,
                   agent.pavlovian.cues.baseline=state_value,
@@ -21,9 +21,14 @@ study:
                   agent.pavlovian.gamma=0.99]
     - name: paper_pavlovian
       config: ../../configs/paper_pavlovian.yaml
-      overrides: [env.task.gps_reacquire_steps=20, agent.network.encoder=mlp,
-                  agent.pavlovian.fade_fraction=0.5,
-                  agent.pavlovian.bias_limit=q_spread,
-                  agent.pavlovian.cues.baseline=state_value,
-                  agent.pavlovian.cues.learning_fraction=1.0,
-                  agent.pavlovian.gamma=0.99]
+      overrides: *hazard_fading
+    # Added 2026-12-24 (third session), after (i) and (ii) had run: the other two conditions
+    # of the regime, whose criterion compares (ii) with (i). They train in part files of one
+    # session each (parts/hazard_fading_dyna_seeds0-9.yaml ...), in shards of 6 slots (the model's
+    # ensembles: two shards of 6 side by side fit this 24 GiB machine).
+    - name: paper_dyna
+      config: ../../configs/paper_dyna.yaml
+      overrides: *hazard_fading
+    - name: paper_full
+      config: ../../configs/paper_full.yaml
+      overrides: *hazard_fading

@@ -13,7 +13,7 @@ study:
   conditions:
     - name: paper_instrumental
       config: ../../configs/paper_instrumental.yaml
-      overrides: [env.task.snr_progress_weight=0.0, env.task.contribution_weight=0.0,
+      overrides: &sparse_fading [env.task.snr_progress_weight=0.0, env.task.contribution_weight=0.0,
                   env.task.step_penalty=0.01,
                   agent.pavlovian.fade_fraction=0.5,
                   agent.pavlovian.bias_limit=q_spread,
@@ -22,10 +22,14 @@ study:
                   agent.pavlovian.gamma=0.99]
     - name: paper_pavlovian
       config: ../../configs/paper_pavlovian.yaml
-      overrides: [env.task.snr_progress_weight=0.0, env.task.contribution_weight=0.0,
-                  env.task.step_penalty=0.01,
-                  agent.pavlovian.fade_fraction=0.5,
-                  agent.pavlovian.bias_limit=q_spread,
-                  agent.pavlovian.cues.baseline=state_value,
-                  agent.pavlovian.cues.learning_fraction=1.0,
-                  agent.pavlovian.gamma=0.99]
+      overrides: *sparse_fading
+    # Added 2026-12-24 (third session), after (i) and (ii) had run: the other two conditions
+    # of the regime, whose criterion compares (ii) with (i). They train in part files of one
+    # session each (parts/sparse_fading_dyna_seeds0-9.yaml ...), in shards of 6 slots (the model's
+    # ensembles: two shards of 6 side by side fit this 24 GiB machine).
+    - name: paper_dyna
+      config: ../../configs/paper_dyna.yaml
+      overrides: *sparse_fading
+    - name: paper_full
+      config: ../../configs/paper_full.yaml
+      overrides: *sparse_fading
