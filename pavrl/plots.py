@@ -226,13 +226,19 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
     plt = _pyplot()
     written = []
     for condition, run_dir in _first_runs(study_dir, settings).items():
-        snapshots = sorted((run_dir / "checkpoints").glob("snapshot_*.pt"))
-        if not snapshots:
+        if not (run_dir / "config.yaml").exists():
             continue
         config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+        # The snapshots a run was asked for; else, where its bias acts, the map at its end.
+        checkpoints = sorted((run_dir / "checkpoints").glob("snapshot_*.pt"))
+        episodes = [int(path.stem.split("_")[1]) for path in checkpoints]
+        last = run_dir / "checkpoints" / "last.pt"
+        if not checkpoints and config.agent.pavlovian.weight > 0 and (run_dir / "wall_clock.json").exists():
+            checkpoints, episodes = [last], [config.train.episodes]
+        if not checkpoints:
+            continue
         grid_map = map_from_spec(config.env.map)
-        maps = [pavlovian_values(load_agent(path), grid_map, config.env.task, True) for path in snapshots]
-        episodes = [int(path.stem.split("_")[1]) for path in snapshots]
+        maps = [pavlovian_values(load_agent(path), grid_map, config.env.task, True) for path in checkpoints]
         low, high = np.nanmin(maps), np.nanmax(maps)
         agents = maps[0].shape[0]
         fig, axes = plt.subplots(

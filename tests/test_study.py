@@ -153,7 +153,15 @@ def test_train_cli_runs_a_study_file(tmp_path):
     assert good.returncode == 0, good.stderr
     # The run's progress (a lockstep shard here), as plain lines: stderr is not a terminal.
     assert "[lockstep 1 slots, group0_000] runs started 1/1" in good.stderr and "\r" not in good.stderr
-    for name in ("summary.md", "runs.csv", "curves.csv", "metrics.csv", "learning_rate.png"):
+    # Without snapshots, the value map of a condition with a bias is its run's at the end.
+    for name in (
+        "summary.md",
+        "runs.csv",
+        "curves.csv",
+        "metrics.csv",
+        "learning_rate.png",
+        "pavlovian_values_a.png",
+    ):
         assert (tmp_path / "study" / name).exists(), name
 
 
@@ -204,6 +212,7 @@ def test_a_killed_study_resumes_without_redoing_finished_runs(tmp_path, monkeypa
         "final_trajectories.png",
     ):
         assert (out / figure).stat().st_size > 0, figure
+    assert not (out / "pavlovian_values_plain.png").exists()  # no bias: no map of what it ranks
     snapshots = sorted(p.name for p in (out / "runs" / "biased_seed0" / "checkpoints").glob("snapshot_*"))
     assert snapshots == ["snapshot_0000001.pt", "snapshot_0000004.pt"]
     # A study whose conditions changed refuses the old run folders.
