@@ -52,7 +52,7 @@ def _save(fig, path: Path, layout: bool = True) -> Path:
     """Write a figure as PNG and free it."""
     if layout:
         fig.tight_layout()
-    fig.savefig(path, dpi=120)
+    fig.savefig(path, dpi=120, bbox_inches="tight")  # (long colorbar labels stay on the canvas)
     _pyplot().close(fig)
     return path
 
@@ -257,7 +257,7 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
                 ax.set_xlabel("x (m)", fontsize=8)
                 ax.set_ylabel("y (m)", fontsize=8)
         ranked = "r_P + gamma_P V_P" if config.agent.pavlovian.successor_value == "cue_and_value" else "V_P"
-        fig.colorbar(image, ax=axes, label=f"Pavlovian value of arriving, {ranked} (obstacles blank)")
+        fig.colorbar(image, ax=axes, label=f"{ranked} of arriving (obstacles blank)")
         fig.suptitle(f"{condition}: what the bias ranks a move into each free cell by (others at starts)")
         written.append(_save(fig, study_dir / f"pavlovian_values_{condition}.png", layout=False))
     return written
