@@ -18,6 +18,15 @@ def single_moves(engine, state):
             yield k, action, engine.simulate(state, actions)
 
 
+#: The nonstationary regime in small: the target moves every 4 episodes among 3 sites,
+#: slipping in odd blocks.
+NONSTATIONARY = [
+    "env.task.target_sites=[[30, 21], [30, 4]]",
+    "env.target_switch_episodes=4",
+    "env.task.slip_probability=0.2",
+    "env.slip_in_alternate_blocks=true",
+]
+
 MODEL_BASED_OVERRIDES = (
     "agent.model.enabled=true",
     "agent.dyna.enabled=true",

@@ -13,6 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
+from conftest import NONSTATIONARY
 from scipy import stats as scipy_stats
 
 from pavrl.study import runner as runner_module
@@ -561,6 +562,30 @@ def test_recompetence_and_the_rise_of_w_are_measured_at_each_move_of_the_target(
     no_arbitration = [{**r, "arbitration_weight": ""} for r in rows]
     assert after_switches(no_arbitration, evaluations, 10, 0.9) == (pytest.approx(7.0), None)
     assert after_switches(rows, evaluations, 0, 0.9) == (None, None)
+
+
+def test_the_final_evaluation_of_a_moving_target_run_is_where_its_last_episode_played():
+    from pavrl.study.aggregate import final_evaluation
+    from pavrl.study.config import RunSpec
+    from pavrl.training.config import load_config
+
+    # Moves every 4 of 16 episodes among 3 sites, slipping in odd blocks: episode 16 (the
+    # 16th, block 3) played site 0 with slips.
+    config = load_config(SMOKE, ["train.episodes=16", *NONSTATIONARY])
+    spec = RunSpec("moving", 0, config)
+
+    def row(episode: int, block: int) -> dict:
+        return {"episode": str(episode), "target_site": str(block % 3), "slipping": str(block % 2)}
+
+    # As runs logged before the fix: the evaluation after the budget played block 4.
+    old = [row(12, 3), row(14, 3), row(16, 4)]
+    assert final_evaluation(spec, old)["episode"] == "14"
+    assert final_evaluation(spec, [*old[:2], row(16, 3)])["episode"] == "16"
+    # Without slips the logged slipping is 0 in every block.
+    still = load_config(SMOKE, ["train.episodes=16", *NONSTATIONARY[:2]])
+    rows = [{**r, "slipping": "0"} for r in old]
+    assert final_evaluation(RunSpec("moving", 0, still), rows)["episode"] == "14"
+    assert final_evaluation(RunSpec("still", 0, load_config(SMOKE)), old)["episode"] == "16"
 
 
 def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):

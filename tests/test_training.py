@@ -6,7 +6,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from conftest import MODEL_BASED_OVERRIDES
+from conftest import MODEL_BASED_OVERRIDES, NONSTATIONARY
 from tensordict import TensorDict
 from torchrl.modules import MultiAgentConvNet, MultiAgentMLP
 
@@ -685,26 +685,19 @@ def test_a_fading_pavlovian_prior_trains_evaluates_and_serves_its_weight_of_the_
     assert trainer.cues.weights.abs().sum() > 0, "the cues learned nothing"
 
 
-NONSTATIONARY = [
-    "env.task.target_sites=[[30, 21], [30, 4]]",
-    "env.target_switch_episodes=4",
-    "env.task.slip_probability=0.2",
-    "env.slip_in_alternate_blocks=true",
-]
-
-
 def test_the_target_moves_every_switch_episodes_and_the_evaluations_follow_it(tmp_path):
     """The nonstationary regime: block b of 4 episodes plays site b mod 3, its moves slipping
-    in odd blocks; the greedy evaluations play the site and slips of their episode."""
+    in odd blocks; the greedy evaluations play the site and slips of the episode that follows
+    them, the final one those of the last episode (not of a block after the budget)."""
     config = smoke_config(
         tmp_path, "train.episodes=16", "train.checkpoint_every=4", "env.task.max_steps=30", *NONSTATIONARY
     )
     run_dir = Trainer(config).train()
     with (run_dir / "evaluations.csv").open() as handle:
         evaluations = list(csv.DictReader(handle))
-    assert len(evaluations) >= 3
+    assert len(evaluations) >= 3 and evaluations[-1]["episode"] == "16"
     for row in evaluations:
-        block = int(row["episode"]) // 4
+        block = min(int(row["episode"]), 15) // 4
         assert (int(row["target_site"]), int(row["slipping"])) == (block % 3, block % 2), row
     with (run_dir / "metrics.csv").open() as handle:
         metrics = list(csv.DictReader(handle))

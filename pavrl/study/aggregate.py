@@ -25,6 +25,7 @@ from pavrl.envs.oracle import oracle_record, paper_trajectories
 from pavrl.files import atomic_write_csv, atomic_write_text
 from pavrl.study.config import RunSpec, StudySettings
 from pavrl.study.stats import bootstrap_mean_interval, compare, mean_confidence_interval
+from pavrl.training.episodes import scheduled_regime
 from pavrl.training.evaluate import policy_name
 
 #: Columns of runs.csv.
@@ -112,6 +113,18 @@ def value_map_contrasts(spec: RunSpec, run_dir: Path) -> tuple[float | None, flo
     )
 
 
+def final_evaluation(spec: RunSpec, evaluations: list[dict]) -> dict:
+    """The run's last evaluation where its last episode played (with a moving target, runs
+    logged before 2026-12-24 evaluated the block after the budget last, which no episode
+    trained in)."""
+    if not spec.config.env.target_switch_episodes:
+        return evaluations[-1]
+    site, slipping = scheduled_regime(spec.config, spec.config.train.episodes - 1)
+    logged = (str(int(site)), str(int(bool(slipping) and spec.config.env.task.slip_probability > 0)))
+    played = [e for e in evaluations if (e["target_site"], e["slipping"]) == logged]
+    return played[-1] if played else evaluations[-1]
+
+
 def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
     """The per-run numbers of one finished run (a row of runs.csv)."""
     episodes = spec.config.train.episodes
@@ -123,7 +136,7 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
         good = [int(e[column]) for e in evaluations if e.get(key) and float(e[key]) >= competent]
         return good[0] if good else None
 
-    last = evaluations[-1]
+    last = final_evaluation(spec, evaluations)
     tail = rows[-TRAINING_TAIL:]
     succeeded = [int(r["steps_to_mission"]) for r in tail if r["success"] == "1"]
     first_success = next((int(r["episode"]) for r in rows if r["success"] == "1"), None)

@@ -161,8 +161,10 @@ def checkpoint_evaluation(
     # The policy at this episode: with the w_P it trains with now.
     agent.pavlovian_weight = faded_weight(config.agent.pavlovian, episodes, train.episodes)
 
-    # Where the target stands now (the nonstationary regime), and whether moves slip.
-    site, slipping = scheduled_regime(config, episodes)
+    # Where the target stands now (the nonstationary regime), and whether moves slip: where
+    # the next episode plays, or after the last one, where that one played (not the block
+    # after the budget, which no episode trains in).
+    site, slipping = scheduled_regime(config, min(episodes, train.episodes - 1))
 
     def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
         return evaluate_greedy(
