@@ -1,8 +1,8 @@
-# Part 2 of 4 of hazard_fading.yaml's (iii) and (iv) (issue 8's claims, experiments/claims/README.md):
-# its (iii) paper_dyna, seeds 10-19 (about 40 min of this machine's 2 cores, estimated from the
-# regime's measured runs), so that each part fits one session, the share of this machine's
-# time its run folders are sure to survive. The same runs as the whole study's; criteria.py
-# reads the parts' runs.csv with the study's own.
+# Part 2 of 4 of hazard_fading.yaml's (iii) and (iv) (issue 8's claims):
+# its (iii) paper_dyna, seeds 10-19. A study runs in parts that each fit one session of this
+# machine, whose run folders may not survive to the next; each part's runs.csv is
+# committed as it finishes, and criteria.py reads the parts with the study's own. The
+# same runs as the whole study's (measured times: ../README.md).
 #   python train.py --config experiments/claims/parts/hazard_fading_dyna_seeds10-19.yaml
 extends: ../hazard_fading.yaml
 study:

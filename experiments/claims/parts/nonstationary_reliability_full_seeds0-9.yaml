@@ -1,6 +1,8 @@
 # Part 2 of 3 of nonstationary_reliability.yaml (issue 8's `nonstationary` regime, attempt 4):
-# its (iv), seeds 0-9 (about 1.5 h of this machine's 2 cores; see
-# nonstationary_reliability_instrumental.yaml for why the study runs in parts).
+# its (iv) paper_full, seeds 0-9. A study runs in parts that each fit one session of this
+# machine, whose run folders may not survive to the next; each part's runs.csv is
+# committed as it finishes, and criteria.py reads the parts with the study's own. The
+# same runs as the whole study's (measured times: ../README.md).
 #   python train.py --config experiments/claims/parts/nonstationary_reliability_full_seeds0-9.yaml
 extends: ../nonstationary_reliability.yaml
 study:

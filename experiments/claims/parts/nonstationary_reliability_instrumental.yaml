@@ -1,7 +1,8 @@
 # Part 1 of 3 of nonstationary_reliability.yaml (issue 8's `nonstationary` regime, attempt 4):
-# its (i), seeds 0-19. The study is about 3.5 h of this machine's 2 cores, longer than the
-# share of one session its run folders are sure to survive, so it runs in parts of one
-# session each (the same runs as the whole study's; criteria.py reads the three runs.csv).
+# its (i) paper_instrumental, seeds 0-19. A study runs in parts that each fit one session of this
+# machine, whose run folders may not survive to the next; each part's runs.csv is
+# committed as it finishes, and criteria.py reads the parts with the study's own. The
+# same runs as the whole study's (measured times: ../README.md).
 #   python train.py --config experiments/claims/parts/nonstationary_reliability_instrumental.yaml
 extends: ../nonstationary_reliability.yaml
 study:
