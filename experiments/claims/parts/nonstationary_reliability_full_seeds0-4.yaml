@@ -1,0 +1,11 @@
+# Part 2 of 5 of nonstationary_reliability.yaml (issue 8's `nonstationary` regime, attempt 4):
+# its (iv) paper_full, seeds 0-4. A study runs in parts that each fit one session of this
+# machine, whose run folders may not survive to the next; each part's runs.csv is
+# committed as it finishes, and criteria.py reads the parts with the study's own. The
+# same runs as the whole study's (measured times: ../README.md).
+#   python train.py --config experiments/claims/parts/nonstationary_reliability_full_seeds0-4.yaml
+extends: ../nonstationary_reliability.yaml
+study:
+  out_dir: experiments/claims/parts/nonstationary_reliability_full_seeds0-4
+  seeds: [0, 1, 2, 3, 4]
+  conditions: [paper_full]
