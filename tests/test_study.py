@@ -98,6 +98,7 @@ def test_a_part_file_trains_some_seeds_and_conditions_of_its_study_with_the_same
         assert run.config.train.runs_dir == str(tmp_path / "part" / "runs")
         moved = dataclasses.replace(run.config.train, runs_dir=expected[run.name].train.runs_dir)
         assert dataclasses.replace(run.config, train=moved) == expected[run.name]
+    (tmp_path / "parts" / "bad.yaml").write_text(yaml.safe_dump({"study": {"conditions": ["plain"]}}))
     # Without conditions the part trains all of them.
     part.write_text(yaml.safe_dump({"extends": "../whole/study.yaml", "study": {"seeds": [5]}}))
     assert [r.name for r in load_study(part)[1]] == ["plain_seed5", "biased_seed5"]
@@ -110,6 +111,7 @@ def test_a_part_file_trains_some_seeds_and_conditions_of_its_study_with_the_same
         ({"extends": "part.yaml", "study": {}}, "itself a part"),
         ({"extends": "../whole/configs/mine.yaml", "study": {}}, "not a study file"),
         ({"extends": "../whole/study.yaml", "study": {"seedz": [1]}}, "did you mean 'seeds'"),
+        ({"extends": "bad.yaml", "study": {}}, "study.conditions must be a list of conditions"),
     ]:
         part.write_text(yaml.safe_dump(text))
         with pytest.raises(ConfigError, match=re.escape(message)):

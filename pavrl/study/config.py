@@ -159,8 +159,11 @@ def _resolve_part(path: Path, loaded: dict) -> dict:
     part, study = loaded["study"] or {}, dict(base["study"] or {})
     if not isinstance(part, dict):
         raise ConfigError(f"{path}: study must be a mapping of study keys, got {part!r}")
+    listed = study.get("conditions") or []
+    if not isinstance(listed, list) or not all(isinstance(c, dict) for c in listed):
+        raise ConfigError(f"{base_path}: study.conditions must be a list of conditions (name, config)")
     conditions = {}
-    for condition in study.get("conditions") or ():
+    for condition in listed:
         condition = dict(condition)
         if condition.get("config") and not Path(condition["config"]).is_absolute():
             # Relative to the base's folder there, to this file's here.
