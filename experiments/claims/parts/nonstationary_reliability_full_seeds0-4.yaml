@@ -9,3 +9,6 @@ study:
   out_dir: experiments/claims/parts/nonstationary_reliability_full_seeds0-4
   seeds: [0, 1, 2, 3, 4]
   conditions: [paper_full]
+  # One lockstep shard of 5 (not 3 and 2 on two workers): two parts side by side fill the
+  # 2 cores with the fewer, fuller shards. Shards do not change a run's result.
+  workers: 1
