@@ -28,8 +28,6 @@ ROOT = Path(__file__).resolve().parents[2]
 #: The last commit before issue 8's work (8eac790 wrote its questions down).
 BEFORE = "3e5e4df"
 CONFIGS = ("paper_instrumental", "paper_pavlovian", "paper_dyna", "paper_full", "paper_tabular")
-#: Columns that measure the machine, not the run.
-CLOCK_COLUMNS = {"wall_clock_s", "seconds", "time_s", "steps_per_second"}
 
 
 def train(tree: Path, config: str, episodes: int, runs_dir: Path) -> Path:
@@ -56,7 +54,8 @@ def first_difference(before: Path, after: Path) -> str | None:
         rows_a, rows_b = list(csv.DictReader(a)), list(csv.DictReader(b))
     if len(rows_a) != len(rows_b):
         return f"{before.name}: {len(rows_a)} rows before, {len(rows_b)} after"
-    shared = [k for k in rows_a[0] if k in rows_b[0] and k not in CLOCK_COLUMNS] if rows_a else []
+    # (Neither file has a wall-clock column: every shared column must match.)
+    shared = [k for k in rows_a[0] if k in rows_b[0]] if rows_a else []
     for i, (ra, rb) in enumerate(zip(rows_a, rows_b, strict=True)):
         for key in shared:
             if ra[key] != rb[key]:
