@@ -139,6 +139,19 @@ def arbitration_figure(study_dir: Path) -> Path | None:
 MOVE_LEAD_EPISODES = 10
 
 
+def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
+    """Each condition's first-seed run folder."""
+    seed = settings["seeds"][0]
+    return {c["name"]: study_dir / "runs" / f"{c['name']}_seed{seed}" for c in settings["conditions"]}
+
+
+def _run_config(run_dir: Path):
+    """The Config a run folder was trained with (its config.yaml)."""
+    from pavrl.training.config import config_from_dict
+
+    return config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+
+
 def _move_windows(series: np.ndarray, moves: list[int], block: int) -> tuple[np.ndarray, np.ndarray]:
     """Per-episode ``series`` [seeds, episodes] (column k: after k + 1 episodes) cut around
     each move (the number of episodes finished when the target moved): the x axis (training
@@ -166,21 +179,22 @@ def _latest_evaluations(
     return x, np.array(windows)
 
 
-def target_moves_figure(study_dir: Path) -> Path | None:
+def target_moves_figure(study_dir: Path, settings: dict) -> Path | None:
     """w and the greedy success rate aligned to the target's moves (episodes since a move on
     the x axis), per condition: mean over seeds and moves, band = 95% confidence interval;
     None for a study whose target never moves."""
-    from pavrl.study.aggregate import W_RISE_EPISODES
+    from pavrl.study.aggregate import W_RISE_EPISODES, target_moves
 
+    runs = [d for d in _first_runs(study_dir, settings).values() if (d / "config.yaml").exists()]
     metrics = read_csv(study_dir / "metrics.csv")
-    if not metrics or "target_site" not in metrics[0]:
+    if not runs or not metrics:
         return None
-    sites = next(iter(per_condition(metrics, "target_site").values()))[0]
-    # The schedule goes by the episode count alone, so every run's moves are the same.
-    moves = [int(k) for k in np.flatnonzero(sites[1:] != sites[:-1]) + 1]
+    # The schedule goes by the episode count alone: every run of the study moves alike.
+    config = _run_config(runs[0])
+    block = config.env.target_switch_episodes
+    moves = target_moves(block, config.train.episodes)
     if not moves:
         return None
-    block = moves[1] - moves[0] if len(moves) > 1 else moves[0]
     plt = _pyplot()
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(9, 7), sharex=True)
     for condition, w in per_condition(metrics, "arbitration_weight").items():
@@ -212,15 +226,8 @@ def target_moves_figure(study_dir: Path) -> Path | None:
     return _save(fig, study_dir / "target_moves.png")
 
 
-def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
-    """Each condition's first-seed run folder."""
-    seed = settings["seeds"][0]
-    return {c["name"]: study_dir / "runs" / f"{c['name']}_seed{seed}" for c in settings["conditions"]}
-
-
 def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
     from pavrl.envs.maps import map_from_spec
-    from pavrl.training.config import config_from_dict
     from pavrl.training.evaluate import load_agent, pavlovian_values
 
     plt = _pyplot()
@@ -228,7 +235,7 @@ def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
     for condition, run_dir in _first_runs(study_dir, settings).items():
         if not (run_dir / "config.yaml").exists():
             continue
-        config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+        config = _run_config(run_dir)
         # The snapshots a run was asked for; else, where its bias acts, the map at its end.
         checkpoints = sorted((run_dir / "checkpoints").glob("snapshot_*.pt"))
         episodes = [int(path.stem.split("_")[1]) for path in checkpoints]
@@ -313,7 +320,7 @@ def study_figures(study_dir: str | Path) -> list[Path]:
     settings = yaml.safe_load((study_dir / "study.yaml").read_text())["study"]
     window = settings["smoothing_window"]
     figures = [learning_rate_figure(study_dir, window), hazard_figure(study_dir, window)]
-    figures += [arbitration_figure(study_dir), target_moves_figure(study_dir)]
+    figures += [arbitration_figure(study_dir), target_moves_figure(study_dir, settings)]
     figures += pavlovian_value_figures(study_dir, settings)
     figures.append(trajectories_figure(study_dir, settings))
     return [f for f in figures if f is not None]

@@ -608,18 +608,19 @@ def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):
     assert x.tolist() == list(range(-MOVE_LEAD_EPISODES, 3))
     assert np.isnan(success[:, x == -5]).all()  # before either run's first evaluation
     assert success[:, x >= -1].tolist() == [[0.25, 0.5, 0.5, 1.0], [0.25, 0.25, 0.5, 0.5]]
-    # A study folder whose target moves after 10 and 20 of 30 episodes, and one where it stays.
+    # A study folder whose target moves after 10 and 20 of 30 episodes, and one where it stays:
+    # the schedule comes from the runs' own config.yaml (metrics.csv does not log the site).
+    settings = {"seeds": [0, 1], "conditions": [{"name": "plain"}, {"name": "full"}]}
     for moving in (True, False):
         study = tmp_path / ("moving" if moving else "still")
-        study.mkdir()
+        run_config = {"train": {"episodes": 30}}
+        if moving:
+            run_config["env"] = {"target_switch_episodes": 10, "task": {"target_sites": [[30, 21], [30, 4]]}}
+        for c in ("plain", "full"):
+            (study / "runs" / f"{c}_seed0").mkdir(parents=True)
+            (study / "runs" / f"{c}_seed0" / "config.yaml").write_text(yaml.safe_dump(run_config))
         metrics = [
-            {
-                "condition": c,
-                "seed": seed,
-                "episode": e,
-                "arbitration_weight": 0.1 if c == "full" else "",
-                "target_site": (e - 1) // 10 % 3 if moving else 0,
-            }
+            {"condition": c, "seed": seed, "episode": e, "arbitration_weight": 0.1 if c == "full" else ""}
             for c in ("plain", "full")
             for seed in (0, 1)
             for e in range(1, 31)
@@ -635,7 +636,7 @@ def test_the_target_moves_figure_aligns_w_and_success_to_each_move(tmp_path):
                 writer = csv.DictWriter(handle, list(rows[0]))
                 writer.writeheader()
                 writer.writerows(rows)
-        path = target_moves_figure(study)
+        path = target_moves_figure(study, settings)
         if moving:
             assert path == study / "target_moves.png" and path.read_bytes()[:4] == b"\x89PNG"
         else:

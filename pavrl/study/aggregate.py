@@ -181,14 +181,19 @@ def run_record(spec: RunSpec, run_dir: Path, competent: float) -> dict:
 W_RISE_EPISODES = 5
 
 
+def target_moves(switch_episodes: int, episodes: int) -> list[int]:
+    """The numbers of finished episodes at which env.target_switch_episodes moves the target
+    within a run of ``episodes`` episodes (none for 0: it never moves)."""
+    return list(range(switch_episodes, episodes, switch_episodes)) if switch_episodes else []
+
+
 def after_switches(
     rows: list[dict], evaluations: list[dict], switch_episodes: int, competent: float
 ) -> tuple[float | None, float | None]:
     """The run's median recompetence episodes and w rise over the target's moves (episodes
     ``switch_episodes``, 2 ``switch_episodes``, ... of its metrics ``rows``); None, None
     without moves (and None for the rise without arbitration)."""
-    episodes = len(rows)
-    switches = list(range(switch_episodes, episodes, switch_episodes)) if switch_episodes else []
+    switches = target_moves(switch_episodes, len(rows))
     if not switches:
         return None, None
     regained = []
