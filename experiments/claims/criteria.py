@@ -56,6 +56,8 @@ REUSED = {"stationary_successor": ("stationary", ("paper_instrumental", "paper_d
 PARTS = {
     "nonstationary_reliability": [
         "parts/nonstationary_reliability_instrumental",
+        "parts/nonstationary_reliability_pavlovian",
+        "parts/nonstationary_reliability_dyna",
         *(f"parts/nonstationary_reliability_full_seeds{seeds}" for seeds in ("0-4", "5-9", "10-14", "15-19")),
     ],
     **{

@@ -38,3 +38,22 @@ study:
                         agent.pavlovian.cues.baseline=state_value,
                         agent.pavlovian.cues.learning_fraction=1.0, agent.pavlovian.gamma=0.99,
                         train.save_buffer=true]
+    # Added 2026-12-24 (fifth session), after (i) had run and while (iv) ran, before any run
+    # of these two: the regime's other two conditions, whose criterion compares (iv) with
+    # (i). (ii) takes (iv)'s Pavlovian options, (iii) the regime's env alone (it neither
+    # arbitrates nor biases; its Dyna is paper_dyna's, as (iv)'s). They train in part files
+    # (parts/nonstationary_reliability_{pavlovian,dyna}.yaml).
+    - name: paper_pavlovian
+      config: ../../configs/paper_pavlovian.yaml
+      overrides: [train.episodes=600, "env.task.target_sites=[[34, 22], [34, 15]]",
+                  env.target_switch_episodes=150, env.task.slip_probability=0.2,
+                  env.slip_in_alternate_blocks=true,
+                  agent.pavlovian.fade_fraction=0.2, agent.pavlovian.bias_limit=q_spread,
+                  agent.pavlovian.cues.baseline=state_value,
+                  agent.pavlovian.cues.learning_fraction=1.0, agent.pavlovian.gamma=0.99,
+                  train.save_buffer=true]
+    - name: paper_dyna
+      config: ../../configs/paper_dyna.yaml
+      overrides: [train.episodes=600, "env.task.target_sites=[[34, 22], [34, 15]]",
+                  env.target_switch_episodes=150, env.task.slip_probability=0.2,
+                  env.slip_in_alternate_blocks=true, train.save_buffer=true]

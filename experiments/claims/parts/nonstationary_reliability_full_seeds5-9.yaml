@@ -1,4 +1,4 @@
-# Part 3 of 5 of nonstationary_reliability.yaml (issue 8's `nonstationary` regime, attempt 4):
+# Part 3 of 7 of nonstationary_reliability.yaml (issue 8's `nonstationary` regime, attempt 4):
 # its (iv) paper_full, seeds 5-9. A study runs in parts that each fit one session of this
 # machine, whose run folders may not survive to the next; each part's runs.csv is
 # committed as it finishes, and criteria.py reads the parts with the study's own. The
