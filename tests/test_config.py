@@ -34,8 +34,9 @@ def test_invalid_values_are_rejected():
 
 
 def test_every_shipped_config_loads():
-    """Every training config and study file in configs/ and experiments/ is valid (study files
-    resolve every run), and each recorded study writes beside its own file."""
+    """Every training config and study file in configs/ and experiments/ (with the part files
+    of experiments/*/parts/) is valid (study files resolve every run), and each recorded
+    study writes beside its own file."""
     from pathlib import Path
 
     from pavrl.study.config import is_study_file, load_study
@@ -43,7 +44,7 @@ def test_every_shipped_config_loads():
 
     root = Path(__file__).resolve().parents[1]
     paths = sorted(root.glob("configs/*.yaml"))
-    studies = sorted(root.glob("experiments/*/*.yaml"))
+    studies = sorted([*root.glob("experiments/*/*.yaml"), *root.glob("experiments/*/parts/*.yaml")])
     assert len(paths) >= 10 and len(studies) >= 10
     for path in paths:
         if is_study_file(path):
