@@ -147,9 +147,9 @@ def _first_runs(study_dir: Path, settings: dict) -> dict[str, Path]:
 
 def _run_config(run_dir: Path):
     """The Config a run folder was trained with (its config.yaml)."""
-    from pavrl.training.config import config_from_dict
+    from pavrl.training.config import load_config
 
-    return config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+    return load_config(run_dir / "config.yaml")
 
 
 def _move_windows(series: np.ndarray, moves: list[int], block: int) -> tuple[np.ndarray, np.ndarray]:
@@ -180,17 +180,23 @@ def _latest_evaluations(
 
 
 def target_moves_figure(study_dir: Path, settings: dict) -> Path | None:
-    """w and the greedy success rate aligned to the target's moves (episodes since a move on
-    the x axis), per condition: mean over seeds and moves, band = 95% confidence interval;
-    None for a study whose target never moves."""
-    from pavrl.study.aggregate import W_RISE_EPISODES, target_moves
-
+    """The study folder's :func:`draw_target_moves` (``target_moves.png``)."""
     runs = [d for d in _first_runs(study_dir, settings).values() if (d / "config.yaml").exists()]
     metrics = read_csv(study_dir / "metrics.csv")
     if not runs or not metrics:
         return None
+    evaluations = read_csv(study_dir / "evaluations.csv")
     # The schedule goes by the episode count alone: every run of the study moves alike.
-    config = _run_config(runs[0])
+    return draw_target_moves(metrics, evaluations, _run_config(runs[0]), study_dir / "target_moves.png")
+
+
+def draw_target_moves(metrics: list[dict], evaluations: list[dict], config, path: Path) -> Path | None:
+    """w and the greedy success rate aligned to the target's moves (episodes since a move on
+    the x axis), per condition: mean over seeds and moves, band = 95% confidence interval;
+    None where ``config`` (the runs' Config) never moves the target. ``metrics`` and
+    ``evaluations``: merged rows, with condition and seed columns."""
+    from pavrl.study.aggregate import W_RISE_EPISODES, target_moves
+
     block = config.env.target_switch_episodes
     moves = target_moves(block, config.train.episodes)
     if not moves:
@@ -208,7 +214,7 @@ def target_moves_figure(study_dir: Path, settings: dict) -> Path | None:
     top.set_ylabel("arbitration weight w\n(share of Q_MB in Q_hyb)")
     top.set_ylim(0, 1)
     top.set_title("After each move of the target: mean over seeds and moves, band = 95% interval")
-    evaluations = [e for e in read_csv(study_dir / "evaluations.csv") if e.get("served") != "0"]
+    evaluations = [e for e in evaluations if e.get("served") != "0"]
     success = per_condition(evaluations, "success_rate")
     episodes = per_condition(evaluations, "episode")
     for condition, rates in success.items():
@@ -223,7 +229,7 @@ def target_moves_figure(study_dir: Path, settings: dict) -> Path | None:
     bottom.set_ylabel("greedy success rate\n(at the site of its episode)")
     bottom.set_ylim(-0.02, 1.02)
     bottom.set_xlabel("training episodes played since the target moved")
-    return _save(fig, study_dir / "target_moves.png")
+    return _save(fig, path)
 
 
 def pavlovian_value_figures(study_dir: Path, settings: dict) -> list[Path]:
@@ -274,14 +280,13 @@ def trajectories_figure(study_dir: Path, settings: dict) -> Path | None:
     from pavrl.envs.maps import map_from_spec
     from pavrl.envs.oracle import paper_trajectories
     from pavrl.envs.show import draw_map
-    from pavrl.training.config import config_from_dict
     from pavrl.training.evaluate import evaluate_greedy, load_agent
 
     panels = []
     for condition, run_dir in _first_runs(study_dir, settings).items():
         if not (run_dir / "checkpoints" / "last.pt").exists():
             continue
-        config = config_from_dict(yaml.safe_load((run_dir / "config.yaml").read_text()), str(run_dir))
+        config = _run_config(run_dir)
         grid_map = map_from_spec(config.env.map)
         report = evaluate_greedy(
             load_agent(run_dir / "checkpoints" / "last.pt"), grid_map, config.env.task, 1, seed=0, record=True

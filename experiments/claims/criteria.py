@@ -2,6 +2,10 @@
 
 Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study>/runs.csv, writes claims.md
 
+and, for a study run in parts whose target moves, its target_moves.png over every part's
+runs (from the parts' merged metrics.csv and evaluations.csv, which stay out of git: drawn
+where they are present).
+
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
 stationary_fading; attempt 3: nonstationary_arbitration; attempt 4:
@@ -90,6 +94,25 @@ def read_runs(study: str) -> dict[str, list[dict]] | None:
         earlier = read_runs(source) or {}
         grouped.update({c: earlier[c] for c in conditions if c in earlier})
     return grouped
+
+
+def combined_target_moves(study: str) -> Path | None:
+    """pavrl.plots' target-moves figure of a study run in parts, over the runs of all its
+    parts so far, in the study's own folder (None: the target never moves, or a part's merged
+    metrics are not on this machine)."""
+    from pavrl.plots import draw_target_moves
+    from pavrl.study.aggregate import read_csv
+    from pavrl.training.config import load_config
+
+    folders = [HERE / name for name in (study, *PARTS[study]) if (HERE / name / "runs.csv").exists()]
+    configs = [path for folder in folders for path in sorted(folder.glob("runs/*/config.yaml"))]
+    if not configs or not load_config(configs[0]).env.target_switch_episodes:
+        return None
+    if any(not (folder / name).exists() for folder in folders for name in ("metrics.csv", "evaluations.csv")):
+        return None
+    metrics = [row for folder in folders for row in read_csv(folder / "metrics.csv")]
+    evaluations = [row for folder in folders for row in read_csv(folder / "evaluations.csv")]
+    return draw_target_moves(metrics, evaluations, load_config(configs[0]), HERE / study / "target_moves.png")
 
 
 def column(rows: list[dict], key: str, missing: float = math.inf) -> list[float]:
@@ -242,6 +265,10 @@ def main() -> None:
     text = "\n".join(lines) + "\n"
     (HERE / "claims.md").write_text(text)
     print(text)
+    for study in PARTS:
+        figure = combined_target_moves(study)
+        if figure is not None:
+            print(f"wrote {figure.relative_to(HERE)}")
 
 
 if __name__ == "__main__":
