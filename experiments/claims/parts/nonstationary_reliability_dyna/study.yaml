@@ -1,0 +1,48 @@
+study:
+  out_dir: experiments/claims/parts/nonstationary_reliability_dyna
+  seeds:
+  - 0
+  - 1
+  - 2
+  - 3
+  - 4
+  - 5
+  - 6
+  - 7
+  - 8
+  - 9
+  - 10
+  - 11
+  - 12
+  - 13
+  - 14
+  - 15
+  - 16
+  - 17
+  - 18
+  - 19
+  conditions:
+  - name: paper_dyna
+    config: ../../../configs/paper_dyna.yaml
+    overrides:
+    - train.episodes=600
+    - env.task.target_sites=[[34, 22], [34, 15]]
+    - env.target_switch_episodes=150
+    - env.task.slip_probability=0.2
+    - env.slip_in_alternate_blocks=true
+    - train.save_buffer=true
+  episodes: null
+  eval_every: 5
+  eval_episodes: 4
+  competent_success: 0.9
+  threads: 1
+  progress_seconds: 60.0
+  launcher: processes
+  workers: 1
+  ray_address: ''
+  ray_retries: 2
+  lockstep: true
+  lockstep_slots: 6
+  shard_runs: 0
+  smoothing_window: 10
+  bootstrap_resamples: 2000
