@@ -2,9 +2,10 @@
 
 Usage: python experiments/claims/criteria.py   # reads experiments/claims/<study>/runs.csv, writes claims.md
 
-and, for a study run in parts whose target moves, its target_moves.png over every part's
-runs (from the parts' merged metrics.csv and evaluations.csv, which stay out of git: drawn
-where they are present).
+and, for a study run in parts, its runs.csv with every part's rows (the regime's whole
+table) and, where its target moves, its target_moves.png over every part's runs (from the
+parts' merged metrics.csv and evaluations.csv, which stay out of git: drawn where they are
+present).
 
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
@@ -84,16 +85,39 @@ def read_runs(study: str) -> dict[str, list[dict]] | None:
     paths = [path for path in paths if path.exists()]
     if not paths:
         return None
-    grouped: dict[str, list[dict]] = {}
+    # One row per (condition, seed): the study's own runs.csv of a study in parts holds its
+    # parts' rows too (write_study_runs), and the parts' own rows come last and win.
+    by_run: dict[tuple[str, str], dict] = {}
     for path in paths:
         with path.open(newline="") as handle:
-            for row in csv.DictReader(handle):
-                grouped.setdefault(row["condition"], []).append(row)
+            by_run.update({(row["condition"], row["seed"]): row for row in csv.DictReader(handle)})
+    grouped: dict[str, list[dict]] = {}
+    for row in by_run.values():
+        grouped.setdefault(row["condition"], []).append(row)
     if study in REUSED:
         source, conditions = REUSED[study]
         earlier = read_runs(source) or {}
         grouped.update({c: earlier[c] for c in conditions if c in earlier})
     return grouped
+
+
+def write_study_runs(study: str) -> Path:
+    """Write every run of a study in parts, its own and its parts', to the study's runs.csv
+    (one row per run, conditions in FOUR_CONDITIONS' order, then by seed), so that the
+    regime's folder holds its whole table."""
+    runs = read_runs(study) or {}
+    order = {condition: i for i, condition in enumerate(FOUR_CONDITIONS)}
+    rows = sorted(
+        (row for rows in runs.values() for row in rows),
+        key=lambda row: (order.get(row["condition"], len(order)), row["condition"], int(row["seed"])),
+    )
+    columns = list(dict.fromkeys(key for row in rows for key in row))
+    path = HERE / study / "runs.csv"
+    with path.open("w", newline="") as handle:
+        writer = csv.DictWriter(handle, columns, restval="")
+        writer.writeheader()
+        writer.writerows(rows)
+    return path
 
 
 def combined_target_moves(study: str) -> Path | None:
@@ -266,6 +290,7 @@ def main() -> None:
     (HERE / "claims.md").write_text(text)
     print(text)
     for study in PARTS:
+        print(f"wrote {write_study_runs(study).relative_to(HERE)}")
         figure = combined_target_moves(study)
         if figure is not None:
             print(f"wrote {figure.relative_to(HERE)}")
