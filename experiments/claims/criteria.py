@@ -111,13 +111,11 @@ def write_study_runs(study: str) -> Path:
         (row for rows in runs.values() for row in rows),
         key=lambda row: (order.get(row["condition"], len(order)), row["condition"], int(row["seed"])),
     )
-    columns = list(dict.fromkeys(key for row in rows for key in row))
-    path = HERE / study / "runs.csv"
-    with path.open("w", newline="") as handle:
-        writer = csv.DictWriter(handle, columns, restval="")
-        writer.writeheader()
-        writer.writerows(rows)
-    return path
+    from pavrl.files import atomic_write_csv
+
+    return atomic_write_csv(
+        HERE / study / "runs.csv", rows, list(dict.fromkeys(key for row in rows for key in row))
+    )
 
 
 def combined_target_moves(study: str) -> Path | None:
