@@ -126,7 +126,10 @@ def combined_target_moves(study: str) -> Path | None:
     from pavrl.study.aggregate import read_csv
     from pavrl.training.config import load_config
 
-    folders = [HERE / name for name in (study, *PARTS[study]) if (HERE / name / "runs.csv").exists()]
+    # The study's own folder trained runs only where its aggregation left a metrics.csv: its
+    # runs.csv alone may be write_study_runs' copy of the parts' rows.
+    folders = [HERE / study] if (HERE / study / "metrics.csv").exists() else []
+    folders += [HERE / name for name in PARTS[study] if (HERE / name / "runs.csv").exists()]
     configs = [path for folder in folders for path in sorted(folder.glob("runs/*/config.yaml"))]
     if not configs or not load_config(configs[0]).env.target_switch_episodes:
         return None
