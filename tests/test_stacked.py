@@ -161,3 +161,42 @@ def test_stacked_model_imagined_and_planning_updates_equal_each_agents_own():
                     stacked.params[name][k].get(key).detach(), value, rtol=1e-4, atol=1e-6
                 )
     assert stacked.updates.tolist() == [1, 2, 1] == [a.updates for a in alone]
+
+
+def test_one_run_without_the_run_axis_equals_the_agent_alone():
+    """The fast path of K = 1 (no vmap: the template holds the run's tensors, params are views
+    [1, ...] of them) acts, updates (model, imagined batch, planning backup) and steps its
+    target network as the agent does alone."""
+    config = AgentConfig(
+        network=NetworkConfig(hidden=32, latent=16), model=ModelConfig(enabled=True, hidden=16)
+    )
+    template, alone = agents(config)
+    agent = alone[0]
+    stacked = StackedAgents(template, [agent])
+    assert stacked.single_run and stacked.num_runs == 1
+    obs = observations(5, seed=3)
+    q = stacked.q_values(obs.unsqueeze(0))
+    expected, _ = agent.network(obs["patch"], obs["vector"])
+    torch.testing.assert_close(q[0], expected, rtol=1e-5, atol=1e-6)
+    cue_values = torch.tensor([[5.0, -5.0, -2.0]])
+    on = torch.ones(1, dtype=torch.bool)
+    for step in range(3):
+        batch = model_batch_of(9, seed=step)
+        imagined = batch_of(6, seed=20 + step).exclude("cue_counts", "pavlovian_discount")
+        losses = stacked.update(batch.unsqueeze(0), cue_values, on, imagined=imagined.unsqueeze(0))
+        planning = stacked.planning_update(imagined.unsqueeze(0), on)
+        own = agent.update(batch, cue_values[0], imagined)
+        own_planning = agent.planning_update(imagined)
+        for key in ("instrumental", "pavlovian", "model"):
+            torch.testing.assert_close(losses[key][0], own[key].detach(), rtol=1e-5, atol=1e-6)
+        torch.testing.assert_close(planning[0], own_planning.detach(), rtol=1e-5, atol=1e-6)
+    for name, module in (("network", agent.network), ("model", agent.model)):
+        for key, value in TensorDict.from_module(module).items(True, True):
+            torch.testing.assert_close(stacked.params[name][0].get(key).detach(), value, rtol=1e-4, atol=1e-6)
+    for key, value in TensorDict.from_module(agent.target_network).items(True, True):
+        torch.testing.assert_close(stacked.target[0].get(key), value, rtol=1e-4, atol=1e-6)
+    assert stacked.updates.tolist() == [6] == [agent.updates]
+    # A skipped step moves nothing.
+    before = stacked.params.detach().clone()
+    stacked.update(model_batch_of(9, seed=9).unsqueeze(0), cue_values, ~on)
+    assert (stacked.params.detach() == before).all()

@@ -93,14 +93,15 @@ class RunAdam:
         runs = params.batch_size[0]
         self.exp_avg = torch.zeros_like(params.detach())
         self.exp_avg_sq = torch.zeros_like(params.detach())
-        self.steps = TensorDict(
-            {key: torch.zeros(runs, dtype=torch.float64, device=params.device) for key in lr},
-            batch_size=[runs],
-        )
+        # Each leaf's step count per run: row i is leaf keys[i]'s (all in one tensor, so that a
+        # step's bias corrections are one op).
+        self.keys = list(lr)
+        self._row = {key: i for i, key in enumerate(self.keys)}
+        self.steps = torch.zeros(len(self.keys), runs, dtype=torch.float64, device=params.device)
 
     def restart(self, runs: torch.Tensor) -> None:
         """Fresh moments and step counts for the runs in bool mask ``runs`` [K]."""
-        self.steps[runs] = 0.0
+        self.steps[:, runs] = 0.0
         self.exp_avg[runs] = 0.0
         self.exp_avg_sq[runs] = 0.0
 
@@ -112,51 +113,89 @@ class RunAdam:
         it). Returns each run's gradient norm before clipping [K]."""
         masks = masks or {}
         runs = active.numel()
-        norms = torch.stack([g.pow(2).reshape(runs, -1).sum(1) for g in grads.values()]).sum(0).sqrt()
+        keys = list(grads)
+        shapes = [(runs, *([1] * (grads[key].dim() - 1))) for key in keys]
+        norms = torch.stack([torch.linalg.vector_norm(grads[key].reshape(runs, -1), dim=1) for key in keys])
+        norms = norms.norm(dim=0)
+        gradients = [grads[key] for key in keys]
         if self.grad_clip > 0:
             # As torch.nn.utils.clip_grad_norm_, per run.
             scale = (self.grad_clip / (norms + 1e-6)).clamp(max=1.0)
-            grads = {key: g * scale.view(runs, *([1] * (g.dim() - 1))) for key, g in grads.items()}
+            gradients = torch._foreach_mul(gradients, [scale.view(shape) for shape in shapes])
+        # Every leaf's step count and bias corrections at once: rows [L] of the leaves stepped.
+        stepping = torch.stack([masks.get(key, active) for key in keys])  # [L, K]
+        rows = torch.tensor([self._row[key] for key in keys], device=stepping.device)
+        steps = self.steps[rows] + stepping.double()
+        self.steps[rows] = steps
         beta1, beta2 = self.betas
-        for key, grad in grads.items():
-            param = self.params.get(key)
-            shape = (runs, *([1] * (param.dim() - 1)))
-            stepping = masks.get(key, active)
-            on = stepping.view(shape)
-            steps = self.steps.get(key)
-            steps += stepping.double()
-            counted = steps.clamp(min=1.0)
-            correction1 = (1.0 - beta1**counted).float()
-            correction2_sqrt = (1.0 - beta2**counted).sqrt().float()
-            exp_avg, exp_avg_sq = self.exp_avg.get(key), self.exp_avg_sq.get(key)
-            everyone = bool(stepping.all())
-            if everyone:  # in place (the same arithmetic), no masked copies
-                new_avg = exp_avg.lerp_(grad, 1.0 - beta1)
-                new_sq = exp_avg_sq.mul_(beta2).add_((1.0 - beta2) * grad * grad)
-            else:
-                new_avg = torch.lerp(exp_avg, grad, 1.0 - beta1)
-                new_sq = exp_avg_sq * beta2 + (1.0 - beta2) * grad * grad
-            denom = new_sq.sqrt() / correction2_sqrt.view(shape) + self.eps
-            update = new_avg / denom * (self.lr[key] / correction1).view(shape)
-            if everyone:
-                param.sub_(update)
-            else:
-                exp_avg.copy_(torch.where(on, new_avg, exp_avg))
-                exp_avg_sq.copy_(torch.where(on, new_sq, exp_avg_sq))
-                param.copy_(torch.where(on, param - update, param))
+        counted = steps.clamp(min=1.0)
+        correction2_sqrt = (1.0 - beta2**counted).sqrt().float()
+        step_size = (
+            torch.tensor([self.lr[key] for key in keys], dtype=torch.float64, device=steps.device)[:, None]
+            / (1.0 - beta1**counted)
+        ).float()
+        everyone = stepping.all(dim=1).tolist()
+        # Leaves that every run steps: in place, one foreach op per stage (the same arithmetic
+        # as the masked path below, without its copies).
+        whole = [i for i, on in enumerate(everyone) if on]
+        if whole:
+            params = [self.params.get(keys[i]) for i in whole]
+            exp_avg = [self.exp_avg.get(keys[i]) for i in whole]
+            exp_avg_sq = [self.exp_avg_sq.get(keys[i]) for i in whole]
+            grad = [gradients[i] for i in whole]
+            torch._foreach_lerp_(exp_avg, grad, 1.0 - beta1)
+            torch._foreach_mul_(exp_avg_sq, beta2)
+            torch._foreach_addcmul_(exp_avg_sq, grad, grad, value=1.0 - beta2)
+            denom = torch._foreach_sqrt(exp_avg_sq)
+            torch._foreach_div_(denom, [correction2_sqrt[i].view(shapes[i]) for i in whole])
+            torch._foreach_add_(denom, self.eps)
+            update = torch._foreach_div(exp_avg, denom)
+            torch._foreach_mul_(update, [step_size[i].view(shapes[i]) for i in whole])
+            torch._foreach_sub_(params, update)
+        for i, on in enumerate(everyone):
+            if on or not bool(stepping[i].any()):
+                continue
+            key, grad, shape = keys[i], gradients[i], shapes[i]
+            param, exp_avg, exp_avg_sq = self.params.get(key), self.exp_avg.get(key), self.exp_avg_sq.get(key)
+            new_avg = torch.lerp(exp_avg, grad, 1.0 - beta1)
+            new_sq = exp_avg_sq * beta2 + (1.0 - beta2) * grad * grad
+            denom = new_sq.sqrt() / correction2_sqrt[i].view(shape) + self.eps
+            update = new_avg / denom * step_size[i].view(shape)
+            on = stepping[i].view(shape)
+            exp_avg.copy_(torch.where(on, new_avg, exp_avg))
+            exp_avg_sq.copy_(torch.where(on, new_sq, exp_avg_sq))
+            param.copy_(torch.where(on, param - update, param))
         return norms
 
     def state_dict(self) -> dict:
         return {
             "exp_avg": self.exp_avg.to_dict(),
             "exp_avg_sq": self.exp_avg_sq.to_dict(),
-            "steps": self.steps.to_dict(),
+            "steps": TensorDict({key: self.steps[i].clone() for i, key in enumerate(self.keys)}).to_dict(),
         }
 
     def load_state_dict(self, state: dict) -> None:
         self.exp_avg.update_(TensorDict(state["exp_avg"], batch_size=self.exp_avg.batch_size))
         self.exp_avg_sq.update_(TensorDict(state["exp_avg_sq"], batch_size=self.exp_avg_sq.batch_size))
-        self.steps.update_(TensorDict(state["steps"], batch_size=self.steps.batch_size))
+        steps = TensorDict(state["steps"])
+        for i, key in enumerate(self.keys):
+            self.steps[i] = steps.get(key)
+
+
+def _one_run(value):
+    """Run 0's slice of ``value`` (a tensor or TensorDict [1, ...], a dict of them, or None)."""
+    if isinstance(value, dict):
+        return {key: _one_run(item) for key, item in value.items()}
+    return None if value is None else value[0]
+
+
+def _with_run_axis(value):
+    """``value`` (a tensor, TensorDict, or a dict or tuple of them) with a run dim of 1 in front."""
+    if isinstance(value, dict):
+        return {key: _with_run_axis(item) for key, item in value.items()}
+    if isinstance(value, tuple):
+        return tuple(_with_run_axis(item) for item in value)
+    return value.unsqueeze(0)
 
 
 class StackedAgents:
@@ -174,26 +213,34 @@ class StackedAgents:
     """
 
     def __init__(
-        self, template: PavlovianAgent, agents: list[PavlovianAgent], per_run_encoder: bool = True
+        self,
+        template: PavlovianAgent,
+        agents: list[PavlovianAgent],
+        per_run_encoder: bool = True,
+        run_axis: bool = False,
     ) -> None:
         self.template = template
-        if per_run_encoder:  # the encoders one run at a time under vmap (models/per_run.py)
-            use_per_run_forward(template, ObservationEncoder)
+        self.single_run = len(agents) == 1 and not run_axis
         config = template.config
         self.has_model = template.model is not None
         self.has_arbitrator = template.arbitrator is not None
-        self.params = TensorDict(
-            {
-                name: stack_networks([module(a) for a in agents], "parameters")
-                for name, module in self._trained_modules().items()
-            },
-            batch_size=[len(agents)],
-        )
-        self.params.apply_(lambda p: p.requires_grad_())
-        self.arbitration = (
-            stack_networks([a.arbitrator for a in agents], "buffers") if self.has_arbitrator else None
-        )
-        self.target = stack_networks([a.target_network for a in agents])
+        if self.single_run:
+            self._hold_in_template(agents[0])
+        else:
+            if per_run_encoder:  # the encoders one run at a time under vmap (models/per_run.py)
+                use_per_run_forward(template, ObservationEncoder)
+            self.params = TensorDict(
+                {
+                    name: stack_networks([module(a) for a in agents], "parameters")
+                    for name, module in self._trained_modules().items()
+                },
+                batch_size=[len(agents)],
+            )
+            self.params.apply_(lambda p: p.requires_grad_())
+            self.arbitration = (
+                stack_networks([a.arbitrator for a in agents], "buffers") if self.has_arbitrator else None
+            )
+            self.target = stack_networks([a.target_network for a in agents])
         self.updates = torch.zeros(len(agents), dtype=torch.long, device=self.params.device)
         pavlovian_keys = {
             ("network", "pavlovian", *k)
@@ -209,6 +256,44 @@ class StackedAgents:
 
         self.lr = {key: lr(key) for key in self.params.keys(True, True)}
         self.optimizer = RunAdam(self.params, self.lr, grad_clip=config.dqn.grad_clip)
+
+    def _hold_in_template(self, agent: PavlovianAgent) -> None:
+        """The fast path of one run: the template's own tensors hold the run's state, and
+        :attr:`params`, :attr:`target` and :attr:`arbitration` are views [1, ...] of them, so
+        that every function runs on the template as it stands (no vmap, no swapping): the
+        same kernels as an unstacked agent."""
+        template = self.template
+        with torch.no_grad():
+            if agent is not template:
+                module_tensors(agent).to_module(template, inplace=True)
+            parts = {
+                name: module_tensors(module(template), "parameters")
+                for name, module in self._trained_modules().items()
+            }
+            self._leaves = dict(TensorDict(parts).items(True, True))  # what gradients are taken of
+            # Views of the detached tensors (the same storage): a view of a parameter itself,
+            # made in no_grad, could not be read after the optimizer's in-place steps.
+            self.params = TensorDict(parts).detach().unsqueeze(0)
+            self.target = TensorDict.from_module(template.target_network).detach().unsqueeze(0)
+            self.arbitration = (
+                module_tensors(template.arbitrator, "buffers").unsqueeze(0) if self.has_arbitrator else None
+            )
+
+    def _of_runs(self, tensors: TensorDict | None, runs: torch.Tensor | None = None) -> TensorDict | None:
+        """``tensors`` [K] of the runs ``runs`` (indices [R]; None: all K) for
+        :meth:`_over_runs`; None on the fast path, whose functions read the template."""
+        if self.single_run or tensors is None:
+            return None
+        return tensors if runs is None else tensors[runs]
+
+    def _over_runs(self, function, *args):
+        """``function`` of one run's arguments, over the leading run dim of ``args``
+        (tensors, TensorDicts, dicts of them, or None): vmapped, or with :attr:`single_run`
+        called once on the one run's slices (the same functions without the run axis: at
+        K = 1 vmap's batching costs more than the arithmetic, BENCHMARKS.md)."""
+        if self.single_run:
+            return _with_run_axis(function(*(_one_run(arg) for arg in args)))
+        return vmap(function, in_dims=tuple(None if arg is None else 0 for arg in args))(*args)
 
     @property
     def num_runs(self) -> int:
@@ -261,6 +346,9 @@ class StackedAgents:
     def _swapped_in(self, params: TensorDict, target: TensorDict | None = None, arbitration=None):
         """The template with one run's ``params`` (and ``target`` network and ``arbitration``
         state) swapped in."""
+        if self.single_run:  # the template holds the one run's state
+            yield self.template
+            return
         with swapped_in(self._pairs(self.template, params, target, arbitration)):
             yield self.template
 
@@ -290,14 +378,18 @@ class StackedAgents:
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Q [R, N, A, 5] and the encoder's latent [R, N, A, L] of observations [R, N] under
         the networks of ``runs`` (indices [R]; None: all K)."""
-        params = self.params.detach() if runs is None else self.params.detach()[runs]
-        return vmap(self._q_and_latent)(params, observation["patch"], observation["vector"])
+        return self._over_runs(
+            self._q_and_latent,
+            self._of_runs(self.params.detach(), runs),
+            observation["patch"],
+            observation["vector"],
+        )
 
     @torch.no_grad()
     def pavlovian_values(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
         """V_P [R, ...] of observations [R, ...] under the networks of ``runs`` (indices [R])."""
-        params = self.params.detach()[runs]
-        return vmap(self._pavlovian_values)(params, observation["patch"], observation["vector"])
+        params = self._of_runs(self.params.detach(), runs)
+        return self._over_runs(self._pavlovian_values, params, observation["patch"], observation["vector"])
 
     @torch.no_grad()
     def predict(
@@ -306,8 +398,9 @@ class StackedAgents:
         """The transition models' predictions (:func:`~pavrl.agents.model_based.predict`)
         [R, M, ...] for ``action`` [R, N, A] in observations [R, N] with their latents, under
         the models of ``runs`` (indices [R])."""
-        params = self.params.detach()[runs]
-        return vmap(self._predict)(params, observation, action, latent)
+        return self._over_runs(
+            self._predict, self._of_runs(self.params.detach(), runs), observation, action, latent
+        )
 
     def _state_prediction_error(self, params, observation, action, next_vector, latent, reward):
         with self._swapped_in(params) as agent:
@@ -325,8 +418,14 @@ class StackedAgents:
         """SPE [K, E, A] of the real transitions of observations [K, E] (with their latents
         and instrumental rewards [K, E, A]) under each run's model
         (:meth:`PavlovianAgent.state_prediction_error`)."""
-        return vmap(self._state_prediction_error)(
-            self.params.detach(), observation, action, next_vector, latent, reward
+        return self._over_runs(
+            self._state_prediction_error,
+            self._of_runs(self.params.detach()),
+            observation,
+            action,
+            next_vector,
+            latent,
+            reward,
         )
 
     # ------------------------------------------------------------------ arbitration
@@ -352,7 +451,12 @@ class StackedAgents:
     def model_based_q(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
         """Q_MB [R, E, A, 5] of observations [R, E] under the models and target networks of
         ``runs`` (indices [R]; :func:`~pavrl.agents.model_based.model_based_q`)."""
-        return vmap(self._model_based_q)(self.params.detach()[runs], self.target[runs], observation)
+        return self._over_runs(
+            self._model_based_q,
+            self._of_runs(self.params.detach(), runs),
+            self._of_runs(self.target, runs),
+            observation,
+        )
 
     def _model_successors(self, params, observation):
         with self._swapped_in(params) as agent:
@@ -362,7 +466,7 @@ class StackedAgents:
     def model_successors(self, observation: TensorDict, runs: torch.Tensor) -> TensorDict:
         """The learned models' successor observations [R, E, 5, A] of observations [R, E]
         under the models of ``runs`` (:func:`~pavrl.agents.model_based.model_successors`)."""
-        return vmap(self._model_successors)(self.params.detach()[runs], observation)
+        return self._over_runs(self._model_successors, self._of_runs(self.params.detach(), runs), observation)
 
     @torch.no_grad()
     def observe_step(self, spe: torch.Tensor, env_steps: torch.Tensor, runs: torch.Tensor) -> None:
@@ -375,8 +479,10 @@ class StackedAgents:
         active = state["active"] | entering
         p_mb = torch.where(entering.unsqueeze(-1), torch.full_like(state["p_mb"], 0.5), state["p_mb"])
         p_mb = p_mb_after(config, p_mb, state["chi_mf"], reliability_mb(counts), active & runs)
-        state["spe_counts"] = torch.where(runs.view(-1, 1, 1), counts, state["spe_counts"])
-        state["active"], state["p_mb"] = active, p_mb
+        # In place: on the fast path these are the template's own buffers.
+        state["spe_counts"].copy_(torch.where(runs.view(-1, 1, 1), counts, state["spe_counts"]))
+        state["active"].copy_(active)
+        state["p_mb"].copy_(p_mb)
 
     @torch.no_grad()
     def observe_episodes(self, surprise: torch.Tensor, runs: torch.Tensor) -> None:
@@ -384,7 +490,7 @@ class StackedAgents:
         their episodes that just ended (:meth:`Arbitrator.observe_episodes`)."""
         config, state = self.template.config.arbitration, self.arbitration
         moved = chi_mf_after(config, state["chi_mf"], surprise)
-        state["chi_mf"] = torch.where(runs.unsqueeze(-1), moved, state["chi_mf"])
+        state["chi_mf"].copy_(torch.where(runs.unsqueeze(-1), moved, state["chi_mf"]))
 
     # ------------------------------------------------------------------ learning
     def _losses(self, params, target, batch, cue_values, extra, arbitration):
@@ -427,9 +533,14 @@ class StackedAgents:
         # The learned arbitration's loss, where any run's model-based system is in (it counts
         # in those runs alone; the others' kappa and b get no step, as alone).
         self._arbitrate = arbitration is not None and bool(arbitration["active"].any())
-        in_dims = (0, 0, 0, 0, 0, 0 if arbitration is not None else None)
-        losses = vmap(self._losses, in_dims=in_dims)(
-            self.params, self.target, batch, cue_values, extra, arbitration
+        losses = self._over_runs(
+            self._losses,
+            self._of_runs(self.params),
+            self._of_runs(self.target),
+            batch,
+            cue_values,
+            extra,
+            self._of_runs(arbitration),
         )
         total = losses["instrumental"] + losses["pavlovian"]
         total = total + losses.get("model", 0.0) + losses.get("arbitration", 0.0)
@@ -438,7 +549,8 @@ class StackedAgents:
             masks = {key: active & arbitration["active"] for key in self.lr if key[0] == "arbitrator"}
         self._gradient_step(total, active, losses, masks)
         if arbitration is not None:  # chi_MF follows each updating run's RPE
-            arbitration["chi_mf"] = torch.where(active.unsqueeze(-1), losses["chi_mf"], arbitration["chi_mf"])
+            moved = torch.where(active.unsqueeze(-1), losses["chi_mf"].detach(), arbitration["chi_mf"])
+            arbitration["chi_mf"].copy_(moved)
         return {key: value.detach() for key, value in losses.items()}
 
     def planning_update(
@@ -448,7 +560,9 @@ class StackedAgents:
         bool mask ``active`` [K] on their imagined batches [K, B], then their target-network
         updates. Returns the per-run losses [K]."""
         extra = {} if alpha is None else {"alpha": alpha}
-        losses = vmap(self._planning_loss)(self.params, self.target, imagined, extra)
+        losses = self._over_runs(
+            self._planning_loss, self._of_runs(self.params), self._of_runs(self.target), imagined, extra
+        )
         self._gradient_step(losses["planning"], active, losses)
         return losses["planning"].detach()
 
@@ -465,9 +579,11 @@ class StackedAgents:
                 f"non-finite loss in run slot {run} at update {int(self.updates[run])}: {parts}"
             )
         keys = list(self.params.keys(True, True))
-        leaves = [self.params.get(key) for key in keys]
+        leaves = [self._leaves[key] if self.single_run else self.params.get(key) for key in keys]
         grads = torch.autograd.grad(torch.where(active, total, 0.0).sum(), leaves, allow_unused=True)
         grads = {key: g for key, g in zip(keys, grads, strict=True) if g is not None}
+        if self.single_run:  # gradients of the template's own tensors, given their run dim
+            grads = {key: g.unsqueeze(0) for key, g in grads.items()}
         self.optimizer.step(grads, active, masks)
         self.updates += active.long()
         self._update_target(active)
