@@ -5,7 +5,7 @@ from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.arbitration import Arbitrator, EpisodeSurprise, hybrid_q, kl_weight_after
-from pavrl.agents.model_based import DynaPlanner, model_based_q, shift_patch
+from pavrl.agents.model_based import model_based_q, shift_patch
 from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.training.config import load_config
@@ -146,12 +146,10 @@ def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):
     trainer.train()
     real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
     assert len(trainer.learner.replay) == min(real_transitions, config.train.buffer_size)
-    assert trainer.learner.planner.generated > 0 and len(trainer.learner.planner.buffer) > 0
-    assert isinstance(trainer.learner.planner, DynaPlanner)
+    assert int(trainer.learner.imagined_generated[0]) > 0 and len(trainer.learner.imagined) > 0
     # Real transitions carry the one-step data only real steps have.
-    assert "step_next_vector" in trainer.learner.replay.sample(4).keys()
-    assert "step_next_vector" not in trainer.learner.planner.buffer.sample(4).keys()
-    assert isinstance(trainer.learner.replay.sample(2), TensorDict)
+    assert "step_next_vector" in trainer.learner.replay.storage.keys()
+    assert "step_next_vector" not in trainer.learner.imagined.storage.keys()
 
 
 def test_model_successors_have_the_engines_layout(paper_map):

@@ -84,7 +84,16 @@ def test_torchrl_logs_on_stderr_without_colour_and_a_closed_pipe_ends_quietly(tm
     result = subprocess.run([*command, "train.episodes=2"], capture_output=True, text=True, cwd=tmp_path)
     assert result.returncode == 0, result.stderr
     assert "[torchrl]" not in result.stdout and "\033[" not in result.stderr
-    assert "[torchrl][INFO]" in result.stderr  # still there, where logs go
+    # torchrl's log (the INFO line of each replay storage it allocates; pavrl's training has
+    # its own rings) still there, where logs go, when something allocates one.
+    allocating = (
+        "from pavrl.cli import torchrl_log_to_stderr; torchrl_log_to_stderr(); "
+        "from torchrl.data import LazyTensorStorage; import torch; "
+        "LazyTensorStorage(4).set(0, torch.zeros(1)); print('done')"
+    )
+    logged = subprocess.run([sys.executable, "-c", allocating], capture_output=True, text=True, cwd=tmp_path)
+    assert logged.returncode == 0, logged.stderr
+    assert logged.stdout == "done\n" and "[torchrl][INFO]" in logged.stderr and "\033[" not in logged.stderr
     # The reader of stdout gone before pavrl writes (pavrl --help | head): no traceback.
     reader_gone = subprocess.run(
         f"{sys.executable} -m pavrl.cli --help | true; exit ${{PIPESTATUS[0]}}",

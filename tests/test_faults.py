@@ -344,12 +344,15 @@ def test_bad_checkpoints_are_refused_cleanly_by_resume_and_evaluate(
 
 def test_nan_weights_are_refused_by_load_agent_naming_the_tensor(trained, tmp_path):
     def nan_optimizer_state(state):
-        moments = state["agent"]["optimizer"]["state"][0]
-        moments["exp_avg"] = torch.full_like(moments["exp_avg"], float("inf"))
+        moments = state["stacked"]["optimizer"]["exp_avg"]["network"]
+        while isinstance(moments, dict):  # the first leaf of the nested moments
+            parent, key = moments, next(iter(moments))
+            moments = moments[key]
+        parent[key] = torch.full_like(moments, float("inf"))
 
     for change, where in (
         (_nan_weight, "agent.network."),
-        (nan_optimizer_state, "agent.optimizer.state.0.exp_avg"),
+        (nan_optimizer_state, "stacked.optimizer.exp_avg.network."),
     ):
         path = _rewrite(trained / "checkpoints" / "last.pt", tmp_path / "bad.pt", change)
         with pytest.raises(CheckpointError, match=where.replace(".", r"\.")):

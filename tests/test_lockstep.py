@@ -394,3 +394,31 @@ def test_a_shards_progress_line_counts_episodes_success_and_eta(tmp_path, capsys
     last = lines[-1]
     assert "of 3" in last and "/12" in last and "ETA " in last and "env-steps/s" in last, last
     assert shard.episodes_done() == (12, 12)
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [[], ["agent.network.encoder=mlp", *FULL_AGENT, "agent.pavlovian.weight=0.5"]],
+    ids=["plain", "full agent"],
+)
+def test_train_py_trains_the_run_a_study_shard_of_one_trains(tmp_path, extra):
+    """One learner: train.py's run (the Trainer) is the stacked learner with one slot and the
+    run's own streams, so it is the same run, bit for bit, as in a lockstep shard of one (the
+    same kernels: both take the one-run path)."""
+    torch.set_num_threads(1)
+    shard_run = run(tmp_path, 7, 0.0, "shard", extra)
+    LockstepTrainer([shard_run], shard_dir=tmp_path / "shard_dir").train()
+    alone = Trainer(shard_run.config, run_dir=tmp_path / "trainer")
+    assert alone.stacked
+    alone.train()
+    a, b = rows(tmp_path / "trainer"), rows(shard_run.run_dir)
+    assert len(a) == len(b) > 0
+    for ra, rb in zip(a, b, strict=True):
+        # The shard computes each run's temperature in float32, the Trainer one run's in
+        # Python's float64: the rows print them with other digits.
+        assert math.isclose(float(ra.pop("temperature")), float(rb.pop("temperature")), rel_tol=1e-6)
+        assert ra == rb
+    mine = load_agent(tmp_path / "trainer" / "checkpoints" / "last.pt")
+    theirs = load_agent(shard_run.run_dir / "checkpoints" / "last.pt")
+    for key, value in mine.network.state_dict().items():
+        assert torch.equal(value, theirs.network.state_dict()[key]), key

@@ -421,8 +421,9 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
     assert not torch.equal(first.agent.arbitrator.chi_mf, torch.full_like(first.agent.arbitrator.chi_mf, 0.5))
     for name, tensor in first.learner.episode_surprise.state_dict().items():
         assert torch.equal(tensor, resumed.learner.episode_surprise.state_dict()[name]), name
-    assert resumed.learner.planner.generated == first.learner.planner.generated > 0
-    assert len(resumed.learner.planner.buffer) == len(first.learner.planner.buffer)
+    assert torch.equal(resumed.learner.imagined_generated, first.learner.imagined_generated)
+    assert int(first.learner.imagined_generated[0]) > 0
+    assert len(resumed.learner.imagined) == len(first.learner.imagined)
     assert resumed.learner.model_accuracy == first.learner.model_accuracy
     resumed.train()
     agent = load_agent(first.run_dir / "checkpoints" / "last.pt")

@@ -9,10 +9,13 @@ objects), so ``torch.load(path, weights_only=True)`` reads it without running co
 * ``served_network``: the network whose policy :func:`~pavrl.training.evaluate.load_agent`
   serves by default ("online" or "target": ``train.eval_network``, or for "better" the one
   the checkpoint's evaluation scored higher);
-* ``agent``: networks, target networks, optimizer, update count;
-* ``cues``: the cue learner; ``counters``; ``rng`` (torch's global stream and the
-  agent's sampling stream); ``engine`` and ``collector`` state (envs mid-episode, the
-  n-step window, per-episode accumulators); optionally ``replay``.
+* ``agent``: the networks that evaluate and serve (network, target network, update count,
+  the model and arbitrator), or the paper's tables;
+* ``stacked``: a deep run's learner (:class:`~pavrl.training.stacked_learner.StackedLearner`
+  with one slot: its networks, optimizer, arbitration state, streams);
+* ``cues``: the cue learner; ``counters``; ``rng`` (the tables' torch streams);
+  ``engine`` and ``collector`` state (envs mid-episode, the n-step window, per-episode
+  accumulators); optionally ``replay``.
 
 Writes go to a temporary file in the same folder, then ``os.replace``: a crash mid-write
 leaves the previous checkpoint intact, and a failed write (a full disk) removes its partial
@@ -25,7 +28,9 @@ Integrity (version 3): ``digest`` is a SHA-256 over the rest of the checkpoint's
 :class:`CheckpointError` naming what is wrong, so neither a corrupted file nor diverged
 weights (NaN) are evaluated, resumed or served.
 
-Versions: 3 adds the digest (versions 1 and 2 load without one); 2 names the networks'
+Versions: 4 holds a deep run's learner as the stacked learner's (``stacked``; the
+single-run checkpoints of 3 and earlier, whose ``agent`` held torch's Adam, still evaluate
+but do not resume); 3 adds the digest (versions 1 and 2 load without one); 2 names the networks'
 parameters as torchrl's ``MLP`` and ``ConvNet`` do when agents share them
 (``encoder.conv.0.weight``); version 1 held them as the multi-agent modules did
 (``encoder.conv.params.0.weight``) and is read by renaming (the tensors are the same).
@@ -50,11 +55,11 @@ from pavrl.files import atomic_write_bytes, describe, remove_quietly
 from pavrl.version import __version__
 
 FORMAT = "pavrl-checkpoint"
-VERSION = 3
+VERSION = 4
 #: Versions that still load (older ones have no digest).
-READABLE_VERSIONS = (1, 2, 3)
+READABLE_VERSIONS = (1, 2, 3, 4)
 #: The parts of a checkpoint that hold learned values, which must be finite.
-LEARNED_STATE = ("agent", "cues")
+LEARNED_STATE = ("agent", "cues", "stacked")
 
 #: The network submodules that were torchrl multi-agent modules in version 1.
 _MULTI_AGENT_MODULES = ("conv", "mlp", "value", "advantage", "pavlovian")

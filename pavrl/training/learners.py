@@ -489,15 +489,3 @@ class TabularLearner(Learner):
 
     def load_state_dict(self, state: dict) -> None:
         self.agent.load_training_state(state["agent"])
-
-
-def make_learner(
-    config: Config,
-    engine: BatchedLocalization,
-    cues: CueAssociation,
-    generator: torch.Generator,
-    device: torch.device,
-) -> Learner:
-    """The learner of ``config.agent.kind``."""
-    kind = TabularLearner if config.agent.kind == "tabular" else DeepLearner
-    return kind(config, engine, cues, generator, device)

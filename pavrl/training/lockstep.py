@@ -37,7 +37,7 @@ from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec, map_identity
 from pavrl.files import atomic_write_text
-from pavrl.streams import CounterStreams, stream_key
+from pavrl.streams import CounterStreams
 from pavrl.training.checkpoint import (
     CheckpointError,
     CheckpointManager,
@@ -65,7 +65,7 @@ from pavrl.training.episodes import (
 from pavrl.training.loop import RunBook, loop_state, restore_loop_state, train_loop
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
-from pavrl.training.stacked_learner import NOISE, StackedLearner
+from pavrl.training.stacked_learner import StackedLearner, run_noise_keys, stacked_unsupported
 from pavrl.training.trainer import training_maps
 
 #: Options that may differ between the runs of one shard.
@@ -84,23 +84,9 @@ PER_RUN_KEYS = (
 
 def lockstep_unsupported(config: Config) -> str | None:
     """Why ``config`` cannot train in lockstep, or None when it can."""
-    agent, train = config.agent, config.train
-    reasons = [
-        (agent.kind != "deep", f"agent.kind is {agent.kind!r} (lockstep trains the deep agent)"),
-        (
-            agent.dyna.enabled and agent.dyna.model == "oracle",
-            "agent.dyna.model is 'oracle' (the exact simulator needs each env's true state in replay)",
-        ),
-        (
-            agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
-            "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
-        ),
-        (agent.motivation.enabled, "agent.motivation.enabled"),
-        (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
-        (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
-    ]
-    found = [why for bad, why in reasons if bad]
-    return "; ".join(found) if found else None
+    if config.agent.kind != "deep":
+        return f"agent.kind is {config.agent.kind!r} (lockstep trains the deep agent)"
+    return stacked_unsupported(config)
 
 
 def lockstep_signature(config: Config) -> tuple:
@@ -171,23 +157,15 @@ class SlotRun:
         """Checkpoint the run's networks (for evaluation and serving), after the evaluation
         that scores it; the shard's checkpoint is what resumes it."""
         shard = self.shard
-        shard.learner.stacked.export(self.slot, self.agent)
-        self.agent.cue_values = shard.cues.values()[self.slot].clone()
+        agent_state = shard.learner.export_run(self.slot, self.agent)
         score, served_network = checkpoint_evaluation(
             self.agent, self.config, shard.grid_map, self.episodes, self.env_steps, shard.device, logger
         )
-        agent = self.agent
         payload = {
             "config": to_dict(self.config),
             "served_network": served_network,
             "observation_shapes": shard.engine.observation_shapes,
-            "agent": {
-                "network": agent.network.state_dict(),
-                "target_network": agent.target_network.state_dict(),
-                "updates": int(shard.learner.stacked.updates[self.slot]),
-            }
-            | ({"model": agent.model.state_dict()} if agent.model is not None else {})
-            | ({"arbitrator": agent.arbitrator.state_dict()} if agent.arbitrator is not None else {}),
+            "agent": agent_state,
             "cues": {"values": shard.cues.values()[self.slot].clone()},
             "counters": {"episodes": self.episodes, "env_steps": self.env_steps},
             "lockstep": {"shard": str(shard.shard_dir), "slot": self.slot},
@@ -286,9 +264,8 @@ class LockstepTrainer(RunBook):
         self.episodes[slot] = 0
         state.open(resumed=False)
         self.learner.start_run(slot, run.config, state.agent)
-        seed = run.config.train.seed
         rows = self._env_rows(slot)
-        self.noise.assign(rows, torch.tensor([stream_key(seed, NOISE, e) for e in range(len(rows))]))
+        self.noise.assign(rows, run_noise_keys(run.config.train.seed, len(rows)))
         if self.visits is not None:
             self.visits.restart(slot)
         self.cue_learning_episodes[slot] = state.cue_learning_episodes

@@ -60,6 +60,33 @@ def per_run_encoder(config: Config, device: torch.device) -> bool:
     return train.lockstep_encoder == "per_run"
 
 
+def stacked_unsupported(config: Config) -> str | None:
+    """Why the stacked learner cannot train ``config`` (a deep agent), or None when it can."""
+    agent, train = config.agent, config.train
+    reasons = [
+        (
+            agent.dyna.enabled and agent.dyna.model == "oracle",
+            "agent.dyna.model is 'oracle' (the exact simulator needs each env's true state in replay)",
+        ),
+        (
+            agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
+            "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
+        ),
+        (agent.motivation.enabled, "agent.motivation.enabled"),
+        (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
+        (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
+    ]
+    found = [why for bad, why in reasons if bad]
+    return "; ".join(found) if found else None
+
+
+def run_noise_keys(seed: int, envs: int) -> torch.Tensor:
+    """The position-noise stream keys [E] of the ``envs`` envs of the run of ``seed`` (the
+    engine's :class:`~pavrl.streams.CounterStreams`): a run's envs draw the same alone and in
+    any slot of any shard."""
+    return torch.tensor([stream_key(seed, NOISE, env) for env in range(envs)])
+
+
 class RunReplay:
     """One uniform replay ring per run: TensorDict [K, capacity], each run's own length.
 
@@ -129,6 +156,10 @@ class RunReplay:
             dtype, shape = self._leaf_shapes[key]
             batch.set(key, leaf.index_select(0, flat).view(dtype).view(*index.shape, *shape))
         return batch
+
+    def __len__(self) -> int:
+        """Transitions held, all runs together."""
+        return int(self.length.sum())
 
     def clear(self, slot: int) -> None:
         self.length[slot] = 0
@@ -241,6 +272,24 @@ class StackedLearner(Learner):
         return PavlovianAgent.for_engine(self.engine, config.agent, for_inference=True).to(self.device)
 
     # ------------------------------------------------------------------ slots
+    def export_run(self, slot: int, agent: PavlovianAgent) -> dict:
+        """Copy ``slot``'s networks and cue values into ``agent`` (what evaluates and serves
+        the run) and return the run checkpoint's ``agent`` part: network, target_network,
+        updates, and the model and arbitrator where the agent has them."""
+        self.stacked.export(slot, agent)
+        agent.cue_values = self.cues.values()[slot].clone()
+        agent.updates = int(self.stacked.updates[slot])
+        state = {
+            "network": agent.network.state_dict(),
+            "target_network": agent.target_network.state_dict(),
+            "updates": int(self.stacked.updates[slot]),
+        }
+        if agent.model is not None:
+            state["model"] = agent.model.state_dict()
+        if agent.arbitrator is not None:
+            state["arbitrator"] = agent.arbitrator.state_dict()
+        return state
+
     def start_run(self, slot: int, config: Config, agent: PavlovianAgent) -> None:
         """Start the run of ``config`` in ``slot`` with its initial networks ``agent``: its
         streams keyed by its seed, its cues, rings and counters fresh."""
@@ -270,6 +319,13 @@ class StackedLearner(Learner):
         """Leave ``slot`` idle (its envs step on, unlearned from)."""
         self.live[slot] = False
 
+    def _per_slot(self, value: float | int | bool | torch.Tensor) -> torch.Tensor:
+        """A counter or schedule value per slot [K]: a tensor as it is, or one run's number
+        (a run book of one run keeps numbers)."""
+        if isinstance(value, torch.Tensor):
+            return value
+        return torch.full((self.num_slots,), value, device=self.device)
+
     # ------------------------------------------------------------------ acting
     def act(
         self, observation: TensorDict, tau: torch.Tensor, episodes: torch.Tensor
@@ -278,6 +334,7 @@ class StackedLearner(Learner):
         ``tau`` [K] (w_P faded by its ``episodes`` [K]); actions [K x E, A]."""
         pav = self.config.agent.pavlovian
         k, e = self.num_slots, self.envs_per_run
+        tau, episodes = self._per_slot(tau), self._per_slot(episodes)
         observation = observation.reshape(k, e)
         q_mf, latent = self.stacked.q_and_latent(observation)
         q = q_mf
@@ -330,6 +387,7 @@ class StackedLearner(Learner):
         run's arbitration by its model's SPE on the acting latent. Returns {"spe": [K x E]}
         with a model, else {}."""
         k, e = self.num_slots, self.envs_per_run
+        tau, env_steps = self._per_slot(tau), self._per_slot(env_steps)
         transitions = self.window.push_outcome(observation, actions, nxt, reward_bonus=bonus)
         if transitions is not None:
             stored = self.live & (env_steps >= self.config.agent.dqn.n_step)
@@ -358,7 +416,7 @@ class StackedLearner(Learner):
     def learn_cues(self, observation: TensorDict, nxt: TensorDict, learning: torch.Tensor) -> None:
         """Cue association of the runs of bool mask ``learning`` [K] (the rest frozen), against
         the V(s) = max_a Q_MF acting computed."""
-        self.cues.freeze(~(self.live & learning))
+        self.cues.freeze(~(self.live & self._per_slot(learning)))
         values = self._acting["q_mf"].amax(-1).flatten(0, 1) if self.cues.state_baseline else None
         self.cues.observe(
             nxt["observation", "vector"][..., CUE_COLUMNS], nxt["reward", "instrumental"], nxt["done"], values
@@ -370,6 +428,7 @@ class StackedLearner(Learner):
         learns, then its Dyna-Q planning backups on imagined batches alone
         (``agent.dyna.planning_updates``)."""
         cfg = self.config
+        env_steps, episodes = self._per_slot(env_steps), self._per_slot(episodes)
         eligible = (
             self.live
             & (env_steps >= cfg.train.learning_starts)

@@ -23,6 +23,7 @@ from pavrl.agents.pavlovian import CueAssociation, cue_phase_episodes
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import GridMap, expand_map_specs, map_from_spec, map_identity
+from pavrl.streams import CounterStreams
 from pavrl.training.checkpoint import (
     CheckpointError,
     CheckpointManager,
@@ -50,10 +51,11 @@ from pavrl.training.episodes import (
     scheduled_regime,
 )
 from pavrl.training.evaluate import check_tables_fit
-from pavrl.training.learners import make_learner
+from pavrl.training.learners import DeepLearner, TabularLearner
 from pavrl.training.loop import RunBook, loop_state, restore_loop_state, train_loop
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
+from pavrl.training.stacked_learner import StackedLearner, run_noise_keys, stacked_unsupported
 
 
 def training_maps(config: Config, evaluation_map: GridMap) -> GridMap | list[GridMap]:
@@ -77,21 +79,42 @@ class Trainer(RunBook):
         torch.manual_seed(train.seed)
         self.grid_map = map_from_spec(config.env.map)
         self.map_identity = map_identity(config.env.map, self.grid_map)
+        # The deep agent's run is the stacked learner's with one slot (K = 1): its random
+        # draws come from the counter-based streams of its seed, the envs' position noise
+        # too, so that it trains exactly as it would in a lockstep slot. The paper's tables,
+        # and the options the stacked learner lacks (stacked_unsupported), keep torch's
+        # seeded generators.
+        self.stacked = config.agent.kind == "deep" and stacked_unsupported(config) is None
+        envs = config.env.num_envs
         self.engine = BatchedLocalization(
             training_maps(config, self.grid_map),
-            num_envs=config.env.num_envs,
+            num_envs=envs,
             device=self.device,
             seed=train.seed,
             config=config.env.task,
+            noise_streams=CounterStreams(run_noise_keys(train.seed, envs).to(self.device))
+            if self.stacked
+            else None,
         )
         self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
         dqn, pav = config.agent.dqn, config.agent.pavlovian
         self.cues = CueAssociation(
-            pav.cues, config.env.num_envs, self.engine.num_agents, dqn.gamma, self.device
+            pav.cues,
+            envs,
+            self.engine.num_agents,
+            dqn.gamma,
+            self.device,
+            num_runs=1 if self.stacked else None,
         )
         self.cue_learning_episodes = cue_phase_episodes(pav.cues, train.schedule_episodes)
         self.visits = make_visit_counts(config, self.engine)
-        self.learner = make_learner(config, self.engine, self.cues, self.generator, self.device)
+        if self.stacked:
+            self.learner = StackedLearner(config, self.engine, self.cues, self.device, slots=1)
+            self.served = self.learner.fresh_agent(config)  # what evaluates and serves the run
+            self.learner.start_run(0, config, self.served)
+        else:
+            kind = TabularLearner if config.agent.kind == "tabular" else DeepLearner
+            self.learner = kind(config, self.engine, self.cues, self.generator, self.device)
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
         self.lock = RunLock(self.run_dir)
         # Counters.
@@ -105,8 +128,9 @@ class Trainer(RunBook):
 
     @property
     def agent(self) -> PavlovianAgent | TabularAgent:
-        """The learner's agent: what acts, is evaluated and is checkpointed."""
-        return self.learner.agent
+        """The run's agent: what is evaluated and checkpointed (for the deep agent, a copy of
+        the stacked learner's networks, current as of the last checkpoint)."""
+        return self.served if self.stacked else self.learner.agent
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> Path:
@@ -189,16 +213,22 @@ class Trainer(RunBook):
 
     # ------------------------------------------------------------------ checkpoints
     def save(self, logger: MetricsLogger | None = None) -> Path:
-        """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv)."""
+        """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv).
+
+        The deep agent's checkpoint is a run checkpoint as a lockstep slot writes it (its
+        ``agent`` the networks that evaluate and serve) with the loop's state besides, the
+        stacked learner's own under ``stacked``: what resumes it."""
+        agent_state = self.learner.export_run(0, self.served) if self.stacked else None
         score, served_network = checkpoint_evaluation(
             self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
         )
         payload = loop_state(self, self.config.train.save_buffer)
         payload["counters"]["wall_clock_s"] = self.training_seconds()
-        payload.update(
-            served_network=served_network,
-            rng={"torch": torch.get_rng_state(), "agent": self.generator.get_state()},
-        )
+        payload["served_network"] = served_network
+        if self.stacked:
+            payload["stacked"], payload["agent"] = payload["agent"], agent_state
+        else:
+            payload["rng"] = {"torch": torch.get_rng_state(), "agent": self.generator.get_state()}
         return self.checkpoints.save(payload, self.episodes, score)
 
     @classmethod
@@ -231,6 +261,13 @@ class Trainer(RunBook):
                 "rerunning its study, which resumes the shard"
             )
         missing = [part for part in RESUMED_PARTS if part not in state]
+        deep = state["config"].get("agent", {}).get("kind", "deep") == "deep"
+        if deep and "stacked" not in state and "rng" in state:
+            raise CheckpointError(
+                f"{state['path']}: cannot resume: checkpoint version {state['version']} holds the "
+                "single-run learner's state of pavrl before its one learner (version 4); its networks "
+                "still evaluate (--evaluate), but the run cannot continue: train it anew"
+            )
         if missing:
             raise CheckpointError(
                 f"{state['path']}: cannot resume: the checkpoint lacks {', '.join(map(repr, missing))}"
@@ -275,6 +312,8 @@ class Trainer(RunBook):
 
     def _load_state(self, state: dict) -> None:
         """Everything of checkpoint ``state`` into this trainer (its config already matches)."""
+        if self.stacked:  # the loop's state holds the stacked learner's as its agent
+            state = {**state, "agent": state["stacked"]}
         restore_loop_state(self, state, state["path"])
         # best.pt stays until a checkpoint scores at least as high (older checkpoints lack
         # the score: their evaluations.csv has it).
@@ -283,13 +322,20 @@ class Trainer(RunBook):
         else:
             self.checkpoints.best_score = best_logged_score(self.run_dir, state)
         self.wall_clock_s = float(state["counters"].get("wall_clock_s", 0.0))
-        torch.set_rng_state(state["rng"]["torch"])
-        self.generator.set_state(state["rng"]["agent"])
+        if "rng" in state:
+            torch.set_rng_state(state["rng"]["torch"])
+            self.generator.set_state(state["rng"]["agent"])
+        if self.stacked:
+            # The serving copy as the checkpoint holds it (refused where it does not fit).
+            served = state["agent"]
+            self.served.network.load_state_dict(served["network"])
+            self.served.target_network.load_state_dict(served["target_network"])
+            self.learner.export_run(0, self.served)
 
 
 #: The parts of a checkpoint a resume restores (besides config and agent, which every
 #: checkpoint has).
-RESUMED_PARTS = ("cues", "counters", "rng", "engine", "collector")
+RESUMED_PARTS = ("cues", "counters", "engine", "collector")
 
 
 def check_resumable(saved: Config, config: Config, where: str) -> None:
