@@ -104,3 +104,21 @@ def sample_categorical(probs: torch.Tensor, uniform: torch.Tensor) -> torch.Tens
     cdf = probs.double().cumsum(dim=-1)
     index = (cdf < (uniform * cdf[..., -1])[..., None]).sum(dim=-1)
     return index.clamp_(max=probs.shape[-1] - 1)
+
+
+class RunRowDraws:
+    """The draws of ``rows_per_run`` rows for each of the runs ``runs`` (indices [R]) from
+    those runs' own ``streams``: row r * N + i is run r's (what a simulator stepping R runs'
+    imagined states, N each, draws from; see
+    :meth:`~pavrl.envs.engine.BatchedLocalization.simulate`)."""
+
+    def __init__(self, streams: CounterStreams, runs: torch.Tensor, rows_per_run: int) -> None:
+        self.streams, self.runs, self.rows_per_run = streams, runs, rows_per_run
+
+    def uniform(self, shape: tuple[int, ...]) -> torch.Tensor:
+        """float64 [R x N, *shape] in [0, 1)."""
+        return self.streams.uniform((self.rows_per_run, *shape), self.runs).reshape(-1, *shape)
+
+    def normal(self, shape: tuple[int, ...]) -> torch.Tensor:
+        """float32 [R x N, *shape] standard normal."""
+        return self.streams.normal((self.rows_per_run, *shape), self.runs).reshape(-1, *shape)

@@ -238,21 +238,21 @@ def test_oracle_planner_imagines_the_exact_env_transitions(tmp_path):
     )
     trainer = Trainer(config)
     backups = []
-    real_backup = trainer.agent.planning_update
-    trainer.agent.planning_update = lambda imagined, alpha=None: (
-        backups.append(len(imagined)) or real_backup(imagined, alpha)
+    real_backup = trainer.learner._planning_update
+    trainer.learner._planning_update = lambda active, alpha: (
+        backups.append(int(active.sum())) or real_backup(active, alpha)
     )
     trainer.train()
     # Two planning backups per real step once the imagined buffer holds a batch.
-    assert backups and set(backups) == {config.train.batch_size}
-    real_updates = trainer.agent.updates - len(backups)
+    assert backups and set(backups) == {1}
+    real_updates = int(trainer.learner.stacked.updates[0]) - len(backups)
     assert len(backups) == pytest.approx(2 * real_updates, abs=2 * 20)
-    assert trainer.agent.model is None and trainer.learner.planner.oracle is trainer.engine
-    assert trainer.learner.planner.generated > 0 and trainer.learner.planner.dropped == 0
+    assert trainer.agent.model is None and trainer.learner.oracle
+    assert int(trainer.learner.imagined_generated[0]) > 0 and int(trainer.learner.imagined_dropped[0]) == 0
     real_transitions = (trainer.env_steps - (config.agent.dqn.n_step - 1)) * config.env.num_envs
     assert len(trainer.learner.replay) == min(real_transitions, config.train.buffer_size)
     # Replayed real states carry their true state; stepping them again gives the stored one-step data.
-    real = trainer.learner.replay.sample(32)
+    real = trainer.learner.replay.sample(torch.rand(1, 32, dtype=torch.float64))[0]
     again = trainer.engine.simulate(real["state"], real["action"])
     assert torch.equal(again["reward", "instrumental"], real["step_reward"])
     assert torch.equal(again["terminated"], real["step_terminated"])

@@ -139,8 +139,28 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
         ["agent.network.encoder=mlp", *DYNA],
         # The full agent's chi_MF from each run's own episodes (rpe_source=episode).
         ["agent.network.encoder=mlp", *FULL_AGENT, "agent.arbitration.rpe_source=episode"],
+        # Prioritized replay, the motivational gate and Dyna through the exact simulator (its
+        # slips and noise from each run's stream).
+        [
+            "agent.network.encoder=mlp",
+            "train.prioritized=true",
+            "env.task.battery_capacity=150",
+            "agent.motivation.enabled=true",
+            "env.task.slip_probability=0.2",
+            *[o for o in DYNA if not o.startswith("agent.model")],
+            "agent.dyna.model=oracle",
+        ],
     ],
-    ids=["plain", "count bonus", "visit memory", "fading prior", "moving target", "dyna", "full agent"],
+    ids=[
+        "plain",
+        "count bonus",
+        "visit memory",
+        "fading prior",
+        "moving target",
+        "dyna",
+        "full agent",
+        "prioritized, gate, oracle",
+    ],
 )
 def test_a_seed_alone_and_in_a_batch_gives_the_same_curve(tmp_path, extra):
     """In a batch of 8 slots (9 runs: one refills the slot its first run leaves)."""
@@ -186,14 +206,12 @@ def test_a_seed_alone_and_in_a_batch_gives_the_same_curve(tmp_path, extra):
 def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
     for condition in ("paper_dyna", "paper_full"):
         assert lockstep_unsupported(load_config(f"configs/{condition}.yaml")) is None
-    gated = load_config(
-        "configs/paper_full.yaml", ["agent.motivation.enabled=true", "env.task.battery_capacity=500"]
-    )
-    assert "agent.motivation.enabled" in lockstep_unsupported(gated)
+    tabular = load_config("configs/paper_tabular.yaml")
+    assert "agent.kind is 'tabular'" in lockstep_unsupported(tabular)
     with pytest.raises(ConfigError, match="cannot train in lockstep"):
-        LockstepTrainer([LockstepRun(gated, tmp_path / "a")])
-    oracle = load_config("configs/paper_dyna.yaml", ["agent.dyna.model=oracle"])
-    assert "agent.dyna.model is 'oracle'" in lockstep_unsupported(oracle)
+        LockstepTrainer([LockstepRun(tabular, tmp_path / "a")])
+    small = load_config("configs/paper_dyna.yaml", ["agent.dyna.buffer_size=8"])
+    assert "agent.dyna.buffer_size is below" in lockstep_unsupported(small)
     a = run(tmp_path, 0, 0.0, "x")
     b = run(tmp_path, 1, 0.0, "x", ["train.batch_size=8"])
     with pytest.raises(ConfigError, match="train.batch_size differs"):
@@ -422,3 +440,34 @@ def test_train_py_trains_the_run_a_study_shard_of_one_trains(tmp_path, extra):
     theirs = load_agent(shard_run.run_dir / "checkpoints" / "last.pt")
     for key, value in mine.network.state_dict().items():
         assert torch.equal(value, theirs.network.state_dict()[key]), key
+
+
+def test_prioritized_run_replay_draws_by_priority_and_weighs_by_importance():
+    from tensordict import TensorDict
+
+    from pavrl.training.stacked_learner import PrioritizedRunReplay
+
+    replay = PrioritizedRunReplay(2, 8, torch.device("cpu"))
+    values = torch.arange(2 * 4, dtype=torch.float32).view(2, 4)
+    replay.extend(TensorDict({"x": values}, batch_size=[2, 4]), torch.tensor([True, True]))
+    assert torch.equal(replay.priority[:, :4], torch.ones(2, 4, dtype=torch.float64))  # new: the max, 1
+    uniform = torch.rand(2, 4000, dtype=torch.float64, generator=torch.Generator().manual_seed(0))
+    batch = replay.sample(uniform)
+    assert torch.equal(batch["_weight"], torch.ones(2, 4000))  # equal priorities: uniform, weight 1
+    # Run 0's transition 2 gets a TD error 15 times the others' (its priority (15/1)^0.6 = 5.1
+    # times theirs); run 1 is not updating and keeps its priorities.
+    replay._drawn = (torch.tensor([0, 1]), torch.tensor([[0, 1, 2, 3], [0, 1, 2, 3]]))
+    replay.update_priorities(torch.tensor([[1.0, 1.0, 15.0, 1.0]] * 2), torch.tensor([True, False]))
+    assert torch.equal(replay.priority[1, :4], torch.ones(4, dtype=torch.float64))
+    batch = replay.sample(uniform)
+    share = (batch["x"][0] == 2).double().mean()
+    expected = 15**0.6 / (3 + 15**0.6)
+    assert abs(float(share) - expected) < 4 * (expected * (1 - expected) / 4000) ** 0.5
+    assert ((batch["x"][1] >= 4) & (batch["x"][1] < 8)).all()  # run 1 draws its own ring only
+    weights = batch["_weight"][0]
+    torch.testing.assert_close(weights[batch["x"][0] != 2], torch.ones(int((batch["x"][0] != 2).sum())))
+    torch.testing.assert_close(weights[batch["x"][0] == 2].max(), torch.tensor(15 ** (-0.6 * 0.4)))
+    # The next new transition enters at the largest priority run 0 has seen.
+    replay.extend(TensorDict({"x": values[:, :1]}, batch_size=[2, 1]), torch.tensor([True, True]))
+    assert float(replay.priority[0, 4]) == pytest.approx(15**0.6)
+    assert float(replay.priority[1, 4]) == 1.0

@@ -374,13 +374,12 @@ def test_prioritized_replay_trains_and_updates_priorities(tmp_path):
     trainer = Trainer(config)
     trainer.train()
     assert trainer.agent.updates > 0
-    sampler = trainer.learner.replay.sampler
-    priorities = torch.tensor([sampler._sum_tree[i] for i in range(len(trainer.learner.replay))])
+    priorities = trainer.learner.replay.priority[0, : len(trainer.learner.replay)]
     assert priorities.std() > 0, "priorities moved away from the uniform initial value"
 
 
 def test_prioritized_replay_repeats_with_its_seed(tmp_path):
-    # torchrl's prioritized sampler draws from NumPy's unseeded stream unless given a generator.
+    # Its draws come from the run's own stream (torchrl's sampler drew from NumPy's unseeded one).
     for name in ("a", "b"):
         config = smoke_config(
             tmp_path,

@@ -106,11 +106,18 @@ class RunAdam:
         self.exp_avg_sq[runs] = 0.0
 
     @torch.no_grad()
-    def step(self, grads: dict, active: torch.Tensor, masks: dict | None = None) -> torch.Tensor:
+    def step(
+        self,
+        grads: dict,
+        active: torch.Tensor,
+        masks: dict | None = None,
+        lr_scale: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """One Adam step of the runs in bool mask ``active`` [K] on the parameters in ``grads``
         (leaf key -> gradient [K, ...]); the other runs and parameters do not move. ``masks``:
         leaf key -> the runs [K] that step that leaf (a subset of ``active``; default all of
-        it). Returns each run's gradient norm before clipping [K]."""
+        it). ``lr_scale``: each run's factor of every learning rate [K] (None: 1). Returns
+        each run's gradient norm before clipping [K]."""
         masks = masks or {}
         runs = active.numel()
         keys = list(grads)
@@ -134,6 +141,8 @@ class RunAdam:
             torch.tensor([self.lr[key] for key in keys], dtype=torch.float64, device=steps.device)[:, None]
             / (1.0 - beta1**counted)
         ).float()
+        if lr_scale is not None:
+            step_size = step_size * lr_scale
         everyone = stepping.all(dim=1).tolist()
         # Leaves that every run steps: in place, one foreach op per stage (the same arithmetic
         # as the masked path below, without its copies).
@@ -242,6 +251,8 @@ class StackedAgents:
             )
             self.target = stack_networks([a.target_network for a in agents])
         self.updates = torch.zeros(len(agents), dtype=torch.long, device=self.params.device)
+        # Each run's learning-rate factor of the motivational gate (agent.motivation).
+        self.learning_scale = torch.ones(len(agents), device=self.params.device)
         pavlovian_keys = {
             ("network", "pavlovian", *k)
             for k in TensorDict.from_module(template.network.pavlovian).keys(True, True)
@@ -506,7 +517,7 @@ class StackedAgents:
             )
             if agent.arbitrator is not None:  # chi_MF after this batch's RPE
                 losses["chi_mf"] = agent.arbitrator.next_chi_mf(losses["rpe"])
-        kept = ("instrumental", "pavlovian", "model", "model_accuracy", "arbitration", "chi_mf")
+        kept = ("instrumental", "pavlovian", "model", "model_accuracy", "arbitration", "chi_mf", "td_error")
         return {key: losses[key] for key in kept if key in losses}
 
     def _planning_loss(self, params, target, imagined, extra):
@@ -547,6 +558,13 @@ class StackedAgents:
         masks = {}
         if "arbitration" in losses:
             masks = {key: active & arbitration["active"] for key in self.lr if key[0] == "arbitrator"}
+        gate = self.template.gate
+        if gate.enabled:
+            # The motivational gate scales each run's learning rates with its batch's battery
+            # level (planning backups keep the last update's scale, as the agent's Adam does).
+            low = gate.config.min_learning_scale
+            battery = gate.battery(batch["observation", "vector"]).flatten(1).mean(1)
+            self.learning_scale = torch.where(active, low + (1.0 - low) * battery, self.learning_scale)
         self._gradient_step(total, active, losses, masks)
         if arbitration is not None:  # chi_MF follows each updating run's RPE
             moved = torch.where(active.unsqueeze(-1), losses["chi_mf"].detach(), arbitration["chi_mf"])
@@ -574,7 +592,9 @@ class StackedAgents:
         bad = active & ~torch.isfinite(total)
         if bool(bad.any()):
             run = int(bad.nonzero()[0])
-            parts = ", ".join(f"{key} {float(value[run])}" for key, value in losses.items())
+            parts = ", ".join(
+                f"{key} {float(value[run])}" for key, value in losses.items() if value.dim() == 1
+            )
             raise FloatingPointError(
                 f"non-finite loss in run slot {run} at update {int(self.updates[run])}: {parts}"
             )
@@ -584,7 +604,7 @@ class StackedAgents:
         grads = {key: g for key, g in zip(keys, grads, strict=True) if g is not None}
         if self.single_run:  # gradients of the template's own tensors, given their run dim
             grads = {key: g.unsqueeze(0) for key, g in grads.items()}
-        self.optimizer.step(grads, active, masks)
+        self.optimizer.step(grads, active, masks, self.learning_scale if self.template.gate.enabled else None)
         self.updates += active.long()
         self._update_target(active)
 
@@ -606,6 +626,7 @@ class StackedAgents:
             "target": self.target.to_dict(),
             "optimizer": self.optimizer.state_dict(),
             "updates": self.updates,
+            "learning_scale": self.learning_scale,
         } | ({"arbitration": self.arbitration.to_dict()} if self.has_arbitrator else {})
 
     def load_state_dict(self, state: dict) -> None:
@@ -614,5 +635,7 @@ class StackedAgents:
         self.target.update_(TensorDict(state["target"], batch_size=self.target.batch_size))
         self.optimizer.load_state_dict(state["optimizer"])
         self.updates.copy_(state["updates"])
+        if "learning_scale" in state:  # (shards of pavrl before the gate was stacked: 1)
+            self.learning_scale.copy_(state["learning_scale"])
         if self.has_arbitrator:
             self.arbitration.update_(TensorDict(state["arbitration"], batch_size=self.arbitration.batch_size))

@@ -39,7 +39,7 @@ from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.geometry import ACTION_DELTAS, HOVER, NUM_ACTIONS
 from pavrl.envs.maps import MAX_AGENTS, GridMap, load_map, pad_map, with_target
 from pavrl.envs.radio import cell_tables, peb_from_information
-from pavrl.streams import CounterStreams
+from pavrl.streams import CounterStreams, RunRowDraws
 
 #: Names of the entries of the observation vector, in order.
 VECTOR_FEATURES: tuple[str, ...] = (
@@ -556,14 +556,19 @@ class BatchedLocalization:
         return observation
 
     def simulate(
-        self, state: TensorDict, actions: torch.Tensor, generator: torch.Generator | None = None
+        self,
+        state: TensorDict,
+        actions: torch.Tensor,
+        generator: torch.Generator | RunRowDraws | None = None,
     ) -> TensorDict:
         """The exact outcome of ``actions`` [N, A] from ``state`` [N] (see :meth:`state`),
         any N, without touching the envs: the same transition code as :meth:`step`.
 
-        Position noise is drawn from ``generator`` (default: a fresh unseeded one), never from
-        the engine's own stream. Returns TensorDict [N] with ``observation``, ``reward``
-        (``instrumental``, ``cue``), ``terminated``, ``truncated`` and the next ``state``.
+        Slips and position noise are drawn from ``generator`` (a torch generator, or the
+        :class:`~pavrl.streams.RunRowDraws` of the runs the N rows belong to; default: a
+        fresh unseeded generator), never from the engine's own stream. Returns TensorDict [N]
+        with ``observation``, ``reward`` (``instrumental``, ``cue``), ``terminated``,
+        ``truncated`` and the next ``state``.
         """
         cell, steps, battery = state["cell"], state["steps"], state["battery"]
         n = cell.shape[0]
@@ -910,7 +915,9 @@ class BatchedLocalization:
         """``actions`` [N, A] after slips: in the envs of ``slipping`` [N], with probability
         ``slip_probability`` a move becomes one of its two sideways moves or hovering."""
         n, a = actions.shape
-        if generator is None and self.noise_streams is not None and n == self.num_envs:
+        if isinstance(generator, RunRowDraws):
+            draw = generator.uniform((a,)).float()
+        elif generator is None and self.noise_streams is not None and n == self.num_envs:
             draw = self.noise_streams.uniform((a,)).float()
         else:
             draw = torch.rand(n, a, generator=generator or self.generator, device=self.device)
@@ -1034,7 +1041,9 @@ class BatchedLocalization:
 
         position = own[..., _X : _Y + 1]
         if noise:
-            if generator is None and self.noise_streams is not None:
+            if isinstance(generator, RunRowDraws):
+                draw = generator.normal((num_observers, 2))
+            elif generator is None and self.noise_streams is not None:
                 draw = self.noise_streams.normal((num_observers, 2), rows)
             else:
                 draw = torch.randn(

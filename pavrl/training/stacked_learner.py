@@ -41,7 +41,7 @@ from pavrl.agents.pavlovian import (
 )
 from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
-from pavrl.streams import CounterStreams, sample_categorical, stream_key
+from pavrl.streams import CounterStreams, RunRowDraws, sample_categorical, stream_key
 from pavrl.training.config import Config
 from pavrl.training.learners import Learner, episode_surprise
 from pavrl.training.memory import check_deep_run_memory
@@ -65,15 +65,9 @@ def stacked_unsupported(config: Config) -> str | None:
     agent, train = config.agent, config.train
     reasons = [
         (
-            agent.dyna.enabled and agent.dyna.model == "oracle",
-            "agent.dyna.model is 'oracle' (the exact simulator needs each env's true state in replay)",
-        ),
-        (
             agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
             "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
         ),
-        (agent.motivation.enabled, "agent.motivation.enabled"),
-        (train.prioritized, "train.prioritized (per-run priority trees are not batched)"),
         (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
     ]
     found = [why for bad, why in reasons if bad]
@@ -120,10 +114,13 @@ class RunReplay:
             self._flat[key] = _rows(leaf.flatten(0, 1))
             self._leaf_shapes[key] = (leaf.dtype, leaf.shape[2:])
 
-    def extend(self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None) -> None:
+    def extend(
+        self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None
+    ) -> torch.Tensor | None:
         """Write the ``transitions`` [R, N] of ``runs`` (indices [R]; None: all K) that bool mask
         ``valid`` marks, in order: all of a run's where ``valid`` [R] is true, or each one
-        marked in ``valid`` [R, N] (at most ``capacity`` a run at once)."""
+        marked in ``valid`` [R, N] (at most ``capacity`` a run at once). Returns the flat
+        positions written (run * capacity + slot; None when none was)."""
         count = transitions.batch_size[1]
         if self.storage is None:
             self._allocate(transitions)
@@ -131,6 +128,7 @@ class RunReplay:
             runs = torch.arange(self.length.numel(), device=self.device)
         valid = valid.view(len(runs), -1).expand(len(runs), count)
         rows, columns = valid.nonzero(as_tuple=True)
+        flat = None
         if rows.numel():
             order = valid.long().cumsum(1) - 1  # each kept transition's place in its run's batch
             positions = (self.cursor[runs[rows]] + order[rows, columns]) % self.capacity
@@ -143,6 +141,7 @@ class RunReplay:
         step = valid.long().sum(1)
         self.cursor[runs] = (self.cursor[runs] + step) % self.capacity
         self.length[runs] = (self.length[runs] + step).clamp(max=self.capacity)
+        return flat
 
     def sample(self, uniform: torch.Tensor, runs: torch.Tensor | None = None) -> TensorDict:
         """Batches [R, B] at indices floor(uniform [R, B] * length) of the rings of ``runs``
@@ -150,6 +149,10 @@ class RunReplay:
         if runs is None:
             runs = torch.arange(self.length.numel(), device=self.device)
         index = (uniform * self.length[runs, None]).long().clamp_(max=self.capacity - 1)
+        return self._gather(runs, index)
+
+    def _gather(self, runs: torch.Tensor, index: torch.Tensor) -> TensorDict:
+        """The transitions at ring positions ``index`` [R, B] of the rings of ``runs`` [R]."""
         flat = (runs[:, None] * self.capacity + index).view(-1)
         batch = TensorDict({}, batch_size=index.shape, device=self.storage.device)
         for key, leaf in self._flat.items():
@@ -178,6 +181,84 @@ class RunReplay:
             self._set_storage(TensorDict(storage, batch_size=self.length.shape + (self.capacity,)))
         self.length.copy_(state["length"])
         self.cursor.copy_(state["cursor"])
+
+
+class PrioritizedRunReplay(RunReplay):
+    """Proportional prioritized replay (Schaul et al. 2016, section 3.3), one ring per run:
+    run k draws transition i with probability P(i) = p_i / sum_j p_j over its own ring, from
+    its own stream; a new transition gets the largest priority the run has seen (1 at
+    first), a replayed one p_i = (|delta_i| + eps)^alpha after its update (delta: its TD
+    error, the largest over agents), and its loss weighs w_i = (P(i) / min_j P(j))^-beta,
+    so that the largest weight is 1. alpha 0.6 and beta 0.4, as torchrl's
+    TensorDictPrioritizedReplayBuffer that this replaces: its sum tree draws from one
+    stream over one storage, not per run. Drawing scans the run's ring (a cumulative sum),
+    O(capacity) per batch, against the tree's O(B log capacity): far below an update's cost
+    at the capacities pavrl trains with."""
+
+    def __init__(
+        self,
+        runs: int,
+        capacity: int,
+        device: torch.device,
+        alpha: float = 0.6,
+        beta: float = 0.4,
+        eps: float = 1e-8,
+    ) -> None:
+        super().__init__(runs, capacity, device)
+        self.alpha, self.beta, self.eps = alpha, beta, eps
+        self.priority = torch.zeros(runs, capacity, dtype=torch.float64, device=device)  # p_i; 0: empty
+        self.max_priority = torch.ones(runs, dtype=torch.float64, device=device)  # before ^alpha
+        self._drawn: tuple[torch.Tensor, torch.Tensor] | None = None
+
+    def extend(
+        self, transitions: TensorDict, valid: torch.Tensor, runs: torch.Tensor | None = None
+    ) -> torch.Tensor | None:
+        flat = super().extend(transitions, valid, runs)
+        if flat is not None:
+            self.priority.view(-1)[flat] = self.max_priority[flat // self.capacity] ** self.alpha
+        return flat
+
+    def sample(self, uniform: torch.Tensor, runs: torch.Tensor | None = None) -> TensorDict:
+        """Batches [R, B] drawn by priority with ``uniform`` [R, B], with their importance
+        weights as ``_weight`` [R, B] (1 for a run with an empty ring)."""
+        if runs is None:
+            runs = torch.arange(self.length.numel(), device=self.device)
+        priority = self.priority[runs]
+        cumulative = priority.cumsum(1)
+        index = torch.searchsorted(cumulative, uniform * cumulative[:, -1:], right=True)
+        index = torch.minimum(index, (self.length[runs, None] - 1).clamp(min=0))
+        batch = self._gather(runs, index)
+        chosen = priority.gather(1, index)
+        smallest = torch.where(priority > 0, priority, torch.inf).amin(1, keepdim=True)
+        weight = torch.where(chosen > 0, (chosen / smallest).pow(-self.beta), 1.0)
+        batch.set("_weight", weight.float())
+        self._drawn = (runs, index)
+        return batch
+
+    def update_priorities(self, td_error: torch.Tensor, active: torch.Tensor) -> None:
+        """The priorities of the last batch drawn, from its TD errors [R, B], in the runs of
+        bool mask ``active`` [K] (the others keep theirs)."""
+        runs, index = self._drawn
+        error = td_error.detach().double().abs() + self.eps
+        updating = active[runs]
+        flat = (runs[:, None] * self.capacity + index).view(-1)
+        current = self.priority.view(-1)[flat].view(index.shape)
+        self.priority.view(-1)[flat] = torch.where(updating[:, None], error**self.alpha, current).view(-1)
+        largest = torch.maximum(self.max_priority[runs], error.amax(1))
+        self.max_priority[runs] = torch.where(updating, largest, self.max_priority[runs])
+
+    def clear(self, slot: int) -> None:
+        super().clear(slot)
+        self.priority[slot] = 0.0
+        self.max_priority[slot] = 1.0
+
+    def state_dict(self) -> dict:
+        return super().state_dict() | {"priority": self.priority, "max_priority": self.max_priority}
+
+    def load_state_dict(self, state: dict) -> None:
+        super().load_state_dict(state)
+        self.priority.copy_(state["priority"])
+        self.max_priority.copy_(state["max_priority"])
 
 
 def _rows(values: torch.Tensor) -> torch.Tensor:
@@ -236,8 +317,11 @@ class StackedLearner(Learner):
         streams = lambda: CounterStreams(torch.zeros(k, dtype=torch.long, device=device))  # noqa: E731
         self.action_streams, self.replay_streams, self.planning_streams = streams(), streams(), streams()
         self.window = NStepWindow(dqn.n_step, dqn.gamma, pav.gamma)
-        self.replay = RunReplay(k, config.train.buffer_size, device)
+        replay = PrioritizedRunReplay if config.train.prioritized else RunReplay
+        self.replay = replay(k, config.train.buffer_size, device)
         self.has_model = config.agent.model.enabled
+        # Dyna through the exact simulator (agent.dyna.model "oracle"): the engine.
+        self.oracle = dyna.enabled and dyna.model == "oracle"
         self.episode_surprise = episode_surprise(config, self.engine, device, k)
         self.imagined = RunReplay(k, dyna.buffer_size, device) if dyna.enabled else None
         self.imagined_batch = round(
@@ -363,12 +447,19 @@ class StackedLearner(Learner):
             weight = self.pavlovian_weight[biased] * fade_factor(
                 pav, episodes[biased], self.episode_budget[biased]
             )
-            bias = bias_term(pavlovian_bias(values), q[biased], weight.view(-1, 1, 1, 1), pav.bias_limit)
+            # The motivational gate: more reflexive (Pavlovian) as each agent's battery runs out.
+            weight = weight.view(-1, 1, 1, 1) * self.stacked.template.gate.pavlovian_gain(
+                observation["vector"][biased]
+            )
+            bias = bias_term(pavlovian_bias(values), q[biased], weight, pav.bias_limit)
             preference = preference.index_add(0, biased, bias)
         probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
         uniform = self.action_streams.uniform((e, self.engine.num_agents))
         self._acting = {"q_mf": q_mf, "latent": latent}
-        return sample_categorical(probs, uniform).view(k * e, -1), None
+        # The oracle planner branches from the true states acted on, which replay keeps.
+        return sample_categorical(probs, uniform).view(
+            k * e, -1
+        ), self.engine.state() if self.oracle else None
 
     # ------------------------------------------------------------------ a real step
     def observe(
@@ -376,7 +467,7 @@ class StackedLearner(Learner):
         observation: TensorDict,
         actions: torch.Tensor,
         nxt: TensorDict,
-        acting_state: None,
+        acting_state: TensorDict | None,
         bonus: torch.Tensor | None,
         tau: torch.Tensor,
         env_steps: torch.Tensor,
@@ -388,7 +479,9 @@ class StackedLearner(Learner):
         with a model, else {}."""
         k, e = self.num_slots, self.envs_per_run
         tau, env_steps = self._per_slot(tau), self._per_slot(env_steps)
-        transitions = self.window.push_outcome(observation, actions, nxt, reward_bonus=bonus)
+        transitions = self.window.push_outcome(
+            observation, actions, nxt, state=acting_state, reward_bonus=bonus
+        )
         if transitions is not None:
             stored = self.live & (env_steps >= self.config.agent.dqn.n_step)
             self.replay.extend(transitions.reshape(k, e), stored)
@@ -473,6 +566,8 @@ class StackedLearner(Learner):
                 imagined = self._draw(self.imagined, active & has, self.imagined_batch)
                 weight = has.float()
         losses = self.stacked.update(batch, self.cues.values(), active, alpha, imagined, weight)
+        if isinstance(self.replay, PrioritizedRunReplay):
+            self.replay.update_priorities(losses["td_error"], active)
         on = active.float()
         for key, value in losses.items():
             if key in self.losses:
@@ -498,7 +593,7 @@ class StackedLearner(Learner):
         due = (
             self.live
             & (env_steps >= dyna.warmup_steps)
-            & (self.model_accuracy >= dyna.min_accuracy)
+            & (self.oracle or self.model_accuracy >= dyna.min_accuracy)
             & (self.replay.length >= cfg.train.batch_size)
         )
         runs = due.nonzero().squeeze(-1)
@@ -507,20 +602,18 @@ class StackedLearner(Learner):
         count, agents = dyna.planning_steps * self.envs_per_run, self.engine.num_agents
         starts = self.replay.sample(self.planning_streams.uniform((count,), runs), runs)
         observation = starts["observation"]  # [R, N]
+        state = starts["state"] if self.oracle else None
         alive = torch.ones(len(runs), count, dtype=torch.bool, device=self.device)
-        members = cfg.agent.model.members
         for _ in range(dyna.depth):
             q, latent = self.stacked.q_and_latent(observation, runs)
             probs = torch.softmax(q / tau[runs].view(-1, 1, 1, 1), dim=-1)
             action = sample_categorical(probs, self.planning_streams.uniform((count, agents), runs))
-            member = (self.planning_streams.uniform((1,), runs)[:, 0] * members).long()
-            outcome = self.stacked.predict(observation, action, latent, runs)  # [R, M, N, ...]
-            reward, next_observation, terminated, keep = imagined_step(
-                outcome,
-                (torch.arange(len(runs), device=self.device), member),
-                observation["patch"],
-                dyna.max_disagreement,
-            )
+            if self.oracle:
+                reward, next_observation, terminated, stop, state = self._simulate(state, action, runs)
+                keep = torch.ones_like(terminated)
+            else:
+                reward, next_observation, terminated, keep = self._imagine(observation, action, latent, runs)
+                stop = terminated
             transitions = TensorDict(
                 {
                     "observation": observation,
@@ -535,13 +628,47 @@ class StackedLearner(Learner):
             self.imagined.extend(transitions, stored, runs)
             self.imagined_generated[runs] += stored.sum(dim=1)
             self.imagined_dropped[runs] += (alive & ~keep).sum(dim=1)
-            # Rollouts go on where they have not terminated; a run whose rollouts all have
-            # stops drawing (its streams advance as they would alone).
-            alive = alive & ~terminated
+            # Rollouts go on where they have not ended; a run whose rollouts all have stops
+            # drawing (its streams advance as they would alone).
+            alive = alive & ~stop
             going = alive.any(dim=1)
             if not bool(going.any()):
                 break
             runs, alive, observation = runs[going], alive[going], next_observation[going]
+            state = state[going] if state is not None else None
+
+    def _imagine(
+        self, observation: TensorDict, action: torch.Tensor, latent: torch.Tensor, runs: torch.Tensor
+    ) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor]:
+        """One imagined step [R, N] of the runs ``runs`` through one member of each run's
+        ensemble (drawn from its stream): reward, next observation, termination, and which
+        to keep (the members agree)."""
+        member = (self.planning_streams.uniform((1,), runs)[:, 0] * self.config.agent.model.members).long()
+        outcome = self.stacked.predict(observation, action, latent, runs)  # [R, M, N, ...]
+        return imagined_step(
+            outcome,
+            (torch.arange(len(runs), device=self.device), member),
+            observation["patch"],
+            self.config.agent.dyna.max_disagreement,
+        )
+
+    def _simulate(
+        self, state: TensorDict, action: torch.Tensor, runs: torch.Tensor
+    ) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor, TensorDict]:
+        """One exact step [R, N] of the runs ``runs`` from their true ``state`` [R, N] (the
+        engine's simulator, its slips and noise from each run's planning stream): reward,
+        next observation, termination, whether the rollout ends, and the next state."""
+        r, n = state.batch_size
+        draws = RunRowDraws(self.planning_streams, runs, n)
+        outcome = self.engine.simulate(state.reshape(r * n), action.reshape(r * n, -1), draws).reshape(r, n)
+        terminated = outcome["terminated"]
+        return (
+            outcome["reward", "instrumental"],
+            outcome["observation"],
+            terminated,
+            terminated | outcome["truncated"],
+            outcome["state"],
+        )
 
     # ------------------------------------------------------------------ bookkeeping
     def episode_columns(self) -> list[dict]:

@@ -312,6 +312,7 @@ class Trainer(RunBook):
 
     def _load_state(self, state: dict) -> None:
         """Everything of checkpoint ``state`` into this trainer (its config already matches)."""
+        served = state["agent"]
         if self.stacked:  # the loop's state holds the stacked learner's as its agent
             state = {**state, "agent": state["stacked"]}
         restore_loop_state(self, state, state["path"])
@@ -327,7 +328,6 @@ class Trainer(RunBook):
             self.generator.set_state(state["rng"]["agent"])
         if self.stacked:
             # The serving copy as the checkpoint holds it (refused where it does not fit).
-            served = state["agent"]
             self.served.network.load_state_dict(served["network"])
             self.served.target_network.load_state_dict(served["target_network"])
             self.learner.export_run(0, self.served)
