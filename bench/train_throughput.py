@@ -51,16 +51,13 @@ def loop_rate(condition: str, steps: int, runs_dir: str, overrides: list[str]) -
 
 
 def update_rate(trainer: Trainer, count: int) -> float:
-    cue_values = trainer.cues.values()
-    imagined = trainer.learner.planner.buffer if trainer.learner.planner is not None else None
+    """Gradient updates per second of the run's learner (the stacked learner with one slot),
+    on batches drawn from its own replay."""
+    learner = trainer.learner
+    every = torch.ones(1, dtype=torch.bool)
 
     def one() -> None:
-        extra = (
-            imagined.sample(trainer.learner.imagined_batch)
-            if imagined is not None and len(imagined)
-            else None
-        )
-        trainer.agent.update(trainer.learner.replay.sample(), cue_values, extra)
+        learner._update(every, None)
 
     for _ in range(3):
         one()

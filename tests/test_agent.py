@@ -9,6 +9,7 @@ from tensordict import TensorDict
 from pavrl.agents.agent import PavlovianAgent, temperature
 from pavrl.agents.nstep import NStepWindow
 from pavrl.agents.pavlovian import CueAssociation, bias_term, fade_factor, faded_weight, pavlovian_bias
+from pavrl.agents.stacked import StackedAgents
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
@@ -162,10 +163,11 @@ def test_advantage_learning_target_by_hand():
 
 def test_update_changes_parameters_and_soft_target():
     agent = PavlovianAgent(A, P, F, AgentConfig())
+    learner = StackedAgents(agent, [agent])  # the learner of one run: the agent holds its tensors
     before = [p.clone() for p in agent.network.parameters()]
     target_before = [p.clone() for p in agent.target_network.parameters()]
-    losses = agent.update(batch_of(6), torch.tensor([5.0, -5.0, -2.0]))
-    assert torch.isfinite(losses["instrumental"]) and torch.isfinite(losses["pavlovian"])
+    losses = learner.update(batch_of(6).unsqueeze(0), torch.tensor([[5.0, -5.0, -2.0]]), torch.tensor([True]))
+    assert torch.isfinite(losses["instrumental"]).all() and torch.isfinite(losses["pavlovian"]).all()
     assert any(not torch.equal(a, b) for a, b in zip(before, agent.network.parameters(), strict=True))
     tau = agent.config.dqn.tau
     for old, new, online in zip(
@@ -444,8 +446,15 @@ def test_motivational_gate_scales_bias_and_learning_rate():
     batch["next_observation", "vector"] = torch.cat(
         [batch["next_observation", "vector"], torch.zeros(6, A, 1)], -1
     )
-    agent.update(batch, torch.tensor([5.0, -5.0, -2.0]))
-    assert agent.optimizer.param_groups[0]["lr"] == pytest.approx(0.2 * agent.config.dqn.lr)
+    # The learning rates scale with the batch's battery (empty: min_learning_scale 0.2): Adam's
+    # first step moves each weight by lr x scale x g / (|g| + eps), at most lr x scale.
+    learner = StackedAgents(agent, [agent])
+    before = [p.clone() for p in agent.network.parameters()]
+    learner.update(batch.unsqueeze(0), torch.tensor([[5.0, -5.0, -2.0]]), torch.tensor([True]))
+    assert float(learner.learning_scale[0]) == pytest.approx(0.2)
+    moved = zip(agent.network.parameters(), before, strict=True)
+    step = max(float((p.detach() - b).abs().max()) for p, b in moved)
+    assert step == pytest.approx(0.2 * agent.config.dqn.lr, rel=1e-3)
 
 
 def test_the_state_value_cue_baseline_is_the_advantage_that_follows_the_cue():

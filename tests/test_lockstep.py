@@ -210,8 +210,10 @@ def test_lockstep_refuses_what_it_cannot_batch(tmp_path):
     assert "agent.kind is 'tabular'" in lockstep_unsupported(tabular)
     with pytest.raises(ConfigError, match="cannot train in lockstep"):
         LockstepTrainer([LockstepRun(tabular, tmp_path / "a")])
-    small = load_config("configs/paper_dyna.yaml", ["agent.dyna.buffer_size=8"])
-    assert "agent.dyna.buffer_size is below" in lockstep_unsupported(small)
+    with pytest.raises(ConfigError, match="agent.dyna.buffer_size = 8 is below"):
+        load_config("configs/paper_dyna.yaml", ["agent.dyna.buffer_size=8"])
+    with pytest.raises(ConfigError, match="train.buffer_size = 8 is below env.num_envs = 16"):
+        load_config("configs/paper_dyna.yaml", ["train.buffer_size=8"])
     a = run(tmp_path, 0, 0.0, "x")
     b = run(tmp_path, 1, 0.0, "x", ["train.batch_size=8"])
     with pytest.raises(ConfigError, match="train.batch_size differs"):

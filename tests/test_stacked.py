@@ -16,6 +16,56 @@ from pavrl.training.stacked_learner import per_run_encoder
 RUNS = 3
 
 
+class Reference:
+    """One agent trained alone by the update rule written out plainly: its losses, one
+    torch.optim.Adam step on their sum (learning rates per part as the agent's config
+    gives them, the gradient norm clipped), the soft or periodic target update. What the
+    stacked learner must reproduce run by run."""
+
+    def __init__(self, agent: PavlovianAgent) -> None:
+        self.agent, config = agent, agent.config
+        pavlovian = {id(p) for p in agent.network.pavlovian.parameters()}
+        groups = [
+            {
+                "params": [p for p in agent.network.parameters() if id(p) not in pavlovian],
+                "lr": config.dqn.lr,
+            },
+            {"params": list(agent.network.pavlovian.parameters()), "lr": config.pavlovian.lr},
+        ]
+        if agent.model is not None:
+            groups.append({"params": list(agent.model.parameters()), "lr": config.model.lr})
+        if agent.arbitrator is not None:
+            groups.append({"params": list(agent.arbitrator.parameters()), "lr": config.arbitration.lr})
+        self.optimizer = torch.optim.Adam(groups)
+        self.updates = 0
+
+    def update(self, batch, cue_values, imagined=None, alpha=None) -> dict:
+        losses = self.agent.losses(batch, cue_values, imagined, alpha)
+        total = losses["instrumental"] + losses["pavlovian"] + losses.get("model", 0.0)
+        self._step(total + losses.get("arbitration", 0.0))
+        return losses
+
+    def planning_update(self, imagined, alpha=None) -> torch.Tensor:
+        loss = self.agent.planning_loss(imagined, alpha)
+        self._step(loss)
+        return loss
+
+    def _step(self, loss: torch.Tensor) -> None:
+        agent, dqn = self.agent, self.agent.config.dqn
+        self.optimizer.zero_grad(set_to_none=True)
+        loss.backward()
+        if dqn.grad_clip > 0:
+            torch.nn.utils.clip_grad_norm_(agent.parameters(), dqn.grad_clip)
+        self.optimizer.step()
+        self.updates += 1
+        with torch.no_grad():
+            online, target = list(agent.network.parameters()), list(agent.target_network.parameters())
+            if dqn.target_update == "soft":
+                torch._foreach_lerp_(target, online, dqn.tau)
+            elif self.updates % dqn.target_period == 0:
+                torch._foreach_copy_(target, online)
+
+
 def agents(config: AgentConfig):
     out = []
     for seed in range(RUNS + 1):  # the first is the template, whose weights are never used
@@ -54,12 +104,13 @@ def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_en
     stacked = StackedAgents(template, alone, per_run_encoder=per_run_encoder)
     cue_values = torch.tensor([[5.0, -5.0, -2.0], [1.0, 0.0, -1.0], [2.0, -3.0, 0.5]])
     schedule = [torch.tensor([True, False, True]), torch.tensor([True, True, True])]
+    refs = [Reference(agent) for agent in alone]
     for step, active in enumerate(schedule):
         batches = [batch_of(9, seed=10 * step + k) for k in range(RUNS)]
         losses = stacked.update(torch.stack(batches), cue_values, active)
         for k, agent in enumerate(alone):
             if bool(active[k]):
-                own = agent.update(batches[k], cue_values[k])
+                own = refs[k].update(batches[k], cue_values[k])
                 torch.testing.assert_close(
                     losses["instrumental"][k], own["instrumental"].detach(), rtol=1e-5, atol=1e-6
                 )
@@ -71,7 +122,7 @@ def test_stacked_updates_equal_each_agents_own_and_skip_inactive_runs(per_run_en
         target = TensorDict.from_module(agent.target_network)
         for key, value in target.items(True, True):
             torch.testing.assert_close(stacked.target[k].get(key), value, rtol=1e-4, atol=1e-6)
-    assert stacked.updates.tolist() == [2, 1, 2] == [a.updates for a in alone]
+    assert stacked.updates.tolist() == [2, 1, 2] == [r.updates for r in refs]
 
 
 def test_stacked_updates_take_each_runs_own_advantage_learning_alpha():
@@ -85,7 +136,7 @@ def test_stacked_updates_take_each_runs_own_advantage_learning_alpha():
     losses = stacked.update(torch.stack(batches), cue_values, torch.ones(RUNS, dtype=torch.bool), alpha)
     assert not torch.isclose(plain, losses["instrumental"][1], rtol=1e-3)
     for k, agent in enumerate(alone):
-        own = agent.update(batches[k], cue_values[k], alpha=float(alpha[k]))
+        own = Reference(agent).update(batches[k], cue_values[k], alpha=float(alpha[k]))
         torch.testing.assert_close(
             losses["instrumental"][k], own["instrumental"].detach(), rtol=1e-5, atol=1e-6
         )
@@ -147,20 +198,21 @@ def test_stacked_model_imagined_and_planning_updates_equal_each_agents_own():
         torch.stack(batches), cue_values, active, imagined=torch.stack(imagined), imagined_weight=weight
     )
     planning = stacked.planning_update(torch.stack(imagined), torch.tensor([False, True, True]))
+    refs = [Reference(agent) for agent in alone]
     for k, agent in enumerate(alone):
         if bool(active[k]):
-            own = agent.update(batches[k], cue_values[k], imagined[k] if weight[k] else None)
+            own = refs[k].update(batches[k], cue_values[k], imagined[k] if weight[k] else None)
             for key in ("instrumental", "model"):
                 torch.testing.assert_close(losses[key][k], own[key].detach(), rtol=1e-5, atol=1e-6)
         if k > 0:
-            own_planning = agent.planning_update(imagined[k])
+            own_planning = refs[k].planning_update(imagined[k])
             torch.testing.assert_close(planning[k], own_planning.detach(), rtol=1e-5, atol=1e-6)
         for name, module in (("network", agent.network), ("model", agent.model)):
             for key, value in TensorDict.from_module(module).items(True, True):
                 torch.testing.assert_close(
                     stacked.params[name][k].get(key).detach(), value, rtol=1e-4, atol=1e-6
                 )
-    assert stacked.updates.tolist() == [1, 2, 1] == [a.updates for a in alone]
+    assert stacked.updates.tolist() == [1, 2, 1] == [r.updates for r in refs]
 
 
 def test_one_run_without_the_run_axis_equals_the_agent_alone():
@@ -180,13 +232,14 @@ def test_one_run_without_the_run_axis_equals_the_agent_alone():
     torch.testing.assert_close(q[0], expected, rtol=1e-5, atol=1e-6)
     cue_values = torch.tensor([[5.0, -5.0, -2.0]])
     on = torch.ones(1, dtype=torch.bool)
+    reference = Reference(agent)
     for step in range(3):
         batch = model_batch_of(9, seed=step)
         imagined = batch_of(6, seed=20 + step).exclude("cue_counts", "pavlovian_discount")
         losses = stacked.update(batch.unsqueeze(0), cue_values, on, imagined=imagined.unsqueeze(0))
         planning = stacked.planning_update(imagined.unsqueeze(0), on)
-        own = agent.update(batch, cue_values[0], imagined)
-        own_planning = agent.planning_update(imagined)
+        own = reference.update(batch, cue_values[0], imagined)
+        own_planning = reference.planning_update(imagined)
         for key in ("instrumental", "pavlovian", "model"):
             torch.testing.assert_close(losses[key][0], own[key].detach(), rtol=1e-5, atol=1e-6)
         torch.testing.assert_close(planning[0], own_planning.detach(), rtol=1e-5, atol=1e-6)
@@ -195,7 +248,7 @@ def test_one_run_without_the_run_axis_equals_the_agent_alone():
             torch.testing.assert_close(stacked.params[name][0].get(key).detach(), value, rtol=1e-4, atol=1e-6)
     for key, value in TensorDict.from_module(agent.target_network).items(True, True):
         torch.testing.assert_close(stacked.target[0].get(key), value, rtol=1e-4, atol=1e-6)
-    assert stacked.updates.tolist() == [6] == [agent.updates]
+    assert stacked.updates.tolist() == [6] == [reference.updates]
     # A skipped step moves nothing.
     before = stacked.params.detach().clone()
     stacked.update(model_batch_of(9, seed=9).unsqueeze(0), cue_values, ~on)

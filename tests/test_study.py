@@ -490,7 +490,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
             "overrides": ["agent.pavlovian.weight=0.0", "train.save_buffer=true"],
         },
         {"name": "biased", "config": SMOKE, "overrides": ["train.save_buffer=true"]},
-        {"name": "prioritized", "config": SMOKE, "overrides": ["train.prioritized=true"]},
+        {"name": "tabular", "config": SMOKE, "overrides": ["agent.kind=tabular"]},
     ]
     whole_settings, whole_specs = load_study(
         write_study(tmp_path / "whole", lockstep_slots=2, workers=1, seeds=[0, 1], conditions=conditions)
@@ -502,7 +502,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
     jobs = runner_module.plan_jobs(
         settings, specs, {s.name: Path(settings.out_dir) / "runs" / s.name for s in specs}
     )
-    # The four uniform-replay runs share one shard; the prioritized ones train alone.
+    # The four deep runs share one shard; the tables train alone.
     assert sorted(len(job.specs) for job in jobs) == [1, 1, 4]
     real_save = LockstepTrainer.save_shard
     saves = []
@@ -519,7 +519,7 @@ def test_a_killed_lockstep_study_resumes_its_shard_and_matches_an_unbroken_one(t
         run_specs(settings, specs, figures=False, log=lambda _: None)
     monkeypatch.setattr(LockstepTrainer, "save_shard", real_save)
     out = Path(settings.out_dir)
-    in_shard = [s for s in specs if s.condition != "prioritized"]
+    in_shard = [s for s in specs if s.condition != "tabular"]
     assert not any((out / "runs" / s.name / "wall_clock.json").exists() for s in in_shard)
     assert (out / "runs" / in_shard[0].name / "checkpoints" / "last.pt").exists()
     log = []

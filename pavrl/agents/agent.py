@@ -23,7 +23,8 @@ bias; a state-only term would cancel in the softmax.
 
 Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`): the instrumental
 Huber TD loss on Double DQN targets, the Pavlovian TD loss on y_P, the transition model's
-loss and (learned arbitration) the arbitration loss, in one gradient step.
+loss and (learned arbitration) the arbitration loss, in one gradient step, which the
+stacked learner takes (:mod:`pavrl.training.stacked_learner`, one run or K).
 """
 
 from __future__ import annotations
@@ -54,12 +55,15 @@ def temperature(episode: int | torch.Tensor, start: float, decay: float, floor: 
 
 
 class PavlovianAgent(nn.Module):
-    """Networks, target networks and the update rule of one learning team.
+    """The networks of one learning team and the functions of its update rule.
+
+    What trains it is the stacked learner (:mod:`pavrl.training.stacked_learner`): it holds
+    the optimizer and steps the losses of :meth:`losses` and :meth:`planning_loss`, one run
+    or K on a run axis. The agent acts (:meth:`act`) for inference and evaluation.
 
     Args:
         num_agents, patch_size, num_vector_features: observation layout of the engine.
         config: the agent's options.
-        for_inference: build no optimizer.
         patch_channels: the patch's channel count (``engine.num_patch_channels``).
     """
 
@@ -69,7 +73,6 @@ class PavlovianAgent(nn.Module):
         patch_size: int,
         num_vector_features: int,
         config: AgentConfig,
-        for_inference: bool = False,
         patch_channels: int = len(PATCH_CHANNELS),
     ) -> None:
         super().__init__()
@@ -84,13 +87,6 @@ class PavlovianAgent(nn.Module):
             patch_channels=patch_channels,
         )
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
-        pavlovian = list(self.network.pavlovian.parameters())
-        pavlovian_ids = {id(p) for p in pavlovian}
-        instrumental = [p for p in self.network.parameters() if id(p) not in pavlovian_ids]
-        groups = [
-            {"params": instrumental, "lr": config.dqn.lr},
-            {"params": pavlovian, "lr": config.pavlovian.lr},
-        ]
         self.model: TransitionEnsemble | None = None
         if config.model.enabled:
             self.model = TransitionEnsemble(
@@ -100,11 +96,9 @@ class PavlovianAgent(nn.Module):
                 config.model.members,
                 patch_channels=patch_channels,
             )
-            groups.append({"params": list(self.model.parameters()), "lr": config.model.lr})
         self.arbitrator: Arbitrator | None = None
         if config.arbitration.mode != "none":
             self.arbitrator = Arbitrator(config.arbitration, num_agents)
-            groups.append({"params": list(self.arbitrator.parameters()), "lr": config.arbitration.lr})
         self.gate = MotivationalGate(config.motivation)
         #: w_P now: ``pavlovian.weight``, faded by the training loop as episodes pass
         #: (:func:`~pavrl.agents.pavlovian.faded_weight`).
@@ -112,22 +106,17 @@ class PavlovianAgent(nn.Module):
         #: The cue values [3] the bias's cue rewards use (agent.pavlovian.successor_value
         #: "cue_and_value"): the learner's, a checkpoint's for inference.
         self.cue_values: torch.Tensor | None = None
-        # Inference needs no optimizer (nor replay, nor cue learner).
-        self.optimizer = None if for_inference else torch.optim.Adam(groups)
-        self._base_lrs = [group["lr"] for group in groups]
+        #: Gradient updates so far (the learner's count, as of the last export).
         self.updates = 0
 
     @classmethod
-    def for_engine(
-        cls, engine: BatchedLocalization, config: AgentConfig, for_inference: bool = False
-    ) -> PavlovianAgent:
+    def for_engine(cls, engine: BatchedLocalization, config: AgentConfig) -> PavlovianAgent:
         """The agent of ``engine``'s observation layout (agents, patch, vector)."""
         return cls(
             engine.num_agents,
             engine.patch_size,
             engine.num_vector_features,
             config,
-            for_inference=for_inference,
             patch_channels=engine.num_patch_channels,
         )
 
@@ -270,13 +259,13 @@ class PavlovianAgent(nn.Module):
             "instrumental": instrumental.mean(),
             "pavlovian": pavlovian,
             "td_error": td_error.amax(dim=-1),
-            "rpe": td_error,  # [B, A], the model-free reliability's evidence (see update)
+            "rpe": td_error,  # [B, A], the model-free reliability's evidence (chi_MF's)
         }
         arbitrator = self.arbitrator
         if arbitrate is None:
             arbitrate = arbitrator is not None and bool(arbitrator.active)
         if arbitrate and self.config.arbitration.mode == "learned":
-            # w as it will be once this batch's RPE is observed (update() keeps it).
+            # w as it will be once this batch's RPE is observed (the learner keeps it).
             arbitration = self.config.arbitration
             q_taken = q.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
             gamma, lookahead = self.config.dqn.gamma, arbitration.lookahead_steps
@@ -328,93 +317,10 @@ class PavlovianAgent(nn.Module):
         scale = self.config.arbitration.spe_reward_scale
         return self.model.state_prediction_error(inputs, action, next_vector, reward, scale)
 
-    def update(
-        self,
-        batch: TensorDict,
-        cue_values: torch.Tensor,
-        imagined: TensorDict | None = None,
-        alpha: float | None = None,
-    ) -> dict[str, torch.Tensor]:
-        """One gradient step on every loss (advantage learning at ``alpha``; None:
-        ``dqn.advantage_learning``), then the target-network update."""
-        losses = self.losses(batch, cue_values, imagined, alpha)
-        total = (
-            losses["instrumental"]
-            + losses["pavlovian"]
-            + losses.get("model", 0.0)
-            + losses.get("arbitration", 0.0)
-        )
-        if not torch.isfinite(total):
-            raise FloatingPointError(
-                f"non-finite loss at update {self.updates}: instrumental "
-                f"{float(losses['instrumental'])}, pavlovian {float(losses['pavlovian'])}"
-            )
-        if self.arbitrator is not None:
-            self.arbitrator.observe_rpe(losses["rpe"])
-        if self.gate.enabled:
-            # The motivational gate scales the learning rates with the batch's battery level.
-            scale = self.gate.learning_scale(batch["observation", "vector"])
-            for group, base in zip(self.optimizer.param_groups, self._base_lrs, strict=True):
-                group["lr"] = base * scale
-        self._gradient_step(total)
-        return losses
-
     def planning_loss(self, imagined: TensorDict, alpha: float | torch.Tensor | None = None) -> torch.Tensor:
         """The Q loss of a Dyna-Q planning backup on imagined transitions alone (no Pavlovian
         or model loss: imagined data carry no cue counts; advantage learning at ``alpha``, as
-        in :meth:`update`)."""
+        in :meth:`losses`)."""
         q, _ = self.network(imagined["observation", "patch"], imagined["observation", "vector"])
         target, _ = self.q_targets(imagined, alpha)
         return self._q_loss(q, imagined, target)[0].mean()
-
-    def planning_update(self, imagined: TensorDict, alpha: float | None = None) -> torch.Tensor:
-        """One Dyna-Q planning backup (:meth:`planning_loss`), then the target-network update.
-        Returns the loss."""
-        loss = self.planning_loss(imagined, alpha)
-        if not torch.isfinite(loss):
-            raise FloatingPointError(f"non-finite planning loss at update {self.updates}: {float(loss)}")
-        self._gradient_step(loss)
-        return loss
-
-    def _gradient_step(self, loss: torch.Tensor) -> None:
-        self.optimizer.zero_grad(set_to_none=True)
-        loss.backward()
-        if self.config.dqn.grad_clip > 0:
-            nn.utils.clip_grad_norm_(self.parameters(), self.config.dqn.grad_clip)
-        self.optimizer.step()
-        self.updates += 1
-        self._update_target()
-
-    @torch.no_grad()
-    def _update_target(self) -> None:
-        dqn = self.config.dqn
-        online = list(self.network.parameters())
-        target = list(self.target_network.parameters())
-        if dqn.target_update == "soft":
-            torch._foreach_lerp_(target, online, dqn.tau)
-        elif self.updates % dqn.target_period == 0:
-            torch._foreach_copy_(target, online)
-
-    # ------------------------------------------------------------------ state
-    def training_state(self) -> dict:
-        state = {
-            "network": self.network.state_dict(),
-            "target_network": self.target_network.state_dict(),
-            "optimizer": self.optimizer.state_dict(),
-            "updates": self.updates,
-        }
-        if self.model is not None:
-            state["model"] = self.model.state_dict()
-        if self.arbitrator is not None:
-            state["arbitrator"] = self.arbitrator.state_dict()
-        return state
-
-    def load_training_state(self, state: dict) -> None:
-        self.network.load_state_dict(state["network"])
-        self.target_network.load_state_dict(state["target_network"])
-        self.optimizer.load_state_dict(state["optimizer"])
-        self.updates = int(state["updates"])
-        if self.model is not None:
-            self.model.load_state_dict(state["model"])
-        if self.arbitrator is not None:
-            self.arbitrator.load_state_dict(state["arbitrator"])

@@ -9,20 +9,16 @@ team's reward and termination come from the model's heads.
   a lookahead through each member with the target network: by default one step ("one model
   step plus the cached tail"), H steps as an option; distinct from the cached Q_MF
   (algorithm_notes section 4).
-* :class:`DynaPlanner`: K imagined transitions per real one, branched from replayed real
-  states with the current model-free softmax policy, kept in their own buffer (never in the
-  real one), dropped where the members disagree, only after a warm-up. With an ``oracle``
-  engine it imagines with the env's exact simulator from the stored true states instead (a
-  perfect model: the bound on what planning can give).
+* :func:`imagined_step`: one imagined transition through one ensemble member, kept where
+  the members agree: Dyna's step (the stacked learner's rollouts branch from replayed real
+  states with the model-free softmax, into their own buffer, never the real one).
 """
 
 from __future__ import annotations
 
 import torch
 from tensordict import TensorDict
-from torchrl.data import LazyTensorStorage, ReplayBuffer
 
-from pavrl.agents.model_free import select_actions
 from pavrl.envs.geometry import NUM_ACTIONS
 from pavrl.models.world_model import model_inputs
 
@@ -245,102 +241,3 @@ def model_based_q_taken(
 ) -> torch.Tensor:
     """Q_MB(s, a) [..., A] for the given actions only (see :func:`model_based_q`)."""
     return _lookahead(agent, observation, action, gamma, steps).mean(dim=0)
-
-
-class DynaPlanner:
-    """Generates and stores imagined transitions; its buffer is separate from the real one.
-
-    Args:
-        capacity: imagined buffer size, team transitions.
-        device: where the buffer lives.
-        gamma: discount of the one-step imagined transitions.
-        max_disagreement: drop learned-model transitions whose members disagree more (nats).
-        oracle: a :class:`~pavrl.envs.engine.BatchedLocalization` of the training map to
-            imagine with its exact :meth:`simulate` (the real transitions must carry ``state``),
-            or None to imagine with the agent's learned model.
-    """
-
-    def __init__(
-        self, capacity: int, device: torch.device, gamma: float, max_disagreement: float, oracle=None
-    ) -> None:
-        self.buffer = ReplayBuffer(storage=LazyTensorStorage(capacity, device=device))
-        self.gamma = gamma
-        self.max_disagreement = max_disagreement
-        self.oracle = oracle
-        self.generated = 0
-        self.dropped = 0
-
-    @torch.no_grad()
-    def plan(
-        self, agent, real: ReplayBuffer, count: int, depth: int, tau: float, generator: torch.Generator
-    ) -> None:
-        """Branch ``count`` rollouts of ``depth`` steps from replayed real states, acting with
-        the model-free softmax policy."""
-        start = real.sample(count)
-        observation = start["observation"]
-        state = start["state"] if self.oracle is not None else None
-        for _ in range(depth):
-            # The model-free softmax: a model lookahead inside imagined rollouts would cost 25
-            # target-network passes per imagined state.
-            if self.oracle is None:
-                # One encoder pass serves the policy (agent.act's model-free softmax without
-                # successors: the online Q alone) and the model.
-                latent = agent.network.encoder(observation["patch"], observation["vector"])
-                action = select_actions(agent.network.q_values(latent), tau, generator)
-                reward, next_observation, terminated, keep = self._learned_step(
-                    agent, observation, action, generator, latent
-                )
-                stop = terminated
-            else:
-                action = agent.act(observation, None, tau, generator, model_free=True)
-                outcome = self.oracle.simulate(state, action, generator)
-                reward, next_observation = outcome["reward", "instrumental"], outcome["observation"]
-                terminated, stop = outcome["terminated"], outcome["terminated"] | outcome["truncated"]
-                keep = torch.ones_like(terminated)
-            transitions = TensorDict(
-                {
-                    "observation": observation,
-                    "action": action,
-                    "reward": reward,
-                    "next_observation": next_observation,
-                    "bootstrap_discount": self.gamma * (~terminated).float(),
-                },
-                batch_size=observation.batch_size,
-            )[keep]
-            # len(), not numel(): tensordict counts an empty batch as one element.
-            if len(transitions):
-                self.buffer.extend(transitions)
-                self.generated += len(transitions)
-            observation = next_observation[~stop]
-            if state is not None:
-                state = outcome["state"][~stop]
-            if len(observation) == 0:
-                break
-
-    def _learned_step(
-        self,
-        agent,
-        observation: TensorDict,
-        action: torch.Tensor,
-        generator: torch.Generator,
-        latent: torch.Tensor,
-    ) -> tuple[torch.Tensor, TensorDict, torch.Tensor, torch.Tensor]:
-        """One imagined step through a randomly drawn ensemble member: reward [N, A], next
-        observation [N], team termination [N] and which transitions to keep [N]. ``latent``:
-        the encoder's output for ``observation``."""
-        # Drawn first (predicting draws nothing), so that only this member's patch is rendered.
-        member = int(
-            torch.randint(0, agent.model.members, (1,), generator=generator, device=generator.device)
-        )
-        outcome = predict(agent, observation, action, latent=latent)
-        reward, next_observation, terminated, keep = imagined_step(
-            outcome, member, observation["patch"], self.max_disagreement
-        )
-        self.dropped += int((~keep).sum())
-        return reward, next_observation, terminated, keep
-
-    def state_dict(self) -> dict:
-        return {"generated": self.generated, "dropped": self.dropped}
-
-    def load_state_dict(self, state: dict) -> None:
-        self.generated, self.dropped = int(state["generated"]), int(state["dropped"])

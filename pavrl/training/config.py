@@ -231,6 +231,17 @@ def validate(config: Config, where: str) -> Config:
             f"{where}: agent.dyna.enabled = true needs agent.model.enabled = true "
             "(planning uses the learned model; agent.dyna.model = oracle plans with the exact simulator)"
         )
+    if config.agent.kind == "deep" and config.train.buffer_size < env.num_envs:
+        raise ConfigError(
+            f"{where}: train.buffer_size = {config.train.buffer_size} is below env.num_envs = "
+            f"{env.num_envs}: the replay must hold one step's transitions"
+        )
+    if dyna.enabled and dyna.buffer_size < dyna.planning_steps * env.num_envs:
+        raise ConfigError(
+            f"{where}: agent.dyna.buffer_size = {dyna.buffer_size} is below agent.dyna.planning_steps "
+            f"x env.num_envs = {dyna.planning_steps * env.num_envs}: the imagined replay must hold "
+            "one step's imagined transitions"
+        )
     if config.agent.kind == "tabular" and (
         config.agent.model.enabled or config.agent.dyna.enabled or config.agent.arbitration.mode != "none"
     ):

@@ -253,7 +253,6 @@ def load_agent(
         patch_size,
         shapes["vector"][-1],
         config.agent,
-        for_inference=True,
         patch_channels=channels,
     )
     try:

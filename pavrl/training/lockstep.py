@@ -16,9 +16,8 @@ other. Its checkpoints hold the networks, not the optimizer: the shard's own che
 (``<shard_dir>/shard.pt``, the loop's state in the schema of
 :func:`~pavrl.training.loop.loop_state`) is what resumes it.
 
-Lockstep covers every deep condition of the paper, (i) to (iv). Not the motivational gate
-or prioritized replay (:func:`lockstep_unsupported` says why a config is refused). Runs of
-a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
+Lockstep trains every deep config (not the paper's tables: :func:`lockstep_unsupported`).
+Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
 """
 
 from __future__ import annotations
@@ -65,7 +64,7 @@ from pavrl.training.episodes import (
 from pavrl.training.loop import RunBook, loop_state, restore_loop_state, train_loop
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
-from pavrl.training.stacked_learner import StackedLearner, run_noise_keys, stacked_unsupported
+from pavrl.training.stacked_learner import StackedLearner, run_noise_keys
 from pavrl.training.trainer import training_maps
 
 #: Options that may differ between the runs of one shard.
@@ -86,7 +85,7 @@ def lockstep_unsupported(config: Config) -> str | None:
     """Why ``config`` cannot train in lockstep, or None when it can."""
     if config.agent.kind != "deep":
         return f"agent.kind is {config.agent.kind!r} (lockstep trains the deep agent)"
-    return stacked_unsupported(config)
+    return None
 
 
 def lockstep_signature(config: Config) -> tuple:

@@ -1,12 +1,13 @@
-"""K deep runs on a run axis: the learner of a lockstep shard.
+"""The deep learner: K runs on a run axis, a single run being K = 1.
 
-:class:`StackedLearner` is what :func:`~pavrl.training.loop.train_loop` drives for K runs at
-once, behind the same act / observe / learn_cues / update / state interface as one run's
-:class:`~pavrl.training.learners.DeepLearner`. The K networks (and transition ensembles and
-arbitrators) are one stacked TensorDict evaluated with ``vmap``
-(:class:`pavrl.agents.stacked.StackedAgents`); replay, cue learning, Dyna's rollouts, the
-updates and the target updates are batched over the run axis. What keeps the runs
-independent:
+:class:`StackedLearner` is what :func:`~pavrl.training.loop.train_loop` drives for the deep
+agent, behind the learners' act / observe / learn_cues / update / state interface
+(:mod:`pavrl.training.learners`): K runs of a lockstep shard, or ``train.py``'s one run.
+The K networks (and transition ensembles and arbitrators) are one stacked TensorDict
+evaluated with ``vmap`` (:class:`pavrl.agents.stacked.StackedAgents`; with K = 1 the same
+functions without the run axis); replay (uniform or prioritized), cue learning, Dyna's
+rollouts (through the learned model or the exact simulator), the updates and the target
+updates are batched over the run axis. What keeps the runs independent:
 
 * every random draw (action sampling, replay indices and Dyna's draws per run) comes from
   counter-based streams keyed by the run's seed (:mod:`pavrl.streams`), so a run draws the
@@ -18,7 +19,7 @@ independent:
   which start fresh there (window and buffers empty).
 
 Every tensor argument and result is batched: ``tau``, ``env_steps``, ``episodes`` are [K]
-(one per slot), observations [K x E] (slot-major).
+(one per slot; one run's book may pass numbers), observations [K x E] (slot-major).
 """
 
 from __future__ import annotations
@@ -58,20 +59,6 @@ def per_run_encoder(config: Config, device: torch.device) -> bool:
     if train.lockstep_encoder == "auto":
         return device.type == "cpu" and config.agent.network.encoder != "mlp"
     return train.lockstep_encoder == "per_run"
-
-
-def stacked_unsupported(config: Config) -> str | None:
-    """Why the stacked learner cannot train ``config`` (a deep agent), or None when it can."""
-    agent, train = config.agent, config.train
-    reasons = [
-        (
-            agent.dyna.enabled and agent.dyna.buffer_size < agent.dyna.planning_steps * config.env.num_envs,
-            "agent.dyna.buffer_size is below agent.dyna.planning_steps x env.num_envs",
-        ),
-        (train.buffer_size < config.env.num_envs, "train.buffer_size is below env.num_envs"),
-    ]
-    found = [why for bad, why in reasons if bad]
-    return "; ".join(found) if found else None
 
 
 def run_noise_keys(seed: int, envs: int) -> torch.Tensor:
@@ -353,7 +340,7 @@ class StackedLearner(Learner):
     def fresh_agent(self, config: Config) -> PavlovianAgent:
         """A run's initial networks (seeded by its train.seed), without optimizer."""
         torch.manual_seed(config.train.seed)
-        return PavlovianAgent.for_engine(self.engine, config.agent, for_inference=True).to(self.device)
+        return PavlovianAgent.for_engine(self.engine, config.agent).to(self.device)
 
     # ------------------------------------------------------------------ slots
     def export_run(self, slot: int, agent: PavlovianAgent) -> dict:

@@ -51,11 +51,11 @@ from pavrl.training.episodes import (
     scheduled_regime,
 )
 from pavrl.training.evaluate import check_tables_fit
-from pavrl.training.learners import DeepLearner, TabularLearner
+from pavrl.training.learners import TabularLearner
 from pavrl.training.loop import RunBook, loop_state, restore_loop_state, train_loop
 from pavrl.training.metrics import MetricsLogger
 from pavrl.training.runlock import RunLock
-from pavrl.training.stacked_learner import StackedLearner, run_noise_keys, stacked_unsupported
+from pavrl.training.stacked_learner import StackedLearner, run_noise_keys
 
 
 def training_maps(config: Config, evaluation_map: GridMap) -> GridMap | list[GridMap]:
@@ -81,10 +81,9 @@ class Trainer(RunBook):
         self.map_identity = map_identity(config.env.map, self.grid_map)
         # The deep agent's run is the stacked learner's with one slot (K = 1): its random
         # draws come from the counter-based streams of its seed, the envs' position noise
-        # too, so that it trains exactly as it would in a lockstep slot. The paper's tables,
-        # and the options the stacked learner lacks (stacked_unsupported), keep torch's
-        # seeded generators.
-        self.stacked = config.agent.kind == "deep" and stacked_unsupported(config) is None
+        # too, so that it trains exactly as it would in a lockstep slot. The paper's tables
+        # keep torch's seeded generators.
+        self.stacked = config.agent.kind == "deep"
         envs = config.env.num_envs
         self.engine = BatchedLocalization(
             training_maps(config, self.grid_map),
@@ -113,8 +112,7 @@ class Trainer(RunBook):
             self.served = self.learner.fresh_agent(config)  # what evaluates and serves the run
             self.learner.start_run(0, config, self.served)
         else:
-            kind = TabularLearner if config.agent.kind == "tabular" else DeepLearner
-            self.learner = kind(config, self.engine, self.cues, self.generator, self.device)
+            self.learner = TabularLearner(config, self.engine, self.cues, self.generator, self.device)
         self.checkpoints = CheckpointManager(self.run_dir / "checkpoints", train.keep_checkpoints)
         self.lock = RunLock(self.run_dir)
         # Counters.
@@ -262,7 +260,7 @@ class Trainer(RunBook):
             )
         missing = [part for part in RESUMED_PARTS if part not in state]
         deep = state["config"].get("agent", {}).get("kind", "deep") == "deep"
-        if deep and "stacked" not in state and "rng" in state:
+        if deep and "stacked" not in state:
             raise CheckpointError(
                 f"{state['path']}: cannot resume: checkpoint version {state['version']} holds the "
                 "single-run learner's state of pavrl before its one learner (version 4); its networks "
