@@ -53,6 +53,7 @@ class CounterStreams:
     def __init__(self, keys: torch.Tensor) -> None:
         self.keys = keys.to(torch.int64).clone()
         self.counters = torch.zeros_like(self.keys)
+        self._element_hashes: dict[int, torch.Tensor] = {}  # draw size: its elements' hashes
 
     @property
     def device(self) -> torch.device:
@@ -70,9 +71,12 @@ class CounterStreams:
         size = 1
         for dim in shape:
             size *= dim
-        element = torch.arange(size, device=self.device, dtype=torch.int64)
+        element = self._element_hashes.get(size)
+        if element is None:  # the same for every draw of this size
+            element = hash32(torch.arange(size, device=self.device, dtype=torch.int64) + 0x2545F491)
+            self._element_hashes[size] = element
         seed = hash32(keys ^ hash32(counters + 0x632BE5AB))  # [S]
-        bits = hash32(seed[:, None] ^ hash32(element + 0x2545F491)[None, :])
+        bits = hash32(seed[:, None] ^ element[None, :])
         self.counters[rows] += 1
         return bits.view(-1, *shape)
 

@@ -97,6 +97,10 @@ class RunAdam:
         # step's bias corrections are one op).
         self.keys = list(lr)
         self._row = {key: i for i, key in enumerate(self.keys)}
+        # Each leaf's (parameter, first moment, second moment): fixed tensors, written in place.
+        self._leaves = {
+            key: (params.get(key), self.exp_avg.get(key), self.exp_avg_sq.get(key)) for key in self.keys
+        }
         self.steps = torch.zeros(len(self.keys), runs, dtype=torch.float64, device=params.device)
 
     def restart(self, runs: torch.Tensor) -> None:
@@ -148,9 +152,9 @@ class RunAdam:
         # as the masked path below, without its copies).
         whole = [i for i, on in enumerate(everyone) if on]
         if whole:
-            params = [self.params.get(keys[i]) for i in whole]
-            exp_avg = [self.exp_avg.get(keys[i]) for i in whole]
-            exp_avg_sq = [self.exp_avg_sq.get(keys[i]) for i in whole]
+            params, exp_avg, exp_avg_sq = (
+                list(part) for part in zip(*(self._leaves[keys[i]] for i in whole), strict=True)
+            )
             grad = [gradients[i] for i in whole]
             torch._foreach_lerp_(exp_avg, grad, 1.0 - beta1)
             torch._foreach_mul_(exp_avg_sq, beta2)
@@ -165,7 +169,7 @@ class RunAdam:
             if on or not bool(stepping[i].any()):
                 continue
             key, grad, shape = keys[i], gradients[i], shapes[i]
-            param, exp_avg, exp_avg_sq = self.params.get(key), self.exp_avg.get(key), self.exp_avg_sq.get(key)
+            param, exp_avg, exp_avg_sq = self._leaves[key]
             new_avg = torch.lerp(exp_avg, grad, 1.0 - beta1)
             new_sq = exp_avg_sq * beta2 + (1.0 - beta2) * grad * grad
             denom = new_sq.sqrt() / correction2_sqrt[i].view(shape) + self.eps
@@ -251,6 +255,7 @@ class StackedAgents:
             )
             self.target = stack_networks([a.target_network for a in agents])
         self.updates = torch.zeros(len(agents), dtype=torch.long, device=self.params.device)
+        self._target_pairs: tuple[list, list] | None = None  # (see _target_leaves)
         # Each run's learning-rate factor of the motivational gate (agent.motivation).
         self.learning_scale = torch.ones(len(agents), device=self.params.device)
         pavlovian_keys = {
@@ -612,12 +617,28 @@ class StackedAgents:
     def _update_target(self, active: torch.Tensor) -> None:
         dqn = self.template.config.dqn
         if dqn.target_update == "soft":
+            if bool(active.all()):  # every run moves by tau: one scalar weight
+                torch._foreach_lerp_(*self._target_leaves(), dqn.tau)
+                return
             weight = dqn.tau * active.float()
         else:
-            weight = (active & (self.updates % dqn.target_period == 0)).float()
-        for key, target in self.target.items(True, True):
-            online = self.params["network"].get(key).detach()
-            target.lerp_(online, weight.view(-1, *([1] * (target.dim() - 1))))
+            due = active & (self.updates % dqn.target_period == 0)
+            if not bool(due.any()):
+                return
+            weight = due.float()
+        targets, online = self._target_leaves()
+        torch._foreach_lerp_(targets, online, [weight.view(-1, *([1] * (t.dim() - 1))) for t in targets])
+
+    def _target_leaves(self) -> tuple[list[torch.Tensor], list[torch.Tensor]]:
+        """The target network's leaves and the online network's (detached), in one order:
+        fixed tensors (every write to them is in place), so listed once."""
+        if self._target_pairs is None:
+            keys = list(self.target.keys(True, True))
+            self._target_pairs = (
+                [self.target.get(key) for key in keys],
+                [self.params["network"].get(key).detach() for key in keys],
+            )
+        return self._target_pairs
 
     # ------------------------------------------------------------------ state
     def state_dict(self) -> dict:
