@@ -412,7 +412,9 @@ class StackedLearner(Learner):
         w = self.stacked.arbitration_weights() if self.stacked.has_arbitrator else None
         if w is not None:  # Q_MB only for the runs whose w is above 0
             mixing = (self.live & (w > 0).any(dim=-1)).nonzero().squeeze(-1)
-            if mixing.numel():
+            if mixing.numel() == k:  # every run (one run's case): no selection
+                q = hybrid_q(self.stacked.model_based_q(observation, mixing), q, w.unsqueeze(1))
+            elif mixing.numel():
                 q_mb = self.stacked.model_based_q(observation[mixing], mixing)
                 q = q.index_copy(0, mixing, hybrid_q(q_mb, q[mixing], w[mixing].unsqueeze(1)))
         preference = q
@@ -421,8 +423,10 @@ class StackedLearner(Learner):
         # (w > 0.5 on average), the engine's known kinematics before.
         biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
         if biased.numel():
+            every = biased.numel() == k  # every run biased (one run's case): no selection
             successors = self.engine.successor_observations()
-            successors = successors.reshape(k, e, *successors.batch_size[1:])[biased]
+            successors = successors.reshape(k, e, *successors.batch_size[1:])
+            successors = successors if every else successors[biased]
             if w is not None:
                 trusting = w[biased].mean(dim=-1) > 0.5
                 if bool(trusting.any()):
@@ -435,11 +439,10 @@ class StackedLearner(Learner):
                 pav, episodes[biased], self.episode_budget[biased]
             )
             # The motivational gate: more reflexive (Pavlovian) as each agent's battery runs out.
-            weight = weight.view(-1, 1, 1, 1) * self.stacked.template.gate.pavlovian_gain(
-                observation["vector"][biased]
-            )
-            bias = bias_term(pavlovian_bias(values), q[biased], weight, pav.bias_limit)
-            preference = preference.index_add(0, biased, bias)
+            vector = observation["vector"] if every else observation["vector"][biased]
+            weight = weight.view(-1, 1, 1, 1) * self.stacked.template.gate.pavlovian_gain(vector)
+            bias = bias_term(pavlovian_bias(values), q if every else q[biased], weight, pav.bias_limit)
+            preference = preference + bias if every else preference.index_add(0, biased, bias)
         probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
         uniform = self.action_streams.uniform((e, self.engine.num_agents))
         self._acting = {"q_mf": q_mf, "latent": latent}
