@@ -429,7 +429,7 @@ def test_train_py_trains_the_run_a_study_shard_of_one_trains(tmp_path, extra):
     shard_run = run(tmp_path, 7, 0.0, "shard", extra)
     LockstepTrainer([shard_run], shard_dir=tmp_path / "shard_dir").train()
     alone = Trainer(shard_run.config, run_dir=tmp_path / "trainer")
-    assert alone.stacked
+    assert alone.deep
     alone.train()
     a, b = rows(tmp_path / "trainer"), rows(shard_run.run_dir)
     assert len(a) == len(b) > 0

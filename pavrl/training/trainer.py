@@ -83,7 +83,7 @@ class Trainer(RunBook):
         # draws come from the counter-based streams of its seed, the envs' position noise
         # too, so that it trains exactly as it would in a lockstep slot. The paper's tables
         # keep torch's seeded generators.
-        self.stacked = config.agent.kind == "deep"
+        self.deep = config.agent.kind == "deep"
         envs = config.env.num_envs
         self.engine = BatchedLocalization(
             training_maps(config, self.grid_map),
@@ -92,7 +92,7 @@ class Trainer(RunBook):
             seed=train.seed,
             config=config.env.task,
             noise_streams=CounterStreams(run_noise_keys(train.seed, envs).to(self.device))
-            if self.stacked
+            if self.deep
             else None,
         )
         self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
@@ -103,11 +103,11 @@ class Trainer(RunBook):
             self.engine.num_agents,
             dqn.gamma,
             self.device,
-            num_runs=1 if self.stacked else None,
+            num_runs=1 if self.deep else None,
         )
         self.cue_learning_episodes = cue_phase_episodes(pav.cues, train.schedule_episodes)
         self.visits = make_visit_counts(config, self.engine)
-        if self.stacked:
+        if self.deep:
             self.learner = StackedLearner(config, self.engine, self.cues, self.device, slots=1)
             self.served = self.learner.fresh_agent(config)  # what evaluates and serves the run
             self.learner.start_run(0, config, self.served)
@@ -128,7 +128,7 @@ class Trainer(RunBook):
     def agent(self) -> PavlovianAgent | TabularAgent:
         """The run's agent: what is evaluated and checkpointed (for the deep agent, a copy of
         the stacked learner's networks, current as of the last checkpoint)."""
-        return self.served if self.stacked else self.learner.agent
+        return self.served if self.deep else self.learner.agent
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> Path:
@@ -216,14 +216,14 @@ class Trainer(RunBook):
         The deep agent's checkpoint is a run checkpoint as a lockstep slot writes it (its
         ``agent`` the networks that evaluate and serve) with the loop's state besides, the
         stacked learner's own under ``stacked``: what resumes it."""
-        agent_state = self.learner.export_run(0, self.served) if self.stacked else None
+        agent_state = self.learner.export_run(0, self.served) if self.deep else None
         score, served_network = checkpoint_evaluation(
             self.agent, self.config, self.grid_map, self.episodes, self.env_steps, self.device, logger
         )
         payload = loop_state(self, self.config.train.save_buffer)
         payload["counters"]["wall_clock_s"] = self.training_seconds()
         payload["served_network"] = served_network
-        if self.stacked:
+        if self.deep:
             payload["stacked"], payload["agent"] = payload["agent"], agent_state
         else:
             payload["rng"] = {"torch": torch.get_rng_state(), "agent": self.generator.get_state()}
@@ -311,7 +311,7 @@ class Trainer(RunBook):
     def _load_state(self, state: dict) -> None:
         """Everything of checkpoint ``state`` into this trainer (its config already matches)."""
         served = state["agent"]
-        if self.stacked:  # the loop's state holds the stacked learner's as its agent
+        if self.deep:  # the loop's state holds the stacked learner's as its agent
             state = {**state, "agent": state["stacked"]}
         restore_loop_state(self, state, state["path"])
         # best.pt stays until a checkpoint scores at least as high (older checkpoints lack
@@ -324,7 +324,7 @@ class Trainer(RunBook):
         if "rng" in state:
             torch.set_rng_state(state["rng"]["torch"])
             self.generator.set_state(state["rng"]["agent"])
-        if self.stacked:
+        if self.deep:
             # The serving copy as the checkpoint holds it (refused where it does not fit).
             self.served.network.load_state_dict(served["network"])
             self.served.target_network.load_state_dict(served["target_network"])
