@@ -117,3 +117,75 @@ def test_the_spe_counts_a_missed_reward_as_a_missed_move_where_asked():
     torch.testing.assert_close(half, 1.0 - (1.0 - move_only) * 0.5)
     missed = model.state_prediction_error(inputs, action, next_vector, predicted - 5.0, 2.0)
     assert torch.equal(missed, torch.ones_like(missed))
+
+
+def test_the_model_learns_the_move_made_and_its_spe_sees_slips(paper_map):
+    """Issue 50's world model: labelled with the engine's executed move, the move head learns
+    where a slipping move goes (each agent's distribution of outcomes); labelled from the
+    observation (blind to slips) it learns that the chosen action always happens."""
+    from pavrl.envs.config import LocalizationConfig
+
+    torch.manual_seed(0)
+    envs = 256
+    engine = BatchedLocalization(
+        paper_map, num_envs=envs, seed=0, config=LocalizationConfig(slip_probability=0.5)
+    )
+    observation = engine.reset()["observation"]
+    action = torch.zeros(envs, 4, dtype=torch.long)  # every agent tries "up", from the same start
+    nxt = engine.step(action)["next"]
+    executed = nxt["info", "executed_move"]
+    frequency = torch.nn.functional.one_hot(executed, 5).float().mean(0)  # [A, 5] over the envs
+    free = frequency[:, 0] > 0.3  # agents whose "up" is open: it happens in about half the envs
+    assert bool(free.any())
+    slipped = (executed != 0) & free
+    encoder = AgentNetwork(4, 11, 20, 5, NetworkConfig()).encoder.requires_grad_(False)
+    patch, vector = observation["patch"], observation["vector"]
+    inputs = model_inputs(encoder(patch, vector), patch, vector)
+    next_vector, reward = nxt["observation", "vector"], nxt["reward", "instrumental"]
+    done = torch.zeros(envs, 4, dtype=torch.bool)
+    probs, spe = {}, {}
+    for label in ("executed", "observed"):
+        torch.manual_seed(1)
+        model = TransitionEnsemble(64, 20, hidden=64, members=2)
+        optimizer = torch.optim.Adam(model.parameters(), lr=1e-2)
+        outcome = executed if label == "executed" else None
+        for _ in range(300):
+            loss, _ = model.loss(inputs, vector, action, reward, next_vector, done, outcome=outcome)
+            optimizer.zero_grad()
+            loss.backward()
+            optimizer.step()
+        with torch.no_grad():
+            probs[label] = torch.softmax(model(inputs, action)["displacement"], dim=-1).mean(0).mean(0)
+        spe[label] = model.state_prediction_error(inputs, action, next_vector, outcome=executed)[
+            slipped
+        ].mean()
+    # The cross-entropy's minimum is the outcomes' own frequencies (the inputs are the same in
+    # every env): learned to within 0.05 of them, against a sure "up" from the observation.
+    assert float((probs["executed"][free] - frequency[free]).abs().max()) < 0.05
+    assert bool((probs["observed"][free, 0] > 0.95).all())
+    # A slip is no surprise to the model that knows slips happen (1 - p of about 1/6).
+    assert float(spe["executed"]) < 0.9 < 0.95 < float(spe["observed"])
+
+
+def test_transitions_carry_the_executed_move_of_their_first_step():
+    from tensordict import TensorDict
+
+    from pavrl.agents.nstep import NStepWindow
+
+    window = NStepWindow(2, 0.9, 0.9)
+    moves = [torch.tensor([[2, 4]]), torch.tensor([[1, 0]])]
+    out = None
+    for move in moves:
+        observation = TensorDict({"patch": torch.zeros(1, 2, 1, 3, 3), "vector": torch.zeros(1, 2, 20)}, [1])
+        nxt = TensorDict(
+            {
+                "observation": observation.clone(),
+                "reward": {"instrumental": torch.zeros(1, 2), "cue": torch.zeros(1, 2)},
+                "terminated": torch.zeros(1, dtype=torch.bool),
+                "done": torch.zeros(1, dtype=torch.bool),
+                "info": {"executed_move": move},
+            },
+            [1],
+        )
+        out = window.push_outcome(observation, torch.zeros(1, 2, dtype=torch.long), nxt)
+    assert torch.equal(out["step_executed_move"], moves[0])

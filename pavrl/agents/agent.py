@@ -279,7 +279,13 @@ class PavlovianAgent(nn.Module):
             done = batch["step_terminated"][:, None].expand_as(batch["action"])
             inputs = model_inputs(latent, obs["patch"], obs["vector"])
             model_loss, diagnostics = self.model.loss(
-                inputs, obs["vector"], batch["action"], batch["step_reward"], batch["step_next_vector"], done
+                inputs,
+                obs["vector"],
+                batch["action"],
+                batch["step_reward"],
+                batch["step_next_vector"],
+                done,
+                outcome=batch.get("step_executed_move", None),  # the move made (a slip's)
             )
             losses["model"] = model_loss
             losses["model_accuracy"] = diagnostics["accuracy"]
@@ -306,16 +312,17 @@ class PavlovianAgent(nn.Module):
         next_vector: torch.Tensor,
         latent: torch.Tensor | None = None,
         reward: torch.Tensor | None = None,
+        outcome: torch.Tensor | None = None,
     ) -> torch.Tensor:
         """SPE [E, A] of real transitions under the current model (1 - p(observed move), and
         the reward's miss with ``arbitration.spe_reward_scale`` > 0: reward [E, A], the step's
         instrumental reward); ``latent``: the encoder's output for ``observation`` when the
-        caller has it."""
+        caller has it; ``outcome`` [E, A]: the moves made (the engine's executed moves)."""
         if latent is None:
             latent = self.network.encoder(observation["patch"], observation["vector"])
         inputs = model_inputs(latent, observation["patch"], observation["vector"])
         scale = self.config.arbitration.spe_reward_scale
-        return self.model.state_prediction_error(inputs, action, next_vector, reward, scale)
+        return self.model.state_prediction_error(inputs, action, next_vector, reward, scale, outcome)
 
     def planning_loss(self, imagined: TensorDict, alpha: float | torch.Tensor | None = None) -> torch.Tensor:
         """The Q loss of a Dyna-Q planning backup on imagined transitions alone (no Pavlovian

@@ -75,6 +75,7 @@ class NStepWindow:
             nxt["terminated"],
             nxt["done"],
             state=state,
+            executed_move=nxt.get(("info", "executed_move"), None),
         )
 
     def push(
@@ -86,6 +87,7 @@ class NStepWindow:
         terminated: torch.Tensor,
         done: torch.Tensor,
         state: TensorDict | None = None,
+        executed_move: torch.Tensor | None = None,
     ) -> TensorDict | None:
         """Add one batched step; return the n-step transitions now complete, or None.
 
@@ -96,6 +98,9 @@ class NStepWindow:
             next_observation: TensorDict [E], the observation after the step (final if done).
             terminated, done: [E] team flags of the step.
             state: optional TensorDict [E], the envs' true state when ``observation`` was seen.
+            executed_move: optional [E, A], the move each agent made (the engine's
+                ``info["executed_move"]``: a slip's, not the action's), the transition
+                model's label.
         """
         step = TensorDict(
             {
@@ -110,6 +115,9 @@ class NStepWindow:
         )
         if state is not None:
             step["state"] = state
+        # (A window restored from a checkpoint of before the executed move goes on without it.)
+        if executed_move is not None and (self._window is None or "executed_move" in self._window.keys()):
+            step["executed_move"] = executed_move
         if self._window is None:
             self._window = step.unsqueeze(0).expand(self.n, *step.batch_size).clone()
         self._window[self._count % self.n] = step
@@ -165,6 +173,8 @@ class NStepWindow:
         )
         if "state" in first.keys():
             transitions["state"] = first["state"]
+        if "executed_move" in first.keys():
+            transitions["step_executed_move"] = first["executed_move"]
         transitions = transitions.clone()
         transitions.update(
             {

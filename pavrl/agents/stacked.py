@@ -418,9 +418,9 @@ class StackedAgents:
             self._predict, self._of_runs(self.params.detach(), runs), observation, action, latent
         )
 
-    def _state_prediction_error(self, params, observation, action, next_vector, latent, reward):
+    def _state_prediction_error(self, params, observation, action, next_vector, latent, reward, outcome):
         with self._swapped_in(params) as agent:
-            return agent.state_prediction_error(observation, action, next_vector, latent, reward)
+            return agent.state_prediction_error(observation, action, next_vector, latent, reward, outcome)
 
     @torch.no_grad()
     def state_prediction_error(
@@ -430,10 +430,11 @@ class StackedAgents:
         next_vector: torch.Tensor,
         latent: torch.Tensor,
         reward: torch.Tensor,
+        outcome: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """SPE [K, E, A] of the real transitions of observations [K, E] (with their latents
-        and instrumental rewards [K, E, A]) under each run's model
-        (:meth:`PavlovianAgent.state_prediction_error`)."""
+        """SPE [K, E, A] of the real transitions of observations [K, E] (with their latents,
+        instrumental rewards [K, E, A] and the moves made, ``outcome`` [K, E, A]) under each
+        run's model (:meth:`PavlovianAgent.state_prediction_error`)."""
         return self._over_runs(
             self._state_prediction_error,
             self._of_runs(self.params.detach()),
@@ -442,6 +443,7 @@ class StackedAgents:
             next_vector,
             latent,
             reward,
+            outcome,
         )
 
     # ------------------------------------------------------------------ arbitration

@@ -6,14 +6,19 @@ cells next door decides whether a move is blocked) and the one-hot action. Each 
 networks (stacked weights, one batched matmul per layer) predicts:
 
 * ``displacement``: logits over the 5 move outcomes (up, down, left, right, stay; a
-  blocked move is "stay");
+  blocked move is "stay"), trained on the move each agent made (the engine's
+  ``info["executed_move"]``, which real transitions carry as ``step_executed_move``: where
+  a move slipped, the direction it slipped into), so the ensemble learns a distribution
+  over outcomes that includes the slips;
 * ``reward``: mean and log-variance of the instrumental reward;
 * ``cues``: logits of the next cue events (entered gate, entered GPS-denied, NLOS);
 * ``done``: logit of the team's termination;
 * ``next_vector``: the change of the observation vector.
 
-The state prediction error of a real transition is SPE = 1 - p(observed displacement),
-with p the ensemble mean (algorithm_notes sections 1.4 A and 4).
+The state prediction error of a real transition is SPE = 1 - p(the move made), with p the
+ensemble mean (algorithm_notes sections 1.4 A and 4; Glascher et al. 2010). Without the
+executed move (transitions of pavrl before it) the label is read from the observation
+(:func:`displacement_class`: the action unless the agent collided), which is blind to slips.
 """
 
 from __future__ import annotations
@@ -113,10 +118,14 @@ class TransitionEnsemble(nn.Module):
         reward: torch.Tensor,
         next_vector: torch.Tensor,
         done: torch.Tensor,
+        outcome: torch.Tensor | None = None,
     ) -> tuple[torch.Tensor, dict[str, torch.Tensor]]:
-        """Supervised loss on real one-step transitions, and diagnostics (SPE, accuracy)."""
+        """Supervised loss on real one-step transitions, and diagnostics (SPE, accuracy).
+        ``outcome``: the move each agent made (the engine's executed move, a slip's where it
+        slipped), the label of the move head; None: read from the observation
+        (:func:`displacement_class`, blind to slips)."""
         pred = self(inputs, action)
-        target = displacement_class(action, next_vector)
+        target = displacement_class(action, next_vector) if outcome is None else outcome
         m = self.members
         logits = pred["displacement"]
         displacement = nn.functional.cross_entropy(
@@ -155,15 +164,17 @@ class TransitionEnsemble(nn.Module):
         next_vector: torch.Tensor,
         reward: torch.Tensor | None = None,
         reward_scale: float = 0.0,
+        outcome: torch.Tensor | None = None,
     ) -> torch.Tensor:
-        """SPE = 1 - p(observed displacement) per agent-transition, ensemble mean. With
+        """SPE = 1 - p(observed displacement) per agent-transition, ensemble mean (the move
+        made: ``outcome``, the engine's executed move, else :func:`displacement_class`). With
         ``reward`` (the step's, per agent) and ``reward_scale`` > 0 the outcome's reward
         counts too: SPE = 1 - p(move) (1 - min(|r - r_hat| / reward_scale, 1)), r_hat the
         ensemble's mean reward, so a reward off by ``reward_scale`` or more is as surprising
         as a move the model ruled out."""
         prediction = self(inputs, action)
         probs = torch.softmax(prediction["displacement"], dim=-1).mean(dim=0)
-        target = displacement_class(action, next_vector)
+        target = displacement_class(action, next_vector) if outcome is None else outcome
         predicted_move = probs.gather(-1, target.unsqueeze(-1)).squeeze(-1)
         if reward is None or reward_scale <= 0:
             return 1.0 - predicted_move

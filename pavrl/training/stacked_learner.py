@@ -481,12 +481,14 @@ class StackedLearner(Learner):
             return {}
         next_vector = nxt["observation", "vector"]
         reward = stored_reward(nxt, bonus)
+        executed = nxt.get(("info", "executed_move"), None)  # the moves made (a slip's)
         spe = self.stacked.state_prediction_error(
             observation.reshape(k, e),
             actions.view(k, e, -1),
             next_vector.reshape(k, e, *next_vector.shape[1:]),
             self._acting["latent"],
             reward.view(k, e, -1),
+            None if executed is None else executed.view(k, e, -1),
         )
         if self.stacked.has_arbitrator:  # reliabilities follow the prediction errors
             self.stacked.observe_step(spe, env_steps, self.live)
