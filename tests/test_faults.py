@@ -705,3 +705,25 @@ def test_evaluation_outputs_in_a_read_only_folder_are_refused_before_the_episode
         code, err = cli("--evaluate", trained, option, out / "result.png")
         assert code == 3 and "read-only file system" in err and str(out) in err, err
         assert len(err.strip().splitlines()) == 1
+
+
+def test_a_single_run_checkpoint_from_before_the_one_learner_evaluates_but_is_not_resumed(
+    trained, tmp_path, cli
+):
+    """Version 3's deep single-run checkpoints held torch's Adam in their agent and no stacked
+    learner: --evaluate still serves their networks; --resume refuses them, naming the version."""
+
+    def version_3(state):
+        del state["stacked"]
+        state["version"] = 3
+        state["agent"]["optimizer"] = {"state": {}, "param_groups": []}
+        state["rng"] = {"torch": torch.get_rng_state(), "agent": torch.get_rng_state()}
+
+    run_dir = copy_run(trained, tmp_path / "run")
+    last = run_dir / "checkpoints" / "last.pt"
+    os.unlink(last)
+    _rewrite(run_dir / "checkpoints" / "ckpt_0000004.pt", last, version_3)
+    code, err = cli("--resume", run_dir, "train.episodes=8")
+    assert code == 2 and "checkpoint version 3 holds the single-run learner's state" in err, err
+    code, err = cli("--evaluate", last, "--episodes", 1)
+    assert code == 0, err
