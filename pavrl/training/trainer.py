@@ -95,7 +95,10 @@ class Trainer(RunBook):
             if self.deep
             else None,
         )
-        self.generator = torch.Generator(device=self.device).manual_seed(train.seed + 1)
+        # The tables' sampling stream (the deep learner draws from its counter-based streams).
+        self.generator = (
+            None if self.deep else torch.Generator(device=self.device).manual_seed(train.seed + 1)
+        )
         dqn, pav = config.agent.dqn, config.agent.pavlovian
         self.cues = CueAssociation(
             pav.cues,
@@ -321,7 +324,7 @@ class Trainer(RunBook):
         else:
             self.checkpoints.best_score = best_logged_score(self.run_dir, state)
         self.wall_clock_s = float(state["counters"].get("wall_clock_s", 0.0))
-        if "rng" in state:
+        if "rng" in state and self.generator is not None:
             torch.set_rng_state(state["rng"]["torch"])
             self.generator.set_state(state["rng"]["agent"])
         if self.deep:
