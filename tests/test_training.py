@@ -200,8 +200,9 @@ def test_version_1_checkpoints_load_with_their_parameters_renamed(tmp_path, monk
         [],
         ["agent.exploration.count_bonus=0.5"],
         ["env.task.observe_visits=true", "env.task.new_cell_reward=0.1"],
+        ["train.prioritized=true"],  # the priorities come back with the replay
     ],
-    ids=["plain", "count bonus", "visit memory"],
+    ids=["plain", "count bonus", "visit memory", "prioritized"],
 )
 def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
     config = smoke_config(
@@ -235,6 +236,9 @@ def test_resume_continues_counters_curves_and_parameters(tmp_path, extra):
     straight.train()
     if straight.visits is not None:  # the visit counts came back with the checkpoint
         assert torch.equal(straight.visits.counts, resumed.visits.counts)
+    if hasattr(straight.learner.replay, "priority"):  # the same priorities after the resume
+        assert torch.equal(straight.learner.replay.priority, resumed.learner.replay.priority)
+        assert float(straight.learner.replay.priority.std()) > 0
     if straight.engine.visited is not None:  # and the episodes' visited cells
         assert torch.equal(straight.engine.visited, resumed.engine.visited)
         assert straight.engine.visited.sum() > 0
