@@ -148,8 +148,8 @@ class RunAdam:
         if lr_scale is not None:
             step_size = step_size * lr_scale
         everyone = stepping.all(dim=1).tolist()
-        # Leaves that every run steps: in place, one foreach op per stage (the same arithmetic
-        # as the masked path below, without its copies).
+        # Leaves that every run steps: in place, one foreach op per stage (the masked path
+        # below is the same update, its ops rounded in another order, with copies).
         whole = [i for i, on in enumerate(everyone) if on]
         if whole:
             params, exp_avg, exp_avg_sq = (
@@ -230,10 +230,9 @@ class StackedAgents:
         template: PavlovianAgent,
         agents: list[PavlovianAgent],
         per_run_encoder: bool = True,
-        run_axis: bool = False,
     ) -> None:
         self.template = template
-        self.single_run = len(agents) == 1 and not run_axis
+        self.single_run = len(agents) == 1  # the fast path: see _hold_in_template
         config = template.config
         self.has_model = template.model is not None
         self.has_arbitrator = template.arbitrator is not None

@@ -31,23 +31,10 @@ import abc
 import torch
 from tensordict import TensorDict
 
-from pavrl.agents.arbitration import EpisodeSurprise
 from pavrl.agents.pavlovian import CueAssociation, faded_weight
 from pavrl.agents.tabular import TabularAgent, check_table_size, learning_rate
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.training.config import Config, ConfigError
-
-
-def episode_surprise(
-    config: Config, engine: BatchedLocalization, device: torch.device, runs: int = 1
-) -> EpisodeSurprise | None:
-    """The model-free reliability's episode outcomes (``agent.arbitration.rpe_source``
-    "episode", arbitration on), over the engine's envs of ``runs`` runs; else None."""
-    arbitration = config.agent.arbitration
-    if arbitration.mode == "none" or arbitration.rpe_source != "episode":
-        return None
-    gamma = config.agent.dqn.gamma
-    return EpisodeSurprise(engine.num_envs, engine.num_agents, gamma, arbitration.rpe_max, device, runs)
 
 
 def _fresh_losses() -> dict[str, float]:
@@ -124,14 +111,13 @@ class Learner(abc.ABC):
 
     def learn_cues(self, observation: TensorDict, nxt: TensorDict, learning: bool) -> None:
         """Associate the step's cues with what follows them while ``learning`` (the cue
-        phase); freeze them after. The state-value baseline's V is of the state acted on,
-        ``observation``."""
+        phase); freeze them after. (The running-mean baseline: the state-value one needs the
+        deep agent's Q, whose learner has its own.)"""
         if not learning:
             self.cues.freeze()
             return
-        values = self.agent.state_values(observation) if self.cues.state_baseline else None
         cues = nxt["observation", "vector"][..., CUE_COLUMNS]
-        self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"], values)
+        self.cues.observe(cues, nxt["reward", "instrumental"], nxt["done"])
 
     @abc.abstractmethod
     def update(self, env_steps: int, episodes: int) -> None:

@@ -28,7 +28,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import hybrid_q, reliability_mb
+from pavrl.agents.arbitration import EpisodeSurprise, hybrid_q, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow, stored_reward
@@ -44,7 +44,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
 from pavrl.streams import CounterStreams, RunRowDraws, sample_categorical, stream_key
 from pavrl.training.config import Config
-from pavrl.training.learners import Learner, episode_surprise
+from pavrl.training.learners import Learner
 from pavrl.training.memory import check_deep_run_memory
 
 # Stream purposes (the second part of every stream key); _NOISE keys the engine's position
@@ -59,6 +59,18 @@ def per_run_encoder(config: Config, device: torch.device) -> bool:
     if train.lockstep_encoder == "auto":
         return device.type == "cpu" and config.agent.network.encoder != "mlp"
     return train.lockstep_encoder == "per_run"
+
+
+def episode_surprise(
+    config: Config, engine: BatchedLocalization, device: torch.device, runs: int = 1
+) -> EpisodeSurprise | None:
+    """The model-free reliability's episode outcomes (``agent.arbitration.rpe_source``
+    "episode", arbitration on), over the engine's envs of ``runs`` runs; else None."""
+    arbitration = config.agent.arbitration
+    if arbitration.mode == "none" or arbitration.rpe_source != "episode":
+        return None
+    gamma = config.agent.dqn.gamma
+    return EpisodeSurprise(engine.num_envs, engine.num_agents, gamma, arbitration.rpe_max, device, runs)
 
 
 def run_noise_keys(seed: int, envs: int) -> torch.Tensor:
