@@ -9,7 +9,8 @@ present).
 
 Every study folder of experiments/claims/ that has a runs.csv is read (attempt 1: sparse,
 hazard, stationary, nonstationary; attempt 2: sparse_fading, hazard_fading,
-stationary_fading; attempt 3: nonstationary_arbitration; attempt 4:
+stationary_fading, and stationary_fading_one_learner, its rerun on the one learner (issue
+46); attempt 3: nonstationary_arbitration; attempt 4:
 nonstationary_reliability, in parts; attempt 5: stationary_successor, with (i)'s and (iii)'s
 rows from stationary); a regime whose study has not run is listed as such, and a comparison
 of two conditions is undecided until each has its 20 runs. The criteria are the README's, fixed before any
@@ -46,7 +47,7 @@ COMPETENT = 0.9
 ALPHA = 0.05
 #: The studies of each regime, in the order of the attempts.
 STUDIES = {
-    "stationary": ["stationary", "stationary_fading", "stationary_successor"],
+    "stationary": ["stationary", "stationary_fading", "stationary_fading_one_learner", "stationary_successor"],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
     "nonstationary": ["nonstationary", "nonstationary_arbitration", "nonstationary_reliability"],
