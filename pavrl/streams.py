@@ -43,6 +43,12 @@ def stream_key(*parts: int) -> int:
     return int(key)
 
 
+#: Stream purposes, the second part of a stream key (stream_key(seed, purpose, ...)): a
+#: run's action draws, replay draws, position noise of its envs and planning draws, and
+#: an evaluation's position noise and softmax draws.
+ACTIONS, REPLAY, NOISE, PLANNING, EVALUATION_NOISE, EVALUATION_ACTIONS = 1, 2, 3, 4, 5, 6
+
+
 class CounterStreams:
     """N independent streams; each draw of a set of streams advances only their counters.
 

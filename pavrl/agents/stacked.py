@@ -24,11 +24,13 @@ from pavrl.agents.agent import PavlovianAgent
 from pavrl.agents.arbitration import (
     arbitration_weight,
     chi_mf_after,
+    hybrid_q,
     p_mb_after,
     reliability_mb,
     spe_counts_after,
 )
 from pavrl.agents.model_based import model_based_q, model_successors, predict
+from pavrl.agents.pavlovian import NUM_CUES, bias_term, pavlovian_bias, successor_values
 from pavrl.models.networks import ObservationEncoder
 from pavrl.models.per_run import use_per_run_forward
 
@@ -211,6 +213,13 @@ def _with_run_axis(value):
     return value.unsqueeze(0)
 
 
+def default_per_run_encoder(encoder: str, device: torch.device) -> bool:
+    """Whether a stack evaluates encoder ``encoder`` (agent.network.encoder) one run at a
+    time inside vmap by default: a convolutional one on the CPU (faster there than
+    torch.vmap's batched convolution, BENCHMARKS.md)."""
+    return device.type == "cpu" and encoder != "mlp"
+
+
 class StackedAgents:
     """The networks (and transition models) of K runs of one agent architecture, with their
     target networks.
@@ -222,7 +231,8 @@ class StackedAgents:
     ``network`` and, with a model, ``model`` and, with arbitration, ``arbitrator`` (kappa and
     b): one optimizer step moves them all, as the agent's one Adam does. :attr:`arbitration`
     holds each run's arbitration state (the arbitrator's buffers: chi_MF, the SPE counts,
-    P_MB, whether the model-based system is in).
+    P_MB, whether the model-based system is in). ``trainable`` False: a stack that only
+    acts (an evaluation's), without optimizer state.
     """
 
     def __init__(
@@ -230,6 +240,7 @@ class StackedAgents:
         template: PavlovianAgent,
         agents: list[PavlovianAgent],
         per_run_encoder: bool = True,
+        trainable: bool = True,
     ) -> None:
         self.template = template
         self.single_run = len(agents) == 1  # the fast path: see _hold_in_template
@@ -248,12 +259,15 @@ class StackedAgents:
                 },
                 batch_size=[len(agents)],
             )
-            self.params.apply_(lambda p: p.requires_grad_())
+            if trainable:
+                self.params.apply_(lambda p: p.requires_grad_())
             self.arbitration = (
                 stack_networks([a.arbitrator for a in agents], "buffers") if self.has_arbitrator else None
             )
             self.target = stack_networks([a.target_network for a in agents])
         self.updates = torch.zeros(len(agents), dtype=torch.long, device=self.params.device)
+        if not trainable:
+            return
         self._target_pairs: tuple[list, list] | None = None  # (see _target_leaves)
         # Each run's learning-rate factor of the motivational gate (agent.motivation).
         self.learning_scale = torch.ones(len(agents), device=self.params.device)
@@ -484,6 +498,63 @@ class StackedAgents:
         """The learned models' successor observations [R, E, 5, A] of observations [R, E]
         under the models of ``runs`` (:func:`~pavrl.agents.model_based.model_successors`)."""
         return self._over_runs(self._model_successors, self._of_runs(self.params.detach(), runs), observation)
+
+    @torch.no_grad()
+    def policy_preferences(
+        self,
+        observation: TensorDict,
+        live: torch.Tensor,
+        pavlovian_weight: torch.Tensor,
+        cue_values: torch.Tensor,
+        successors,
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """What each run's policy ranks: Q (Q_hyb with arbitration) + w_P B_P [K, E, A, 5]
+        of observations [K, E], with Q_MF [K, E, A, 5] and the encoder's latent
+        [K, E, A, L] (which a training step reuses). The one acting path of the deep agent:
+        training's softmax and every evaluation's argmax rank these.
+
+        ``live`` [K] bool: the runs acted for (the others' Q_MB and B_P are not computed);
+        ``pavlovian_weight`` [K]: each run's w_P now (faded where it fades; 0: no bias);
+        ``cue_values`` [K, 3]: each run's cue values; ``successors``: a function returning
+        the engine's successor observations [K x E, 5, A] (called only when some run is
+        biased): V_P is read at the learned model's successors instead once a run's
+        arbitration trusts it (w > 0.5 on average)."""
+        k, e = observation.batch_size
+        pav = self.template.config.pavlovian
+        q_mf, latent = self.q_and_latent(observation)
+        q = q_mf
+        w = self.arbitration_weights() if self.has_arbitrator else None
+        if w is not None:  # Q_MB only for the runs whose w is above 0
+            mixing = (live & (w > 0).any(dim=-1)).nonzero().squeeze(-1)
+            if mixing.numel() == k:  # every run (one run's case): no selection
+                q = hybrid_q(self.model_based_q(observation, mixing), q, w.unsqueeze(1))
+            elif mixing.numel():
+                q_mb = self.model_based_q(observation[mixing], mixing)
+                q = q.index_copy(0, mixing, hybrid_q(q_mb, q[mixing], w[mixing].unsqueeze(1)))
+        preference = q
+        # V_P at the 5 x A successors of every env (most of acting's cost), only for the
+        # runs whose w_P is not 0.
+        biased = (live & (pavlovian_weight != 0)).nonzero().squeeze(-1)
+        if biased.numel():
+            every = biased.numel() == k  # every run biased (one run's case): no selection
+            engine_successors = successors()
+            engine_successors = engine_successors.reshape(k, e, *engine_successors.batch_size[1:])
+            successors = engine_successors if every else engine_successors[biased]
+            if w is not None:
+                trusting = w[biased].mean(dim=-1) > 0.5
+                if bool(trusting.any()):
+                    modelled = biased[trusting]
+                    successors[trusting] = self.model_successors(observation[modelled], modelled)
+            values = self.pavlovian_values(successors, biased)  # [R, E, 5, A]
+            values = successor_values(
+                pav, values, successors["vector"], cue_values[biased].view(-1, 1, 1, 1, NUM_CUES)
+            )
+            # The motivational gate: more reflexive (Pavlovian) as each agent's battery runs out.
+            vector = observation["vector"] if every else observation["vector"][biased]
+            weight = pavlovian_weight[biased].view(-1, 1, 1, 1) * self.template.gate.pavlovian_gain(vector)
+            bias = bias_term(pavlovian_bias(values), q if every else q[biased], weight, pav.bias_limit)
+            preference = preference + bias if every else preference.index_add(0, biased, bias)
+        return preference, q_mf, latent
 
     @torch.no_grad()
     def observe_step(self, spe: torch.Tensor, env_steps: torch.Tensor, runs: torch.Tensor) -> None:

@@ -10,6 +10,7 @@
 from __future__ import annotations
 
 import csv
+import dataclasses
 import sys
 import time
 from pathlib import Path
@@ -25,7 +26,7 @@ from pavrl.envs import CUE_EVENTS
 from pavrl.envs.engine import scheduled_site
 from pavrl.training.checkpoint import CheckpointError, CheckpointManager
 from pavrl.training.config import Config
-from pavrl.training.evaluate import evaluate_greedy, policy_of
+from pavrl.training.evaluate import EvaluationPolicy, evaluate_policies, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS, MetricsLogger
 
 _ENTERED_GPS_DENIED = CUE_EVENTS.index("entered_gps_denied")
@@ -141,6 +142,19 @@ def evaluation_score(report: dict) -> float:
     return float(report["success_rate"]) - 1e-3 * float(report["mean_steps"])
 
 
+@dataclasses.dataclass
+class CheckpointEvaluation:
+    """A checkpoint's evaluation to play: the run's ``agent`` (the networks it checkpoints)
+    and ``config``, its counters when it checkpointed (``episodes`` finished, ``env_steps``
+    batched), and where its rows go (``logger``; None: not logged)."""
+
+    agent: PavlovianAgent
+    config: Config
+    episodes: int
+    env_steps: int
+    logger: MetricsLogger | None = None
+
+
 def checkpoint_evaluation(
     agent: PavlovianAgent,
     config: Config,
@@ -151,56 +165,85 @@ def checkpoint_evaluation(
     logger: MetricsLogger | None,
 ) -> tuple[float | None, str]:
     """The evaluation before a checkpoint (logged to evaluations.csv), of the policy of
-    ``train.eval_network`` at ``train.eval_temperature`` ("better": of both networks').
+    ``train.eval_network`` at ``train.eval_temperature`` ("better": of both networks'):
+    :func:`checkpoint_evaluations` of one run."""
+    request = CheckpointEvaluation(agent, config, episodes, env_steps, logger)
+    return checkpoint_evaluations([request], grid_map, device)[0]
 
-    Returns the checkpoint's :func:`evaluation_score` (None without evaluation episodes)
-    and the network the checkpoint serves: the configured one, or for "better" the one that
-    scored higher (the online one on a tie). Each evaluated network gets a row, ``served`` 1
-    on the served one's.
+
+def checkpoint_evaluations(
+    requests: list[CheckpointEvaluation], grid_map, device: torch.device
+) -> list[tuple[float | None, str]]:
+    """Play the checkpoint evaluations ``requests`` (runs on one map) as one batched rollout
+    (:func:`~pavrl.training.evaluate.evaluate_policies`; runs of the tables one at a time)
+    and log each to its run's evaluations.csv.
+
+    Each run's policy is that of its ``train.eval_network`` (both networks for "better") at
+    ``train.eval_temperature``, with the w_P it trains with now, where its target stands now
+    (the nonstationary regime); with w_P > 0 also without the Pavlovian bias (what the
+    instrumental values alone achieve: the ``*_no_bias`` columns). Returns each run's
+    checkpoint :func:`evaluation_score` (None without evaluation episodes) and the network
+    the checkpoint serves: the configured one, or for "better" the one that scored higher
+    (the online one on a tie). Each evaluated network gets a row, ``served`` 1 on the
+    served one's.
     """
-    train = config.train
-    if not train.eval_episodes:
-        return None, train.eval_network
-    # The policy at this episode: with the w_P it trains with now.
-    agent.pavlovian_weight = faded_weight(config.agent.pavlovian, episodes, train.schedule_episodes)
-
-    # Where the target stands now (the nonstationary regime), and whether moves slip: where
-    # the next episode plays, or after the last one, where that one played (not the block
-    # after the budget, which no episode trains in).
-    site, slipping = scheduled_regime(config, min(episodes, train.episodes - 1))
-
-    def evaluate(policy: PavlovianAgent, pavlovian_weight: float | None = None) -> dict:
-        return evaluate_greedy(
-            policy,
-            grid_map,
-            config.env.task,
-            train.eval_episodes,
-            seed=train.seed + 2,
-            device=device,
-            pavlovian_weight=pavlovian_weight,
-            temperature=train.eval_temperature or None,
-            site=site,
-            slipping=slipping,
+    plays = []  # (request index, network, with the bias?, policy)
+    for index, request in enumerate(requests):
+        config, train = request.config, request.config.train
+        if not train.eval_episodes:
+            continue
+        agent = request.agent
+        agent.pavlovian_weight = faded_weight(
+            config.agent.pavlovian, request.episodes, train.schedule_episodes
         )
-
-    networks = ("online", "target") if train.eval_network == "better" else (train.eval_network,)
-    reports = {}
-    for network in networks:
-        policy = policy_of(agent, network)
-        report = evaluate(policy)
-        if agent.pavlovian_weight > 0:
-            # Also without the Pavlovian bias: what the instrumental values alone achieve.
-            plain = evaluate(policy, pavlovian_weight=0.0)
-            report["success_rate_no_bias"] = plain["success_rate"]
-            report["mean_steps_no_bias"] = plain["mean_steps"]
-        report["score"] = evaluation_score(report)
-        reports[network] = report
-    served = max(networks, key=lambda n: reports[n]["score"])  # the first (online) on a tie
-    if logger is not None:
-        for network, report in reports.items():
-            row = {"episode": episodes, "env_steps": env_steps * config.env.num_envs, **report}
-            logger.log_evaluation({**row, "network": network, "served": int(network == served)})
-    return reports[served]["score"], served
+        # Where the next episode plays, or after the last one, where that one played (not
+        # the block after the budget, which no episode trains in).
+        site, slipping = scheduled_regime(config, min(request.episodes, train.episodes - 1))
+        networks = ("online", "target") if train.eval_network == "better" else (train.eval_network,)
+        for network in networks:
+            policy = policy_of(agent, network)
+            weights = (None, 0.0) if agent.pavlovian_weight > 0 else (None,)
+            for weight in weights:
+                play = EvaluationPolicy(
+                    policy,
+                    train.eval_episodes,
+                    seed=train.seed + 2,
+                    pavlovian_weight=weight,
+                    temperature=train.eval_temperature or None,
+                    site=int(site),
+                    slipping=bool(slipping),
+                )
+                plays.append((index, network, weight is None, play))
+    batchable = all(isinstance(r.agent, PavlovianAgent) for r in requests)
+    groups = ([plays] if plays else []) if batchable else [[p] for p in plays]
+    reports = []
+    for group in groups:
+        task = requests[group[0][0]].config.env.task
+        reports += evaluate_policies([play for *_, play in group], grid_map, task, device)
+    by_run: dict[int, dict[str, dict]] = {}
+    for (index, network, biased, _), report in zip(plays, reports, strict=True):
+        mine = by_run.setdefault(index, {})
+        if biased:  # (each network's policy with the bias comes before the one without)
+            mine[network] = report
+        else:
+            mine[network]["success_rate_no_bias"] = report["success_rate"]
+            mine[network]["mean_steps_no_bias"] = report["mean_steps"]
+    results = []
+    for index, request in enumerate(requests):
+        if index not in by_run:
+            results.append((None, request.config.train.eval_network))
+            continue
+        reports_of_run = by_run[index]
+        for report in reports_of_run.values():
+            report["score"] = evaluation_score(report)
+        served = max(reports_of_run, key=lambda n: reports_of_run[n]["score"])  # online on a tie
+        if request.logger is not None:
+            for network, report in reports_of_run.items():
+                steps = request.env_steps * request.config.env.num_envs
+                row = {"episode": request.episodes, "env_steps": steps, **report}
+                request.logger.log_evaluation({**row, "network": network, "served": int(network == served)})
+        results.append((reports_of_run[served]["score"], served))
+    return results
 
 
 class CheckpointedRun(Protocol):
@@ -211,7 +254,9 @@ class CheckpointedRun(Protocol):
     episodes: int  # finished episodes
     env_steps: int  # batched env steps
 
-    def save(self, logger: MetricsLogger | None = None) -> Path: ...
+    def save(self, logger: MetricsLogger | None = None, snapshots: list[int] = ()) -> None:
+        """Checkpoint the run after its evaluation (now, or batched with other runs' later),
+        and keep the checkpoint as the snapshots of episodes ``snapshots`` too."""
 
 
 def format_duration(seconds: float) -> str:
@@ -267,9 +312,8 @@ class LoopClock:
                     f"[{train.name}] episode {trainer.episodes}: evaluating the checkpoint "
                     f"({train.eval_episodes} episodes of at most {trainer.config.env.task.max_steps} steps)"
                 )
-            path = trainer.save(logger)
+            trainer.save(logger, snapshots=due)
             for episodes in due:
-                trainer.checkpoints.snapshot(path, episodes)
                 self.snapshots.remove(episodes)
             while self.next_checkpoint <= trainer.episodes:
                 self.next_checkpoint += train.checkpoint_every

@@ -10,6 +10,7 @@ steps in GPS-denied areas.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import json
 import math
 from pathlib import Path
@@ -20,14 +21,15 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.model_free import select_actions
-from pavrl.agents.pavlovian import checkpoint_cue_values, faded_weight, successor_values
+from pavrl.agents.pavlovian import NUM_CUES, checkpoint_cue_values, faded_weight, successor_values
+from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
 from pavrl.envs.engine import CUE_COLUMNS, LOS_COLUMN, BatchedLocalization
 from pavrl.envs.maps import GridMap
 from pavrl.envs.torchrl_env import GROUP
 from pavrl.files import atomic_write_text
+from pavrl.streams import EVALUATION_ACTIONS, EVALUATION_NOISE, CounterStreams, sample_categorical, stream_key
 from pavrl.training.checkpoint import CheckpointError, load_checkpoint
 from pavrl.training.config import Config, ConfigError, stored_config
 
@@ -309,6 +311,23 @@ def distinct_per_column(values: torch.Tensor) -> torch.Tensor:
     return (ordered[1:] != ordered[:-1]).sum(dim=0) + 1
 
 
+@dataclasses.dataclass
+class EvaluationPolicy:
+    """One policy to evaluate, and how (see :func:`evaluate_greedy`): ``agent`` (a
+    PavlovianAgent, InferenceAgent or TabularAgent) over ``episodes`` episodes, its noise and
+    softmax draws keyed by ``seed``, at ``pavlovian_weight`` (None: the agent's w_P) and
+    ``temperature`` (None: argmax), on target site ``site``, moves slipping per ``slipping``
+    (None: where ``slip_probability`` > 0)."""
+
+    agent: Any
+    episodes: int
+    seed: int = 0
+    pavlovian_weight: float | None = None
+    temperature: float | None = None
+    site: int = 0
+    slipping: bool | None = None
+
+
 @torch.no_grad()
 def evaluate_greedy(
     agent: Any,
@@ -325,10 +344,12 @@ def evaluate_greedy(
 ) -> dict[str, Any]:
     """Run ``episodes`` greedy episodes at once; return the summary (and trajectories if ``record``).
 
-    ``agent`` is a PavlovianAgent or an InferenceAgent; ``pavlovian_weight`` overrides its w_P
-    (0: the instrumental values alone); ``temperature`` samples the softmax policy at that
-    temperature instead of taking the argmax (e.g. the training floor: an argmax policy can
-    loop where its softmax does not), from a stream seeded by ``seed``. ``site`` and
+    ``agent`` is a PavlovianAgent, an InferenceAgent or a TabularAgent; ``pavlovian_weight``
+    overrides its w_P (0: the instrumental values alone); ``temperature`` samples the
+    softmax policy at that temperature instead of taking the argmax (e.g. the training
+    floor: an argmax policy can loop where its softmax does not). The position noise and
+    the softmax's draws come from counter-based streams keyed by ``seed`` (the same
+    episodes alone and in a batch of policies, :func:`evaluate_policies`). ``site`` and
     ``slipping``: the target site played and whether moves slip (``task.target_sites`` and
     ``task.slip_probability``; None: the engine's default). The report's
     ``failed_cells_last_steps`` is the mean number of distinct cells each agent occupied in
@@ -342,36 +363,138 @@ def evaluate_greedy(
     the target at the end of the failed episodes: the default 1 m PEB threshold needs
     several agents' LOS ranges.
     """
-    if temperature is not None and not temperature > 0:
-        raise ValueError(f"the evaluation temperature must be > 0, got {temperature}")
-    learner = agent.agent if isinstance(agent, InferenceAgent) else agent
-    weight = learner.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
-    was_training = learner.training
-    learner.eval()
-    engine = BatchedLocalization(
-        grid_map, num_envs=episodes, device=device, seed=seed, config=task, auto_reset=False
+    policy = EvaluationPolicy(agent, episodes, seed, pavlovian_weight, temperature, site, slipping)
+    return evaluate_policies([policy], grid_map, task, device, record)[0]
+
+
+def evaluation_noise_keys(seed: int, episodes: int) -> torch.Tensor:
+    """The position-noise stream keys [episodes] of an evaluation keyed by ``seed``."""
+    return torch.tensor([stream_key(seed, EVALUATION_NOISE, env) for env in range(episodes)])
+
+
+def _deep_preferences(learners: list[PavlovianAgent], weights: list[float], engine, device):
+    """The preference function of deep ``learners`` (one run each, with w_P ``weights``)
+    evaluated at once: the deep agent's one acting path,
+    :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences`, over a run axis."""
+    template = learners[0]
+    if len(learners) > 1:  # a template of its own: the stack patches its encoder
+        template = copy.deepcopy(template)
+    encoder = template.config.network.encoder
+    stacked = StackedAgents(
+        template,
+        learners,
+        per_run_encoder=default_per_run_encoder(encoder, torch.device(device)),
+        trainable=False,
     )
-    if site or slipping is not None:
-        engine.set_site(site, task.slip_probability > 0 if slipping is None else slipping)
+    k = len(learners)
+    live = torch.ones(k, dtype=torch.bool, device=device)
+    weight = torch.tensor(weights, dtype=torch.float32, device=device)
+    cue_values = torch.stack(
+        [
+            torch.zeros(NUM_CUES, device=device) if a.cue_values is None else a.cue_values.to(device)
+            for a in learners
+        ]
+    )
+
+    def preferences(observation: TensorDict) -> torch.Tensor:
+        preference, _, _ = stacked.policy_preferences(
+            observation.reshape(k, -1), live, weight, cue_values, engine.successor_observations
+        )
+        return preference.reshape(-1, *preference.shape[2:])
+
+    return preferences
+
+
+@torch.no_grad()
+def evaluate_policies(
+    policies: list[EvaluationPolicy],
+    grid_map: GridMap,
+    task: LocalizationConfig,
+    device: str | torch.device = "cpu",
+    record: bool = False,
+) -> list[dict[str, Any]]:
+    """Evaluate ``policies`` in one batched rollout (every policy's episodes are envs of one
+    engine, the deep policies' networks one stack); return each policy's report, as
+    :func:`evaluate_greedy` gives it. Deep policies batch when they play the same number of
+    episodes; a tabular one is evaluated alone. A policy's episodes are what it plays
+    alone, up to the rounding of the batched networks' arithmetic."""
+    if not policies:
+        return []
+    learners = [p.agent.agent if isinstance(p.agent, InferenceAgent) else p.agent for p in policies]
+    deep = all(isinstance(a, PavlovianAgent) for a in learners)
+    sizes = [p.episodes for p in policies]
+    if len(policies) > 1 and (not deep or len(set(sizes)) > 1):
+        raise ValueError(
+            "policies evaluated at once must all be deep and play the same number of episodes, "
+            f"got {[type(a).__name__ for a in learners]} with {sizes} episodes"
+        )
+    temperatures = [p.temperature for p in policies]
+    if len({t is None for t in temperatures}) > 1:
+        raise ValueError(
+            f"policies evaluated at once are all argmax or all softmax, got temperatures {temperatures}"
+        )
+    for t in temperatures:
+        if t is not None and not t > 0:
+            raise ValueError(f"the evaluation temperature must be > 0, got {t}")
+    weights = [
+        a.pavlovian_weight if p.pavlovian_weight is None else p.pavlovian_weight
+        for p, a in zip(policies, learners, strict=True)
+    ]
+    modes = [a.training for a in learners]
+    for a in learners:
+        a.eval()
+    n = sum(sizes)
+    noise = CounterStreams(
+        torch.cat([evaluation_noise_keys(p.seed, p.episodes) for p in policies]).to(device)
+    )
+    engine = BatchedLocalization(
+        grid_map, num_envs=n, device=device, config=task, auto_reset=False, noise_streams=noise
+    )
+    slips = task.slip_probability > 0
+    owner = torch.repeat_interleave(torch.arange(len(policies)), torch.tensor(sizes)).to(device)
+    sites = torch.tensor([p.site for p in policies], device=device)[owner]
+    slipping = torch.tensor(
+        [slips if p.slipping is None else bool(p.slipping) for p in policies], device=device
+    )
+    if any(p.site or p.slipping is not None for p in policies):
+        engine.set_site(sites, slipping[owner])
+    if deep:
+        preferences = _deep_preferences(learners, weights, engine, device)
+    else:  # one policy of its own kind (the tables act on the true cells: successors always)
+        other = learners[0]
+        needs_state = weights[0] or getattr(other, "needs_state", False)
+
+        def preferences(observation: TensorDict) -> torch.Tensor:
+            successors = other.successors(observation, engine) if needs_state else None
+            return other.policy_preferences(observation, successors, pavlovian_weight=weights[0])
+
+    action_streams = None
+    if temperatures[0] is not None:
+        action_streams = CounterStreams(
+            torch.tensor([stream_key(p.seed, EVALUATION_ACTIONS) for p in policies], device=device)
+        )
+        tau = torch.tensor(temperatures, device=device)[owner].view(-1, 1, 1)
     observation = engine.reset()["observation"]
-    finished = torch.zeros(episodes, dtype=torch.bool, device=device)
-    steps = torch.zeros(episodes, dtype=torch.long, device=device)
+    finished = torch.zeros(n, dtype=torch.bool, device=device)
+    steps = torch.zeros(n, dtype=torch.long, device=device)
     success = torch.zeros_like(finished)
-    final_peb = torch.zeros(episodes, device=device)
-    collisions = torch.zeros(episodes, device=device)
-    gps_denied = torch.zeros(episodes, device=device)
-    final_los = torch.zeros(episodes, device=device)  # agents in LOS of the target at the end
+    final_peb = torch.zeros(n, device=device)
+    collisions = torch.zeros(n, device=device)
+    gps_denied = torch.zeros(n, device=device)
+    final_los = torch.zeros(n, device=device)  # agents in LOS of the target at the end
     trajectories = [engine.positions.cpu().numpy()] if record else None
-    recent_cells = engine.cell.unsqueeze(0).repeat(LOOP_WINDOW, 1, 1)  # [L, E, A], a ring
+    recent_cells = engine.cell.unsqueeze(0).repeat(LOOP_WINDOW, 1, 1)  # [L, N, A], a ring
     window_cells = torch.zeros(engine.cell.shape, device=device)
-    gaps = []  # [E, A] per step: best minus second-best preference
+    gaps = []  # [N, A] per step: best minus second-best preference
     step = 0
-    generator = torch.Generator(device=device).manual_seed(seed + 1) if temperature is not None else None
     while not bool(finished.all()):
-        needs_state = weight or getattr(learner, "needs_state", False)  # the tabular agent acts on cells
-        successors = learner.successors(observation, engine) if needs_state else None
-        preference = learner.policy_preferences(observation, successors, pavlovian_weight=weight)
-        actions = select_actions(preference, temperature, generator)
+        preference = preferences(observation)
+        if action_streams is None:
+            actions = preference.argmax(dim=-1)
+        else:
+            probs = torch.softmax(preference / tau, dim=-1)
+            uniform = action_streams.uniform((sizes[0], engine.num_agents)).reshape(n, -1)
+            actions = sample_categorical(probs, uniform)
         top_two = preference.topk(2, dim=-1).values
         gaps.append(torch.where(finished[:, None], torch.nan, top_two[..., 0] - top_two[..., 1]))
         out = engine.step(actions)["next"]
@@ -392,32 +515,42 @@ def evaluate_greedy(
         if record:
             trajectories.append(out["info", "position"].cpu().numpy())
         observation = out["observation"]
-    learner.train(was_training)
-    gap = torch.stack(gaps)  # [T, E, A], NaN after an episode's end
+    for a, mode in zip(learners, modes, strict=True):
+        a.train(mode)
+    gap = torch.stack(gaps)  # [T, N, A], NaN after an episode's end
     # Each episode's last LOOP_WINDOW acting steps: its steps - LOOP_WINDOW .. steps - 1.
     tail = torch.arange(len(gaps), device=device)[:, None] >= (steps - LOOP_WINDOW)[None]
-    failed_tail = gap[(tail & ~success[None])[..., None].expand_as(gap)]
-    report: dict[str, Any] = {
-        "episodes": episodes,
-        "pavlovian_weight": weight,
-        "target_site": int(site),
-        "slipping": int(task.slip_probability > 0 and bool(engine.slipping.any())),
-        "temperature": temperature,
-        "success_rate": float(success.float().mean()),
-        "mean_steps": float(steps.float().mean()),
-        "mean_steps_to_mission": float(steps[success].float().mean()) if bool(success.any()) else None,
-        "mean_final_peb_m": float(final_peb.mean()),
-        "mean_collisions": float(collisions.mean()),
-        "mean_gps_denied_steps": float(gps_denied.mean()),
-        "failed_cells_last_steps": float(window_cells[~success].mean()) if not bool(success.all()) else None,
-        "median_action_gap": float(gap.nanmedian()),
-        "failed_action_gap_last_steps": None if bool(success.all()) else float(failed_tail.nanmedian()),
-        "failed_agents_in_los": None if bool(success.all()) else float(final_los[~success].mean()),
-    }
-    if record:
-        stacked = np.stack(trajectories)  # [T + 1, E, A, 2]
-        report["trajectories"] = [stacked[: int(steps[e]) + 1, e] for e in range(episodes)]
-    return report
+    stacked_trajectories = np.stack(trajectories) if record else None  # [T + 1, N, A, 2]
+    reports = []
+    for index, policy in enumerate(policies):
+        rows = owner == index
+        won, failed = success[rows], ~success[rows]
+        mine = gap[:, rows]
+        failed_tail = mine[(tail[:, rows] & failed[None])[..., None].expand_as(mine)]
+        report: dict[str, Any] = {
+            "episodes": policy.episodes,
+            "pavlovian_weight": weights[index],
+            "target_site": int(policy.site),
+            "slipping": int(slips and bool(engine.slipping[rows].any())),
+            "temperature": policy.temperature,
+            "success_rate": float(won.float().mean()),
+            "mean_steps": float(steps[rows].float().mean()),
+            "mean_steps_to_mission": float(steps[rows][won].float().mean()) if bool(won.any()) else None,
+            "mean_final_peb_m": float(final_peb[rows].mean()),
+            "mean_collisions": float(collisions[rows].mean()),
+            "mean_gps_denied_steps": float(gps_denied[rows].mean()),
+            "failed_cells_last_steps": float(window_cells[rows][failed].mean())
+            if bool(failed.any())
+            else None,
+            "median_action_gap": float(mine.nanmedian()),
+            "failed_action_gap_last_steps": float(failed_tail.nanmedian()) if bool(failed.any()) else None,
+            "failed_agents_in_los": float(final_los[rows][failed].mean()) if bool(failed.any()) else None,
+        }
+        if record:
+            envs = rows.nonzero().squeeze(-1).tolist()
+            report["trajectories"] = [stacked_trajectories[: int(steps[e]) + 1, e] for e in envs]
+        reports.append(report)
+    return reports
 
 
 #: What the numbers of an evaluation report count, and in which units (in ``eval.json``).

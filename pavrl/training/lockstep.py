@@ -22,6 +22,8 @@ Runs of a shard must agree on every option except those in :data:`PER_RUN_KEYS`.
 
 from __future__ import annotations
 
+import collections
+import copy
 import json
 import math
 import time
@@ -53,8 +55,9 @@ from pavrl.training.config import (
     with_fixed_schedules,
 )
 from pavrl.training.episodes import (
+    CheckpointEvaluation,
     LoopClock,
-    checkpoint_evaluation,
+    checkpoint_evaluations,
     end_progress,
     episode_accumulators,
     format_duration,
@@ -79,6 +82,10 @@ PER_RUN_KEYS = (
     "train.progress_seconds",
     "agent.pavlovian.weight",
 )
+
+#: The most checkpoints of one run a shard queues before it evaluates its queue (a run
+#: whose episodes are short runs ahead of the others: its checkpoints wait no longer).
+MAX_QUEUED = 4
 
 
 def lockstep_unsupported(config: Config) -> str | None:
@@ -152,24 +159,52 @@ class SlotRun:
             raise
         self.clock = LoopClock(self, progress=False)
 
-    def save(self, logger: MetricsLogger | None = None) -> Path:
-        """Checkpoint the run's networks (for evaluation and serving), after the evaluation
-        that scores it; the shard's checkpoint is what resumes it."""
+    def save(self, logger: MetricsLogger | None = None, snapshots: list[int] = ()) -> None:
+        """Queue the checkpoint of the run's networks as they are now (for evaluation and
+        serving): the shard evaluates the queued checkpoints of its runs in one batched
+        rollout, then writes them (:meth:`LockstepTrainer.flush_checkpoints`). The shard's
+        checkpoint is what resumes the run."""
         shard = self.shard
         agent_state = shard.learner.export_run(self.slot, self.agent)
-        score, served_network = checkpoint_evaluation(
-            self.agent, self.config, shard.grid_map, self.episodes, self.env_steps, shard.device, logger
+        shard.pending.append(
+            PendingCheckpoint(
+                self,
+                CheckpointEvaluation(
+                    copy.deepcopy(self.agent), self.config, self.episodes, self.env_steps, logger
+                ),
+                agent_state,
+                shard.cues.values()[self.slot].clone(),
+                list(snapshots),
+            )
         )
+
+    def write(self, pending: PendingCheckpoint, score: float | None, served_network: str) -> None:
+        """Write checkpoint ``pending`` of this run, scored ``score`` by its evaluation."""
         payload = {
             "config": to_dict(self.config),
             "served_network": served_network,
-            "observation_shapes": shard.engine.observation_shapes,
-            "agent": agent_state,
-            "cues": {"values": shard.cues.values()[self.slot].clone()},
-            "counters": {"episodes": self.episodes, "env_steps": self.env_steps},
-            "lockstep": {"shard": str(shard.shard_dir), "slot": self.slot},
+            "observation_shapes": self.shard.engine.observation_shapes,
+            "agent": pending.agent_state,
+            "cues": {"values": pending.cue_values},
+            "counters": {"episodes": pending.evaluation.episodes, "env_steps": pending.evaluation.env_steps},
+            "lockstep": {"shard": str(self.shard.shard_dir), "slot": self.slot},
         }
-        return self.checkpoints.save(payload, self.episodes, score)
+        path = self.checkpoints.save(payload, pending.evaluation.episodes, score)
+        for episodes in pending.snapshots:
+            self.checkpoints.snapshot(path, episodes)
+
+
+@dataclass
+class PendingCheckpoint:
+    """A run's checkpoint queued for the shard's next batched evaluation: its evaluation
+    (a copy of the networks as they checkpointed, its counters then), the run checkpoint's
+    ``agent`` part and cue values, and the snapshot episodes it is kept as."""
+
+    run: SlotRun
+    evaluation: CheckpointEvaluation
+    agent_state: dict
+    cue_values: torch.Tensor
+    snapshots: list[int]
 
 
 class LockstepTrainer(RunBook):
@@ -234,6 +269,7 @@ class LockstepTrainer(RunBook):
         self.visits = make_visit_counts(base, self.engine, runs=k)
         self.learner = StackedLearner(base, self.engine, self.cues, self.device, k)
         self.slots: list[SlotRun | None] = [None] * k
+        self.pending: list[PendingCheckpoint] = []  # checkpoints queued for one batched evaluation
         self.next_run = 0
         self.env_steps = torch.zeros(k, dtype=torch.long, device=self.device)
         self.episodes = torch.zeros(k, dtype=torch.long, device=self.device)
@@ -304,6 +340,7 @@ class LockstepTrainer(RunBook):
         """Write everything the shard needs to continue exactly (the replay when
         train.save_buffer) to ``<shard_dir>/shard.pt``: the loop's state
         (:func:`~pavrl.training.loop.loop_state`) and which run is in which slot."""
+        self.flush_checkpoints()  # (a resumed shard re-queues what it trains again)
         slot_runs = [self.runs.index(s.run) if s is not None else -1 for s in self.slots]
         now = time.perf_counter()
         payload = loop_state(self, self.config.train.save_buffer)
@@ -420,12 +457,13 @@ class LockstepTrainer(RunBook):
         loses it) and every ``checkpoint_seconds``; the shard's progress line."""
         if self._step_limits:
             ended = ended | {s for s, state in enumerate(self.slots) if state is not None}
-        finished = []
         for slot in sorted(ended):
             state = self.slots[slot]
             state.clock.tick(state.logger, float(tau[slot]))
-            if state.finished:
-                finished.append(self._finish(slot))
+        finishing = [slot for slot in sorted(ended) if self.slots[slot].finished]
+        if finishing or self._evaluations_due():
+            self.flush_checkpoints()
+        finished = [self._finish(slot) for slot in finishing]
         now = time.perf_counter()
         if finished or now - self._last_save >= self.checkpoint_seconds:
             self.save_shard()
@@ -435,6 +473,26 @@ class LockstepTrainer(RunBook):
         if progress and now - self._last_print >= progress:
             say_progress(self.status(now))
             self._last_print = now
+
+    def _evaluations_due(self) -> bool:
+        """Whether the queued checkpoints are to be evaluated now: every run in a slot has
+        one queued (what batches best), or one run has :data:`MAX_QUEUED` (a run far ahead
+        of the others waits no longer)."""
+        if not self.pending:
+            return False
+        queued = collections.Counter(p.run.slot for p in self.pending)
+        live = [slot for slot, state in enumerate(self.slots) if state is not None]
+        return all(queued[slot] for slot in live) or max(queued.values()) >= MAX_QUEUED
+
+    def flush_checkpoints(self) -> None:
+        """Evaluate every queued checkpoint in one batched rollout
+        (:func:`~pavrl.training.episodes.checkpoint_evaluations`), then write them."""
+        if not self.pending:
+            return
+        pending, self.pending = self.pending, []
+        results = checkpoint_evaluations([p.evaluation for p in pending], self.grid_map, self.device)
+        for entry, (score, served) in zip(pending, results, strict=True):
+            entry.run.write(entry, score, served)
 
     def episodes_done(self) -> tuple[int, int]:
         """(finished episodes of the shard's runs, the episodes they are to train in all)."""

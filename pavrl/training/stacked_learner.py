@@ -28,28 +28,29 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import EpisodeSurprise, hybrid_q, reliability_mb
+from pavrl.agents.arbitration import EpisodeSurprise, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow, stored_reward
 from pavrl.agents.pavlovian import (
-    NUM_CUES,
     CueAssociation,
-    bias_term,
     fade_factor,
-    pavlovian_bias,
-    successor_values,
 )
-from pavrl.agents.stacked import StackedAgents
+from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
-from pavrl.streams import CounterStreams, RunRowDraws, sample_categorical, stream_key
+from pavrl.streams import (
+    ACTIONS,
+    NOISE,
+    PLANNING,
+    REPLAY,
+    CounterStreams,
+    RunRowDraws,
+    sample_categorical,
+    stream_key,
+)
 from pavrl.training.config import Config
 from pavrl.training.learners import Learner
 from pavrl.training.memory import check_deep_run_memory
-
-# Stream purposes (the second part of every stream key); _NOISE keys the engine's position
-# noise of each env, which the shard owns.
-ACTIONS, REPLAY, NOISE, PLANNING = 1, 2, 3, 4
 
 
 def per_run_encoder(config: Config, device: torch.device) -> bool:
@@ -57,7 +58,7 @@ def per_run_encoder(config: Config, device: torch.device) -> bool:
     "auto": a convolutional encoder on the CPU)."""
     train = config.train
     if train.lockstep_encoder == "auto":
-        return device.type == "cpu" and config.agent.network.encoder != "mlp"
+        return default_per_run_encoder(config.agent.network.encoder, device)
     return train.lockstep_encoder == "per_run"
 
 
@@ -418,43 +419,14 @@ class StackedLearner(Learner):
         pav = self.config.agent.pavlovian
         k, e = self.num_slots, self.envs_per_run
         tau, episodes = self._per_slot(tau), self._per_slot(episodes)
-        observation = observation.reshape(k, e)
-        q_mf, latent = self.stacked.q_and_latent(observation)
-        q = q_mf
-        w = self.stacked.arbitration_weights() if self.stacked.has_arbitrator else None
-        if w is not None:  # Q_MB only for the runs whose w is above 0
-            mixing = (self.live & (w > 0).any(dim=-1)).nonzero().squeeze(-1)
-            if mixing.numel() == k:  # every run (one run's case): no selection
-                q = hybrid_q(self.stacked.model_based_q(observation, mixing), q, w.unsqueeze(1))
-            elif mixing.numel():
-                q_mb = self.stacked.model_based_q(observation[mixing], mixing)
-                q = q.index_copy(0, mixing, hybrid_q(q_mb, q[mixing], w[mixing].unsqueeze(1)))
-        preference = q
-        # V_P at the 5 x A successors of every env (most of acting's cost), only for the
-        # runs whose w_P is not 0: the learned model's once a run's arbitration trusts it
-        # (w > 0.5 on average), the engine's known kinematics before.
-        biased = (self.live & (self.pavlovian_weight > 0)).nonzero().squeeze(-1)
-        if biased.numel():
-            every = biased.numel() == k  # every run biased (one run's case): no selection
-            successors = self.engine.successor_observations()
-            successors = successors.reshape(k, e, *successors.batch_size[1:])
-            successors = successors if every else successors[biased]
-            if w is not None:
-                trusting = w[biased].mean(dim=-1) > 0.5
-                if bool(trusting.any()):
-                    modelled = biased[trusting]
-                    successors[trusting] = self.stacked.model_successors(observation[modelled], modelled)
-            values = self.stacked.pavlovian_values(successors, biased)  # [R, E, 5, A]
-            cue_values = self.cues.values()[biased].view(-1, 1, 1, 1, NUM_CUES)
-            values = successor_values(pav, values, successors["vector"], cue_values)
-            weight = self.pavlovian_weight[biased] * fade_factor(
-                pav, episodes[biased], self.episode_budget[biased]
-            )
-            # The motivational gate: more reflexive (Pavlovian) as each agent's battery runs out.
-            vector = observation["vector"] if every else observation["vector"][biased]
-            weight = weight.view(-1, 1, 1, 1) * self.stacked.template.gate.pavlovian_gain(vector)
-            bias = bias_term(pavlovian_bias(values), q if every else q[biased], weight, pav.bias_limit)
-            preference = preference + bias if every else preference.index_add(0, biased, bias)
+        weight = self.pavlovian_weight * fade_factor(pav, episodes, self.episode_budget)
+        preference, q_mf, latent = self.stacked.policy_preferences(
+            observation.reshape(k, e),
+            self.live,
+            weight,
+            self.cues.values(),
+            self.engine.successor_observations,
+        )
         probs = torch.softmax(preference / tau.view(k, 1, 1, 1), dim=-1)
         uniform = self.action_streams.uniform((e, self.engine.num_agents))
         self._acting = {"q_mf": q_mf, "latent": latent}

@@ -213,8 +213,9 @@ class Trainer(RunBook):
         return self.wall_clock_s + time.perf_counter() - self._session_started
 
     # ------------------------------------------------------------------ checkpoints
-    def save(self, logger: MetricsLogger | None = None) -> Path:
-        """Checkpoint the whole run, after the evaluation that scores it (logged to evaluations.csv).
+    def save(self, logger: MetricsLogger | None = None, snapshots: list[int] = ()) -> Path:
+        """Checkpoint the whole run, after the evaluation that scores it (logged to
+        evaluations.csv), also as the snapshots of episodes ``snapshots``.
 
         The deep agent's checkpoint is a run checkpoint as a lockstep slot writes it (its
         ``agent`` the networks that evaluate and serve) with the loop's state besides, the
@@ -230,7 +231,10 @@ class Trainer(RunBook):
             payload["stacked"], payload["agent"] = payload["agent"], agent_state
         else:
             payload["rng"] = {"torch": torch.get_rng_state(), "agent": self.generator.get_state()}
-        return self.checkpoints.save(payload, self.episodes, score)
+        path = self.checkpoints.save(payload, self.episodes, score)
+        for episodes in snapshots:
+            self.checkpoints.snapshot(path, episodes)
+        return path
 
     @classmethod
     def resume(cls, run_dir: str | Path, overrides: dict | None = None) -> Trainer:
