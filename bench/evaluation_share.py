@@ -51,9 +51,13 @@ def train_shard(specs, folder: Path, mode: str) -> tuple[float, float, int]:
             spent[0] += time.perf_counter() - start
             spent[1] += 1
 
-    shard.flush_checkpoints = timed_flush
-    if mode == "one_at_a_time":
-        shard._evaluations_due = lambda: bool(shard.pending)
+    def one_at_a_time() -> None:
+        pending, shard.pending = shard.pending, []
+        for entry in pending:  # each run's checkpoint in a rollout of its own
+            shard.pending = [entry]
+            timed_flush()
+
+    shard.flush_checkpoints = timed_flush if mode == "batched" else one_at_a_time
     start = time.perf_counter()
     shard.train()
     return time.perf_counter() - start, spent[0], spent[1]

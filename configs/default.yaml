@@ -211,6 +211,18 @@ agent:
     # s' (its arrival's cue events times the cue values) plus its discounted value: V_P(s') alone
     # lacks the cue of s' itself, which V_P's target counts in the state before it.
     successor_value: value
+    # "one": one Pavlovian value V_P of every cue outcome; "two": an appetitive value of the positive
+    # cue outcomes (approach) and an aversive one of the negative ones (withdrawal), each learned by
+    # its own TD on its part of the cue stream, with its own weight in the bias: B_P = approach_weight
+    # B_P+ + withdrawal_weight B_P- (both weights 1: the one-value bias, TD being linear in the cue
+    # outcomes), V_P their sum.
+    channels: one
+    # Weight of the appetitive channel's bias, a factor of w_P (``channels`` "two"). Allowed: [0,
+    # 1e+06].
+    approach_weight: 1.0
+    # Weight of the aversive channel's bias, a factor of w_P (``channels`` "two"). Allowed: [0,
+    # 1e+06].
+    withdrawal_weight: 1.0
     # Discount of the Pavlovian value (short: the system is reflexive). Allowed: [0, 1].
     gamma: 0.7
     # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups). Allowed:

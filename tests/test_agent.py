@@ -137,6 +137,43 @@ def test_double_dqn_and_pavlovian_targets_by_hand():
     assert (greedy_target >= target - 1e-6).all()
 
 
+def test_two_pavlovian_channels_learn_approach_and_withdrawal_apart_and_weigh_their_biases(paper_map):
+    """channels=two: the appetitive channel's TD target counts the positive cue outcomes,
+    the aversive one's the negative ones, each bootstrapped on its own channel; V_P is their
+    sum; the bias is approach_weight B_P+ + withdrawal_weight B_P-."""
+    pav = PavlovianConfig(channels="two", approach_weight=2.0, withdrawal_weight=0.5)
+    agent = PavlovianAgent(A, P, F, AgentConfig(pavlovian=pav))
+    batch = batch_of(6)
+    cue_values = torch.tensor([5.0, -5.0, -2.0])
+    _, y = agent.targets(batch, cue_values)
+    assert y.shape == (6, A, 2)
+    nxt = batch["next_observation"]
+    with torch.no_grad():
+        latent = agent.target_network.encoder(nxt["patch"], nxt["vector"])
+        v_next = agent.target_network.pavlovian_channel_values(latent)  # [B, A, 2]
+    counts, discount = batch["cue_counts"], batch["pavlovian_discount"][:, None]
+    approach = counts[..., 0] * 5.0 + discount * v_next[..., 0]
+    withdrawal = counts[..., 1] * -5.0 + counts[..., 2] * -2.0 + discount * v_next[..., 1]
+    torch.testing.assert_close(y[..., 0], approach)
+    torch.testing.assert_close(y[..., 1], withdrawal)
+    with torch.no_grad():
+        channels = agent.network.pavlovian_channel_values(latent)
+        torch.testing.assert_close(agent.network.pavlovian_value(latent), channels.sum(dim=-1))
+    # The bias from the weighted channels at the engine's successors.
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    successors = engine.successor_observations()
+    agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
+    _, bias = agent.action_preferences(obs, successors)
+    with torch.no_grad():
+        values = agent.network.pavlovian_channel_values(
+            agent.network.encoder(successors["patch"], successors["vector"])
+        )  # [E, 5, A, 2]
+    expected = 2.0 * pavlovian_bias(values[..., 0]) + 0.5 * pavlovian_bias(values[..., 1])
+    torch.testing.assert_close(bias, expected)
+    assert not torch.allclose(bias, pavlovian_bias(values.sum(dim=-1)))  # the weights matter
+
+
 def test_advantage_learning_target_by_hand():
     """alpha widens the gaps: the target of a non-greedy action (under the target network at s)
     loses alpha times its gap to the greedy one, and the greedy action's target is Double DQN's."""

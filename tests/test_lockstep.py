@@ -127,6 +127,8 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "agent.pavlovian.cues.baseline=state_value",
             "agent.pavlovian.cues.learning_fraction=1.0",
             "agent.pavlovian.successor_value=cue_and_value",  # each run's own cue values
+            "agent.pavlovian.channels=two",  # approach and withdrawal, weighed apart
+            "agent.pavlovian.withdrawal_weight=2.0",
         ],
         [
             "env.task.target_sites=[[30, 21], [30, 4]]",
@@ -155,7 +157,7 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
         "plain",
         "count bonus",
         "visit memory",
-        "fading prior",
+        "fading prior, two channels",
         "moving target",
         "dyna",
         "full agent",

@@ -88,7 +88,7 @@ def test_stacked_acting_equals_each_agent_alone(per_run_encoder, encoder):
         expected, _ = agent.network(obs[k]["patch"], obs[k]["vector"])
         torch.testing.assert_close(q[k], expected, rtol=1e-5, atol=1e-6)
     runs = torch.tensor([2, 0])
-    values = stacked.pavlovian_values(obs[runs], runs)
+    values = stacked.pavlovian_values(obs[runs], runs).sum(dim=-1)  # the channels summed
     for row, k in enumerate(runs.tolist()):
         _, expected = alone[k].network(obs[k]["patch"], obs[k]["vector"])
         torch.testing.assert_close(values[row], expected, rtol=1e-5, atol=1e-6)

@@ -85,6 +85,7 @@ class PavlovianAgent(nn.Module):
             config.network,
             detach_pavlovian=config.pavlovian.detach_encoder,
             patch_channels=patch_channels,
+            pavlovian_channels=2 if config.pavlovian.channels == "two" else 1,
         )
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
         self.model: TransitionEnsemble | None = None
@@ -197,8 +198,9 @@ class PavlovianAgent(nn.Module):
         self, batch: TensorDict, alpha: float | torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Double DQN targets y [B, A] (:func:`~pavrl.agents.model_free.double_dqn_targets`,
-        with this agent's shaping option) and Vbar_P(s') [B, A]. ``alpha``: advantage
-        learning's alpha now (a tensor under vmap); None: ``dqn.advantage_learning``."""
+        with this agent's shaping option) and the Pavlovian channels' Vbar_P(s') [B, A, C].
+        ``alpha``: advantage learning's alpha now (a tensor under vmap); None:
+        ``dqn.advantage_learning``."""
         if alpha is None:
             alpha = self.config.dqn.advantage_learning
         shaping = self.config.pavlovian.shaping
@@ -209,7 +211,7 @@ class PavlovianAgent(nn.Module):
         self, batch: TensorDict, cue_values: torch.Tensor, alpha: float | torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Double DQN targets y (advantage learning at ``alpha``, as in :meth:`q_targets`) and
-        Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
+        each Pavlovian channel's TD target y_P = cue_counts . v + gamma_P^K Vbar_P(s') [B, A, C]."""
         target, v_next_target = self.q_targets(batch, alpha)
         return target, pavlovian_target(batch, cue_values, v_next_target)
 
@@ -239,7 +241,7 @@ class PavlovianAgent(nn.Module):
         (None: this agent's own count; under vmap each run's, a tensor)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
-        q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
+        q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_channel_values(latent)
         target, pavlovian_target = self.targets(batch, cue_values, alpha)
         instrumental, td_error = self._q_loss(q, batch, target)
         weights = batch.get("_weight", None)  # importance weights of prioritized replay

@@ -36,11 +36,14 @@ def double_dqn_targets(
     shaping: bool,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Targets y [B, A] of n-step team transitions ``batch`` [B] (see the module docstring),
-    and Vbar_P(s') [B, A] from the same target-network pass. ``alpha``: advantage learning's
-    alpha now (a tensor under vmap, where alpha = 0 leaves the target exact)."""
+    and the Pavlovian channels' Vbar_P(s') [B, A, C] from the same target-network pass.
+    ``alpha``: advantage learning's alpha now (a tensor under vmap, where alpha = 0 leaves
+    the target exact)."""
     obs, nxt = batch["observation"], batch["next_observation"]
     q_next_online, _ = network(nxt["patch"], nxt["vector"])
-    q_next_target, v_next_target = target_network(nxt["patch"], nxt["vector"])
+    latent_next = target_network.encoder(nxt["patch"], nxt["vector"])
+    q_next_target = target_network.q_values(latent_next)
+    v_next_target = target_network.pavlovian_channel_values(latent_next)
     best = q_next_online.argmax(dim=-1, keepdim=True)  # chosen online, valued by the target
     bootstrap = batch["bootstrap_discount"][:, None]
     target = batch["reward"] + bootstrap * q_next_target.gather(-1, best).squeeze(-1)
@@ -49,7 +52,7 @@ def double_dqn_targets(
     if shaping or gapped:
         q_now_target, v_now_target = target_network(obs["patch"], obs["vector"])
     if shaping:
-        target = target + bootstrap * v_next_target - v_now_target
+        target = target + bootstrap * v_next_target.sum(dim=-1) - v_now_target
     if gapped:
         taken = q_now_target.gather(-1, batch["action"].unsqueeze(-1)).squeeze(-1)
         target = target - alpha * (q_now_target.amax(dim=-1) - taken)

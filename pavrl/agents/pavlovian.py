@@ -241,10 +241,28 @@ class CueAssociation:
         self.slot = int(state["slot"])
 
 
+def channel_cue_values(cue_values: torch.Tensor, channels: int) -> torch.Tensor:
+    """The cue values each Pavlovian channel learns from, [..., 3, C] of ``cue_values``
+    [..., 3]: all of them (one channel), or the positive ones (the appetitive channel) and
+    the negative ones (the aversive channel)."""
+    if channels == 1:
+        return cue_values.unsqueeze(-1)
+    return torch.stack([cue_values.clamp(min=0.0), cue_values.clamp(max=0.0)], dim=-1)
+
+
+def channel_weights(config: PavlovianConfig) -> tuple[float, ...]:
+    """Each Pavlovian channel's weight in the bias (``channels``): 1 for the one value, or
+    (``approach_weight``, ``withdrawal_weight``)."""
+    return (config.approach_weight, config.withdrawal_weight) if config.channels == "two" else (1.0,)
+
+
 def pavlovian_target(batch: TensorDict, cue_values: torch.Tensor, next_value: torch.Tensor) -> torch.Tensor:
-    """y_P [B, A] = cue_counts . v + gamma_P^K Vbar_P(s') of n-step transitions ``batch`` [B],
-    with cue values ``cue_values`` [3] and the target network's V_P(s') ``next_value`` [B, A]."""
-    return batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * next_value
+    """y_P [B, A, C] = cue_counts . v_c + gamma_P^K Vbar_P,c(s') of n-step transitions
+    ``batch`` [B] for each channel c, with cue values ``cue_values`` [3] (split by
+    :func:`channel_cue_values`) and the target network's channel values at s',
+    ``next_value`` [B, A, C]."""
+    values = channel_cue_values(cue_values, next_value.shape[-1])
+    return batch["cue_counts"] @ values + batch["pavlovian_discount"][:, None, None] * next_value
 
 
 def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
@@ -256,16 +274,19 @@ def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
 def successor_values(
     config: PavlovianConfig, values: torch.Tensor, vector: torch.Tensor, cue_values: torch.Tensor | None
 ) -> torch.Tensor:
-    """What the bias ranks the successors by [..., 5, A] (``config.successor_value``): their
-    V_P ``values`` [..., 5, A], or r_P(s') + gamma_P V_P(s'), r_P the cue events of the
-    successors' observation vectors [..., 5, A, F] times ``cue_values`` (broadcast against
-    [..., 5, A, 3])."""
-    if config.successor_value == "value":
-        return values
-    if cue_values is None:
-        raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
-    cue_reward = (vector[..., CUE_COLUMNS] * cue_values).sum(dim=-1)
-    return cue_reward + config.gamma * values
+    """What the bias ranks the successors by [..., 5, A]: the channels' values ``values``
+    [..., 5, A, C] weighted by :func:`channel_weights` and summed, each channel's value
+    being (``config.successor_value``) its V_P, or r_P(s') + gamma_P V_P(s'), r_P the cue
+    events of the successors' observation vectors [..., 5, A, F] times the channel's cue
+    values (``cue_values`` broadcast against [..., 5, A, 3])."""
+    if config.successor_value != "value":
+        if cue_values is None:
+            raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
+        channel_values = channel_cue_values(cue_values, values.shape[-1])  # [..., 3, C]
+        cue_reward = (vector[..., CUE_COLUMNS].unsqueeze(-1) * channel_values).sum(dim=-2)
+        values = cue_reward + config.gamma * values
+    weights = torch.tensor(channel_weights(config), dtype=values.dtype, device=values.device)
+    return (values * weights).sum(dim=-1)
 
 
 def pavlovian_preferences(
@@ -283,5 +304,7 @@ def pavlovian_preferences(
     [3]: the run's, which ``successor_value`` "cue_and_value" needs)."""
     config = config or PavlovianConfig()
     latent = network.encoder(successors["patch"], successors["vector"])
-    values = successor_values(config, network.pavlovian_value(latent), successors["vector"], cue_values)
+    values = successor_values(
+        config, network.pavlovian_channel_values(latent), successors["vector"], cue_values
+    )
     return bias_term(pavlovian_bias(values), q, weight * gain, config.bias_limit)

@@ -389,7 +389,7 @@ class StackedAgents:
 
     def _pavlovian_values(self, params, patch, vector):
         with self._swapped_in(params) as agent:
-            return agent.network.pavlovian_value(agent.network.encoder(patch, vector))
+            return agent.network.pavlovian_channel_values(agent.network.encoder(patch, vector))
 
     def _predict(self, params, observation, action, latent):
         with self._swapped_in(params) as agent:
@@ -416,7 +416,8 @@ class StackedAgents:
 
     @torch.no_grad()
     def pavlovian_values(self, observation: TensorDict, runs: torch.Tensor) -> torch.Tensor:
-        """V_P [R, ...] of observations [R, ...] under the networks of ``runs`` (indices [R])."""
+        """The Pavlovian channels' values [R, ..., C] of observations [R, ...] under the
+        networks of ``runs`` (indices [R])."""
         params = self._of_runs(self.params.detach(), runs)
         return self._over_runs(self._pavlovian_values, params, observation["patch"], observation["vector"])
 
@@ -545,7 +546,7 @@ class StackedAgents:
                 if bool(trusting.any()):
                     modelled = biased[trusting]
                     successors[trusting] = self.model_successors(observation[modelled], modelled)
-            values = self.pavlovian_values(successors, biased)  # [R, E, 5, A]
+            values = self.pavlovian_values(successors, biased)  # [R, E, 5, A, C]
             values = successor_values(
                 pav, values, successors["vector"], cue_values[biased].view(-1, 1, 1, 1, NUM_CUES)
             )

@@ -128,6 +128,16 @@ class PavlovianConfig:
     #: discounted value: V_P(s') alone lacks the cue of s' itself, which V_P's target counts
     #: in the state before it.
     successor_value: Literal["value", "cue_and_value"] = "value"
+    #: "one": one Pavlovian value V_P of every cue outcome; "two": an appetitive value of the
+    #: positive cue outcomes (approach) and an aversive one of the negative ones
+    #: (withdrawal), each learned by its own TD on its part of the cue stream, with its own
+    #: weight in the bias: B_P = approach_weight B_P+ + withdrawal_weight B_P- (both weights
+    #: 1: the one-value bias, TD being linear in the cue outcomes), V_P their sum.
+    channels: Literal["one", "two"] = "one"
+    #: Weight of the appetitive channel's bias, a factor of w_P (``channels`` "two").
+    approach_weight: float = ranged(1.0, 0.0, 1e6)
+    #: Weight of the aversive channel's bias, a factor of w_P (``channels`` "two").
+    withdrawal_weight: float = ranged(1.0, 0.0, 1e6)
     #: Discount of the Pavlovian value (short: the system is reflexive).
     gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).

@@ -126,7 +126,9 @@ class ObservationEncoder(nn.Module):
 class AgentNetwork(nn.Module):
     """Encoder + dueling instrumental Q head + Pavlovian state-value head.
 
-    ``forward(patch, vector)`` returns ``(q [..., A, 5], v_pavlovian [..., A])``.
+    ``forward(patch, vector)`` returns ``(q [..., A, 5], v_pavlovian [..., A])``. The
+    Pavlovian head has ``pavlovian_channels`` outputs (1, or 2: an appetitive and an aversive
+    value); V_P is their sum.
     """
 
     def __init__(
@@ -138,13 +140,14 @@ class AgentNetwork(nn.Module):
         config: NetworkConfig,
         detach_pavlovian: bool = True,
         patch_channels: int = len(PATCH_CHANNELS),
+        pavlovian_channels: int = 1,
     ) -> None:
         super().__init__()
         self.encoder = ObservationEncoder(num_agents, patch_size, num_vector_features, config, patch_channels)
 
         self.value = agent_mlp(config.latent, 1, num_agents, config)
         self.advantage = agent_mlp(config.latent, num_actions, num_agents, config)
-        self.pavlovian = agent_mlp(config.latent, 1, num_agents, config)
+        self.pavlovian = agent_mlp(config.latent, pavlovian_channels, num_agents, config)
         self.detach_pavlovian = detach_pavlovian
 
     def q_values(self, latent: torch.Tensor) -> torch.Tensor:
@@ -152,9 +155,14 @@ class AgentNetwork(nn.Module):
         advantage = self.advantage(latent)
         return self.value(latent) + advantage - advantage.mean(dim=-1, keepdim=True)
 
+    def pavlovian_channel_values(self, latent: torch.Tensor) -> torch.Tensor:
+        """The Pavlovian values [..., A, C] of each channel; the encoder gets no gradient from
+        them when ``detach_pavlovian``."""
+        return self.pavlovian(latent.detach() if self.detach_pavlovian else latent)
+
     def pavlovian_value(self, latent: torch.Tensor) -> torch.Tensor:
-        """V_P [..., A]; the encoder gets no gradient from it when ``detach_pavlovian``."""
-        return self.pavlovian(latent.detach() if self.detach_pavlovian else latent).squeeze(-1)
+        """V_P [..., A]: the channels' values summed."""
+        return self.pavlovian_channel_values(latent).sum(dim=-1)
 
     def forward(self, patch: torch.Tensor, vector: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         latent = self.encoder(patch, vector)

@@ -616,8 +616,10 @@ def pavlovian_values(
             batch_size=[len(free)],
         )
         observation = engine.observe(state)
-        _, v = network(observation["patch"], observation["vector"])
-        v = v[:, k]
+        channels = network.pavlovian_channel_values(
+            network.encoder(observation["patch"], observation["vector"])
+        )
+        v = channels[:, k].sum(dim=-1)
         if ranked:
             vector = observation["vector"][:, k]
             arrival = torch.stack(
@@ -630,6 +632,6 @@ def pavlovian_values(
             ).to(vector)
             vector = vector.clone()
             vector[:, CUE_COLUMNS] = arrival
-            v = successor_values(learner.config.pavlovian, v, vector, learner.cue_values)
+            v = successor_values(learner.config.pavlovian, channels[:, k], vector, learner.cue_values)
         values[k, free] = v.cpu().numpy()
     return values.reshape(a, grid_map.height, grid_map.width)
