@@ -141,7 +141,7 @@ def test_two_pavlovian_channels_learn_approach_and_withdrawal_apart_and_weigh_th
     """channels=two: the appetitive channel's TD target counts the positive cue outcomes,
     the aversive one's the negative ones, each bootstrapped on its own channel; V_P is their
     sum; the bias is approach_weight B_P+ + withdrawal_weight B_P-."""
-    pav = PavlovianConfig(channels="two", approach_weight=2.0, withdrawal_weight=0.5)
+    pav = PavlovianConfig(channels="two", approach_weight=2.0, withdrawal_weight=0.5, successor_value="value")
     agent = PavlovianAgent(A, P, F, AgentConfig(pavlovian=pav))
     batch = batch_of(6)
     cue_values = torch.tensor([5.0, -5.0, -2.0])
@@ -334,8 +334,8 @@ def test_nstep_window_returns_by_hand():
     assert float(first["reward"][0, 0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
     assert float(first["bootstrap_discount"][0]) == 0.0
     assert float(first["next_observation", "vector"][0, 0, 0]) == 3  # the terminal observation
-    # Cues of o0, o1, o2 discounted by 0.25^k, plus the terminal o3 at 0.25^3.
-    expected = torch.tensor([0, 0, 1]) + 0.25 * torch.tensor([1, 0, 0]) + 0.25**3 * torch.tensor([0, 1, 1])
+    # Cues of the arrivals o1, o2, o3 (the terminal one) discounted by 0.25^k; not o0's.
+    expected = torch.tensor([1, 0, 0]) + 0.25 * torch.tensor([0, 0, 0]) + 0.25**2 * torch.tensor([0, 1, 1])
     assert torch.allclose(first["cue_counts"][0, 0], expected.float())
     assert float(first["pavlovian_discount"][0]) == 0.0
     # Its first step's own data, unchanged by the push that reused its slot of the window.
@@ -348,6 +348,7 @@ def test_nstep_window_returns_by_hand():
     assert float(second["observation", "vector"][0, 0, 0]) == 1
     assert float(second["next_observation", "vector"][0, 0, 0]) == 3  # the episode's terminal one
     assert float(second["step_next_vector"][0, 0, 0]) == 2
+    assert torch.allclose(second["cue_counts"][0, 0], 0.25 * torch.tensor([0.0, 1.0, 1.0]))
 
 
 def test_nstep_window_bootstraps_when_not_terminal():

@@ -64,6 +64,7 @@ FULL = (
 )
 LEE = (*FULL[:-2], "agent.arbitration.mode=lee", "agent.arbitration.warmup_steps=0")
 FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=fixed")
+TWO_CHANNELS = (*FIXED_CUES, "agent.pavlovian.channels=two", "agent.pavlovian.weight=30.0")
 HARD_TARGET = ("agent.dqn.target_update=hard", "agent.dqn.target_period=5")
 MOTIVATION = ("env.task.battery_capacity=20", "agent.motivation.enabled=true", "agent.pavlovian.weight=1.0")
 
@@ -84,7 +85,11 @@ AGENT_KEYS = {
     "agent.arbitration.lookahead_steps": (FULL, "2"),
     "agent.arbitration.pearce_hall_rate": (FULL, "0.5"),
     "agent.arbitration.rpe_source": (FULL, "episode"),
-    "agent.pavlovian.successor_value": (FIXED_CUES, "cue_and_value"),  # learned ones start at 0
+    "agent.pavlovian.successor_value": (FIXED_CUES, "value"),  # learned ones start at 0
+    "agent.pavlovian.channels": (FIXED_CUES, "two"),
+    # An untrained channel's bias is small: w_P large enough that its weight moves actions.
+    "agent.pavlovian.approach_weight": (TWO_CHANNELS, "3.0"),
+    "agent.pavlovian.withdrawal_weight": (TWO_CHANNELS, "3.0"),
     "agent.arbitration.rpe_max": (FULL, "0.1"),
     "agent.arbitration.spe_bins": (FULL, "[5.0, 10.0]"),  # an untrained model's errors are large
     "agent.arbitration.spe_window": (FULL, "5.0"),

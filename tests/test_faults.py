@@ -707,6 +707,20 @@ def test_evaluation_outputs_in_a_read_only_folder_are_refused_before_the_episode
         assert len(err.strip().splitlines()) == 1
 
 
+def test_a_run_whose_v_p_learned_the_old_target_evaluates_but_is_not_resumed(trained, tmp_path, cli):
+    """Before version 5 V_P(s) counted the cue of arriving in s: a run whose policy reads V_P
+    (w_P > 0 in the smoke run) cannot continue on the present target; --evaluate serves it."""
+    run_dir = copy_run(trained, tmp_path / "run")
+    last = run_dir / "checkpoints" / "last.pt"
+    os.unlink(last)
+    _rewrite(run_dir / "checkpoints" / "ckpt_0000004.pt", last, lambda state: state.update(version=4))
+    code, err = cli("--resume", run_dir, "train.episodes=8")
+    assert code == 2 and "checkpoint version 4 trained V_P on the cue of arriving" in err, err
+    assert len(err.strip().splitlines()) == 1
+    code, err = cli("--evaluate", last, "--episodes", 1)
+    assert code == 0, err
+
+
 def test_a_single_run_checkpoint_from_before_the_one_learner_evaluates_but_is_not_resumed(
     trained, tmp_path, cli
 ):

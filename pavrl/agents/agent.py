@@ -14,7 +14,7 @@ Each module lives in its own place, and this class wires them together:
 Policy (per agent, softmax over the 5 actions):
 
     pi(a | s) ∝ exp((Q(s, a) + w_P * B_P(s, a)) / tau),
-    B_P(s, a) = V_P(s'_a) - V_P(s'_hover),
+    B_P(s, a) = U(s'_a) - U(s'_hover),   U(s') = r_P(s') + gamma_P V_P(s')  (or V_P(s')),
 
 where s'_a is the successor under action a given by a one-step model (the engine's known
 kinematics, :meth:`BatchedLocalization.successor_observations`), and Q is Q_hyb = w Q_MB +
@@ -39,7 +39,7 @@ from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
 from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
 from pavrl.agents.model_free import double_dqn_targets, select_actions, td_loss
 from pavrl.agents.motivation import MotivationalGate
-from pavrl.agents.pavlovian import pavlovian_preferences, pavlovian_target
+from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_preferences, pavlovian_target
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -105,8 +105,9 @@ class PavlovianAgent(nn.Module):
         #: (:func:`~pavrl.agents.pavlovian.faded_weight`).
         self.pavlovian_weight = config.pavlovian.weight
         #: The cue values [3] the bias's cue rewards use (agent.pavlovian.successor_value
-        #: "cue_and_value"): the learner's, a checkpoint's for inference.
-        self.cue_values: torch.Tensor | None = None
+        #: "cue_and_value"): the learner's, a checkpoint's for inference; until they are
+        #: set, those a cue learner starts from (the innate ones, or no association yet).
+        self.cue_values = cue_values_of(config.pavlovian.cues, torch.zeros(NUM_CUES))
         #: Gradient updates so far (the learner's count, as of the last export).
         self.updates = 0
 

@@ -11,10 +11,12 @@ emits the transition that starts at the window's oldest step, with
   data for the transition model);
 * ``state``: the env's true state at the first step, when :meth:`NStepWindow.push` is given
   one (for planning with the exact simulator, ``agent.dyna.model = "oracle"``);
-* ``cue_counts``: sum_k gamma_P^k x(o_(t+k)) of the cue events in the observations
-  (arrival events), plus gamma_P^K x(o_(t+K)) when o_(t+K) is terminal, so that the
+* ``cue_counts``: sum_(k<K) gamma_P^k x(o_(t+k+1)) of the cue events of the K arrivals
+  after o_t (each observation's cue events are those of arriving in it), so that the
   Pavlovian target is cue_counts . v + pavlovian_discount * V_P(next_observation) for any
-  cue values v; ``pavlovian_discount`` = gamma_P^K, or 0 if terminated.
+  cue values v, as TD's r_P(s') + gamma_P V_P(s') (algorithm_notes section 2): V_P(s) is
+  what follows s, not the cue of arriving in s; ``pavlovian_discount`` = gamma_P^K, or 0
+  if terminated.
 
 Every step's transition is emitted exactly once, when it becomes the oldest in the window;
 episodes never mix, so nothing needs flushing at episode ends.
@@ -150,14 +152,12 @@ class NStepWindow:
         final_terminated = terminated[last, envs]
         steps = horizon.float()
         bootstrap = torch.where(final_terminated, torch.zeros_like(steps), self.gamma**steps)
-        # Cue counts of the observations o_t .. o_(t+K-1), and of o_(t+K) if terminal.
-        cues = ring["observation", "vector"][..., CUE_COLUMNS][order]  # [n, E, A, 3]
+        # Cue counts of the arrivals o_(t+1) .. o_(t+K).
+        cues = ring["next_observation", "vector"][..., CUE_COLUMNS][order]  # [n, E, A, 3]
         p_discounts = (self.pavlovian_gamma**k) * alive
         cue_counts = (cues * p_discounts[..., None, None]).sum(dim=0)
         next_observation = ring["next_observation"][(oldest + last) % n, envs]
-        terminal_cues = next_observation["vector"][..., CUE_COLUMNS]
         p_tail = self.pavlovian_gamma**steps
-        cue_counts = cue_counts + (final_terminated.float() * p_tail)[:, None, None] * terminal_cues
         pavlovian_discount = torch.where(final_terminated, torch.zeros_like(steps), p_tail)
         first = ring[oldest]  # views into the ring, copied below: the next push overwrites them
         transitions = TensorDict(

@@ -7,9 +7,12 @@ selection regardless of the instrumental values (algorithm_notes sections 2-3). 
   :class:`CueAssociation` (below) or the paper's fixed ones;
 * **V_P**, the Pavlovian state value: the network's Pavlovian head
   (:meth:`pavrl.models.networks.AgentNetwork.pavlovian_value`), trained by TD on the cue
-  reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s');
-* **the bias** B_P(s, a) = V_P(s'_a) - V_P(s'_hover) over the successors s'_a
-  (:func:`pavlovian_bias`), weighted by w_P (and the motivational gate,
+  reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s'),
+  cue_counts those of the arrivals after s (V_P(s) predicts what follows s); one value, or
+  an appetitive and an aversive channel (``channels`` "two");
+* **the bias** B_P(s, a) = U(s'_a) - U(s'_hover) over the successors s'_a, U(s') =
+  r_P(s') + gamma_P V_P(s') or V_P(s') (:func:`successor_values`, :func:`pavlovian_bias`;
+  channels weighted apart), weighted by w_P (and the motivational gate,
   :mod:`pavrl.agents.motivation`) in the policy's preferences (:func:`pavlovian_preferences`).
 
 Cue learning: Rescorla-Wagner association on the benefit of each cue (algorithm_notes
@@ -282,7 +285,7 @@ def successor_values(
     if config.successor_value != "value":
         if cue_values is None:
             raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
-        channel_values = channel_cue_values(cue_values, values.shape[-1])  # [..., 3, C]
+        channel_values = channel_cue_values(cue_values.to(values.device), values.shape[-1])  # [..., 3, C]
         cue_reward = (vector[..., CUE_COLUMNS].unsqueeze(-1) * channel_values).sum(dim=-2)
         values = cue_reward + config.gamma * values
     weights = torch.tensor(channel_weights(config), dtype=values.dtype, device=values.device)

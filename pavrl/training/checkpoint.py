@@ -55,9 +55,13 @@ from pavrl.files import atomic_write_bytes, describe, remove_quietly
 from pavrl.version import __version__
 
 FORMAT = "pavrl-checkpoint"
-VERSION = 4
+VERSION = 5
 #: Versions that still load (older ones have no digest).
-READABLE_VERSIONS = (1, 2, 3, 4)
+READABLE_VERSIONS = (1, 2, 3, 4, 5)
+#: The first version whose deep agent's V_P predicts the cue outcomes after a state (before
+#: it, V_P(s) counted the cue of arriving in s too): a run of an earlier one cannot continue
+#: where V_P reaches its behaviour.
+PAVLOVIAN_TARGET_VERSION = 5
 #: The parts of a checkpoint that hold learned values, which must be finite.
 LEARNED_STATE = ("agent", "cues", "stacked")
 

@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.pavlovian import NUM_CUES, checkpoint_cue_values, faded_weight, successor_values
+from pavrl.agents.pavlovian import checkpoint_cue_values, faded_weight, successor_values
 from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
@@ -389,12 +389,7 @@ def _deep_preferences(learners: list[PavlovianAgent], weights: list[float], engi
     k = len(learners)
     live = torch.ones(k, dtype=torch.bool, device=device)
     weight = torch.tensor(weights, dtype=torch.float32, device=device)
-    cue_values = torch.stack(
-        [
-            torch.zeros(NUM_CUES, device=device) if a.cue_values is None else a.cue_values.to(device)
-            for a in learners
-        ]
-    )
+    cue_values = torch.stack([a.cue_values.to(device) for a in learners])
 
     def preferences(observation: TensorDict) -> torch.Tensor:
         preference, _, _ = stacked.policy_preferences(
@@ -587,12 +582,15 @@ def pavlovian_values(
     agent: Any, grid_map: GridMap, task: LocalizationConfig, ranked: bool = False
 ) -> np.ndarray:
     """The Pavlovian state value V_P [A, H, W] of each agent at each free cell (NaN on
-    obstacles), with the other agents at their starts, at the start of an episode.
+    obstacles), with the other agents at their starts, at the start of an episode, each
+    cell observed as the agent arriving there from outside its gate or GPS-denied area
+    observes it (the cell's own cue events, and NLOS where it has no line of sight), as the
+    bias's successors are.
 
     ``ranked``: instead, what the bias ranks a move into each cell by
     (``agent.pavlovian.successor_value``): V_P itself, or r_P + gamma_P V_P, r_P the cue
-    reward of arriving there from outside its gate or GPS-denied area (and NLOS where the
-    cell has no line of sight), at the agent's cue values."""
+    reward of those arrival events at the agent's cue values (channels weighted as in the
+    bias)."""
     learner = agent.agent if isinstance(agent, InferenceAgent) else agent
     free = np.flatnonzero(grid_map.free.ravel())
     if isinstance(learner, TabularAgent):  # its critic is a table over the agent's own cell
@@ -616,22 +614,20 @@ def pavlovian_values(
             batch_size=[len(free)],
         )
         observation = engine.observe(state)
-        channels = network.pavlovian_channel_values(
-            network.encoder(observation["patch"], observation["vector"])
-        )
-        v = channels[:, k].sum(dim=-1)
+        vector = observation["vector"].clone()
+        arrival = torch.stack(
+            [
+                torch.from_numpy(grid_map.gates.ravel()[free]),
+                torch.from_numpy(grid_map.gps_denied.ravel()[free]),
+                vector[:, k, LOS_COLUMN] < 0.5,
+            ],
+            dim=-1,
+        ).to(vector)
+        vector[:, k, CUE_COLUMNS] = arrival
+        channels = network.pavlovian_channel_values(network.encoder(observation["patch"], vector))[:, k]
         if ranked:
-            vector = observation["vector"][:, k]
-            arrival = torch.stack(
-                [
-                    torch.from_numpy(grid_map.gates.ravel()[free]),
-                    torch.from_numpy(grid_map.gps_denied.ravel()[free]),
-                    vector[:, LOS_COLUMN] < 0.5,
-                ],
-                dim=-1,
-            ).to(vector)
-            vector = vector.clone()
-            vector[:, CUE_COLUMNS] = arrival
-            v = successor_values(learner.config.pavlovian, channels[:, k], vector, learner.cue_values)
+            v = successor_values(learner.config.pavlovian, channels, vector[:, k], learner.cue_values)
+        else:
+            v = channels.sum(dim=-1)
         values[k, free] = v.cpu().numpy()
     return values.reshape(a, grid_map.height, grid_map.width)

@@ -26,7 +26,7 @@ from tensordict import TensorDict
 from pavrl.agents.agent import temperature
 from pavrl.agents.novelty import VisitCounts
 from pavrl.envs.engine import BatchedLocalization
-from pavrl.training.checkpoint import CheckpointError
+from pavrl.training.checkpoint import PAVLOVIAN_TARGET_VERSION, CheckpointError
 from pavrl.training.config import Config, to_dict
 from pavrl.training.episodes import accumulate, episode_row, restore_visit_counts, scheduled_regime
 from pavrl.training.learners import Learner
@@ -222,10 +222,28 @@ def check_same_map(state: dict, now: dict, source: str | Path) -> None:
     )
 
 
+def check_pavlovian_target(state: dict, config: Config, source: str | Path) -> None:
+    """Refuse to continue a deep run whose checkpoint (``state``) predates V_P's present
+    target (:data:`~pavrl.training.checkpoint.PAVLOVIAN_TARGET_VERSION`) where V_P reaches
+    its behaviour (a bias, shaping, or V_P's gradient in the shared encoder): its V_P learned
+    another quantity than the one it would continue to learn."""
+    pav = config.agent.pavlovian
+    acts = pav.weight > 0 or pav.shaping or not pav.detach_encoder
+    version = state.get("version", PAVLOVIAN_TARGET_VERSION)
+    if config.agent.kind == "deep" and acts and version < PAVLOVIAN_TARGET_VERSION:
+        raise CheckpointError(
+            f"{source}: cannot resume: checkpoint version {version} trained V_P on the cue of "
+            f"arriving in each state as well; since version {PAVLOVIAN_TARGET_VERSION} V_P "
+            "predicts the cue outcomes after it, and this run's policy reads V_P: its networks "
+            "still evaluate (--evaluate), but the run cannot continue: train it anew"
+        )
+
+
 def restore_loop_state(book: RunBook, state: dict, source: str | Path) -> None:
     """Restore :func:`loop_state`'s checkpoint ``state`` (read from ``source``) into ``book``,
     whose config already matches; refuse (CheckpointError) a map whose contents changed."""
     check_same_map(state, book.map_identity, source)
+    check_pavlovian_target(state, book.config, source)
     collector = state["collector"]
     learned = {key: state[key] for key in ("agent", "counters", *_LEARNER_PARTS) if key in state}
     learned.update(window=collector["window"], losses=collector["losses"])
