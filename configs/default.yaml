@@ -235,11 +235,14 @@ agent:
     shaping: false
     # Cue values.
     cues:
-      # "learned": Rescorla-Wagner association of each cue with the instrumental outcome that follows
-      # it (algorithm_notes section 3); "fixed": the paper's values below.
+      # "learned": the paper's learned association, Rescorla-Wagner association of each cue with the
+      # instrumental outcome that follows it (algorithm_notes section 3); "innate": unconditioned
+      # values, the paper's cue outcomes below, which V_P's TD on the cue stream predicts from the
+      # start (configs stored before this name said "fixed").
       mode: learned
-      # The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
-      fixed_values: [5.0, -5.0, -2.0]
+      # The innate cue values (entered gate, entered GPS-denied, NLOS step; the paper's) of mode
+      # "innate".
+      innate_values: [5.0, -5.0, -2.0]
       # Fraction of the training episodes during which cue values are learned (then frozen). Allowed:
       # [0, 1].
       learning_fraction: 0.1

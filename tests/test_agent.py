@@ -289,8 +289,8 @@ def test_a_checkpoints_cue_values_read_from_either_format():
     cues.weights += torch.tensor([[1.0, -2.0, 50.0]])
     assert torch.equal(checkpoint_cue_values(config, cues.state_dict()), cues.values())
     assert torch.equal(checkpoint_cue_values(config, {"values": cues.values()}), cues.values())
-    fixed = CueConfig(mode="fixed")
-    assert checkpoint_cue_values(fixed, cues.state_dict()).tolist() == list(fixed.fixed_values)
+    fixed = CueConfig(mode="innate")
+    assert checkpoint_cue_values(fixed, cues.state_dict()).tolist() == list(fixed.innate_values)
 
 
 def test_temperature_schedule_matches_the_paper():
@@ -431,7 +431,7 @@ def test_cue_learner_of_several_runs_equals_one_learner_per_run(baseline):
 
 
 def test_fixed_cue_values_are_the_papers():
-    learner = CueAssociation(CueConfig(mode="fixed"), 2, 2, 0.99, torch.device("cpu"))
+    learner = CueAssociation(CueConfig(mode="innate"), 2, 2, 0.99, torch.device("cpu"))
     assert learner.values().tolist() == [5.0, -5.0, -2.0]
     learner.observe(torch.ones(2, 2, 3), torch.ones(2, 2), torch.zeros(2, dtype=torch.bool))
     assert learner.values().tolist() == [5.0, -5.0, -2.0]

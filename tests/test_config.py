@@ -78,3 +78,19 @@ def test_a_stored_auto_encoder_loads_as_the_convolutions_a_new_config_names_its_
     assert tree["agent"]["network"]["encoder"] == "auto"  # the caller's tree is left alone
     with pytest.raises(ConfigError, match="encoder"):
         load_config(None, ["agent.network.encoder=auto"])
+
+
+def test_a_stored_config_of_fixed_cues_loads_as_the_innate_ones():
+    """Configs stored before the innate cue values had their name said cues.mode "fixed" and
+    cues.fixed_values: they load as "innate" and innate_values; a new config says "innate"."""
+    from pavrl.training.config import ConfigError, load_config, stored_config, to_dict
+
+    tree = to_dict(load_config())
+    cues = tree["agent"]["pavlovian"]["cues"]
+    cues["mode"] = "fixed"
+    cues["fixed_values"] = cues.pop("innate_values")[::-1]
+    loaded = stored_config(tree, "old checkpoint").agent.pavlovian.cues
+    assert loaded.mode == "innate" and loaded.innate_values == (-2.0, -5.0, 5.0)
+    assert cues["mode"] == "fixed"  # the caller's tree is left alone
+    with pytest.raises(ConfigError, match="mode"):
+        load_config(None, ["agent.pavlovian.cues.mode=fixed"])

@@ -63,7 +63,7 @@ FULL = (
     "agent.arbitration.warmup_steps=0",
 )
 LEE = (*FULL[:-2], "agent.arbitration.mode=lee", "agent.arbitration.warmup_steps=0")
-FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=fixed")
+FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=innate")
 TWO_CHANNELS = (*FIXED_CUES, "agent.pavlovian.channels=two", "agent.pavlovian.weight=30.0")
 HARD_TARGET = ("agent.dqn.target_update=hard", "agent.dqn.target_period=5")
 MOTIVATION = ("env.task.battery_capacity=20", "agent.motivation.enabled=true", "agent.pavlovian.weight=1.0")
@@ -76,7 +76,7 @@ AGENT_KEYS = {
     "agent.dqn.target_update": (("agent.dqn.target_period=5",), "hard"),
     "agent.dqn.target_period": (HARD_TARGET, "3"),
     "agent.pavlovian.detach_encoder": (FULL, "false"),
-    "agent.pavlovian.cues.fixed_values": (FIXED_CUES, "[1.0, -1.0, -0.5]"),
+    "agent.pavlovian.cues.innate_values": (FIXED_CUES, "[1.0, -1.0, -0.5]"),
     "agent.pavlovian.cues.learning_fraction": ((*FULL, "train.episodes=6"), "1.0"),
     "agent.pavlovian.cues.scale": (FULL, "4.0"),
     "agent.pavlovian.cues.max_abs": (FULL, "0.001"),

@@ -82,7 +82,7 @@ def test_tabular_agent_learns_a_tiny_map(tmp_path, seed):
 
 def test_tabular_resume_continues_exactly(tmp_path):
     # Fixed cue values: the learned ones' exposure phase is a fraction of the budget.
-    fixed = "agent.pavlovian.cues.mode=fixed"
+    fixed = "agent.pavlovian.cues.mode=innate"
     straight = Trainer(tiny_config(tmp_path, "train.episodes=16", "train.name=straight", fixed))
     straight.train()
     first = Trainer(tiny_config(tmp_path, "train.episodes=8", "train.name=split", fixed))

@@ -349,7 +349,7 @@ def test_non_finite_loss_stops_and_keeps_the_last_good_checkpoint(tmp_path):
         SMOKE,
         f"train.runs_dir={tmp_path}",
         "train.episodes=16",
-        "agent.pavlovian.cues.mode=fixed",
+        "agent.pavlovian.cues.mode=innate",
         "train.eval_episodes=0",
         "train.learning_starts=41",
         "env.task.collision_penalty=1e38",

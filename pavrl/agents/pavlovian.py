@@ -4,7 +4,7 @@ The paper's Pavlovian system assigns values to radio cues and lets them bias act
 selection regardless of the instrumental values (algorithm_notes sections 2-3). Here:
 
 * **cue values** v (entered gate, entered GPS-denied, NLOS): learned by
-  :class:`CueAssociation` (below) or the paper's fixed ones;
+  :class:`CueAssociation` (below), or the paper's innate ones;
 * **V_P**, the Pavlovian state value: the network's Pavlovian head
   (:meth:`pavrl.models.networks.AgentNetwork.pavlovian_value`), trained by TD on the cue
   reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s'),
@@ -86,10 +86,10 @@ def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") 
 
 
 def cue_values_of(config: CueConfig, weights: torch.Tensor) -> torch.Tensor:
-    """Cue values [..., 3] of association ``weights`` [..., 3]: the fixed ones, or the
+    """Cue values [..., 3] of association ``weights`` [..., 3]: the innate ones, or the
     scaled and clipped weights."""
-    if config.mode == "fixed":
-        return torch.tensor(config.fixed_values, device=weights.device).expand_as(weights)
+    if config.mode == "innate":
+        return torch.tensor(config.innate_values, device=weights.device).expand_as(weights)
     return (config.scale * weights).clamp(-config.max_abs, config.max_abs)
 
 
@@ -137,7 +137,7 @@ class CueAssociation:
             torch.zeros(h, num_envs, num_agents, device=device) if self.state_baseline else None
         )
         self.slot = 0
-        self.frozen = torch.full((runs,), config.mode == "fixed", device=device)
+        self.frozen = torch.full((runs,), config.mode == "innate", device=device)
 
     def values(self) -> torch.Tensor:
         """Cue values v [3] ([R, 3] with ``num_runs``) used for the Pavlovian reward."""
@@ -152,7 +152,7 @@ class CueAssociation:
         """Forget everything of the runs in bool mask ``runs`` [R] (a new run in a lockstep slot)."""
         self.weights[runs] = 0.0
         self.baseline[runs] = 0.0
-        self.frozen[runs] = self.config.mode == "fixed"
+        self.frozen[runs] = self.config.mode == "innate"
         envs = runs.repeat_interleave(self.open.shape[1] // runs.numel())
         self.open[:, envs] = False
 

@@ -5,7 +5,7 @@ Per agent, tables over its own true cell (the paper's state; independent learner
 * Q-learning: Q[k, s, a] += alpha (r + gamma (1 - terminal) max_a' Q[k, s', a'] - Q[k, s, a]);
 * a Pavlovian critic: V[k, s] += alpha (x(s') . v + gamma_P (1 - terminal) V[k, s'] - V[k, s]),
   x the cue events on arrival (gate entered, GPS-denied entered, NLOS) and v the cue values
-  (learned or fixed, as in the deep agent);
+  (learned or innate, as in the deep agent);
 * Dyna-Q: a deterministic model of the last observed outcome of each (k, s, a), and
   ``planning_steps`` Q-updates per real step and env on (s, a) pairs drawn uniformly from
   those visited;

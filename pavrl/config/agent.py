@@ -82,11 +82,14 @@ class DQNConfig:
 class CueConfig:
     """How the Pavlovian system values the radio cues (entered gate, entered GPS-denied, NLOS)."""
 
-    #: "learned": Rescorla-Wagner association of each cue with the instrumental outcome that
-    #: follows it (algorithm_notes section 3); "fixed": the paper's values below.
-    mode: Literal["learned", "fixed"] = "learned"
-    #: The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
-    fixed_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
+    #: "learned": the paper's learned association, Rescorla-Wagner association of each cue
+    #: with the instrumental outcome that follows it (algorithm_notes section 3); "innate":
+    #: unconditioned values, the paper's cue outcomes below, which V_P's TD on the cue
+    #: stream predicts from the start (configs stored before this name said "fixed").
+    mode: Literal["learned", "innate"] = "learned"
+    #: The innate cue values (entered gate, entered GPS-denied, NLOS step; the paper's) of
+    #: mode "innate".
+    innate_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
     #: Fraction of the training episodes during which cue values are learned (then frozen).
     learning_fraction: float = ranged(0.1, 0.0, 1.0)
     #: Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H steps.

@@ -332,13 +332,23 @@ def stored_config(tree: dict[str, Any], where: str) -> Config:
 
     A config stored before ``agent.network.encoder`` had to be named says "auto": the run
     trained the convolutional encoder (a lockstep shard stored the encoder it resolved), so
-    it loads as "conv"; one stored before ``train.schedule_episodes`` spanned its schedules
+    it loads as "conv"; one stored before the innate cue values had their name says
+    ``cues.mode`` "fixed" and ``cues.fixed_values``, which load as "innate" and
+    ``innate_values``; one stored before ``train.schedule_episodes`` spanned its schedules
     over its ``train.episodes``. Everything else is validated as :func:`config_from_dict` does.
     """
     network = (tree.get("agent") or {}).get("network") or {}
     if network.get("encoder") == "auto":
         tree = copy.deepcopy(tree)
         tree["agent"]["network"]["encoder"] = "conv"
+    cues = ((tree.get("agent") or {}).get("pavlovian") or {}).get("cues") or {}
+    if cues.get("mode") == "fixed" or "fixed_values" in cues:  # the innate values' older names
+        tree = copy.deepcopy(tree)
+        renamed = tree["agent"]["pavlovian"]["cues"]
+        if renamed.get("mode") == "fixed":
+            renamed["mode"] = "innate"
+        if "fixed_values" in renamed:
+            renamed["innate_values"] = renamed.pop("fixed_values")
     # (One stored before train.schedule_episodes: its schedules spanned its train.episodes.)
     return with_fixed_schedules(config_from_dict(tree, where))
 
