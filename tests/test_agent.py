@@ -13,6 +13,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
+from pavrl.training.evaluate import StackedPolicy
 
 A, P, F = 4, 11, 20
 
@@ -26,6 +27,15 @@ def observations(batch, seed=0):
         },
         batch_size=[batch],
     )
+
+
+def preferences(agent, observation, successors):
+    """(Q, w_P B_P) [E, A, 5] of ``agent`` at its own w_P, through the deep agent's one
+    acting path (one run); Q as the policy ranks it."""
+    policy = StackedPolicy([agent])
+    with_bias = policy.preferences(observation, [agent.pavlovian_weight], lambda: successors)
+    q = policy.preferences(observation, [0.0], lambda: successors)
+    return q, with_bias - q
 
 
 def test_network_shapes_and_gradients():
@@ -164,7 +174,7 @@ def test_two_pavlovian_channels_learn_approach_and_withdrawal_apart_and_weigh_th
     obs = engine.reset()["observation"]
     successors = engine.successor_observations()
     agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
-    _, bias = agent.action_preferences(obs, successors)
+    _, bias = preferences(agent, obs, successors)
     with torch.no_grad():
         values = agent.network.pavlovian_channel_values(
             agent.network.encoder(successors["patch"], successors["vector"])
@@ -220,7 +230,7 @@ def test_pavlovian_bias_is_zero_for_hover_and_blocked_and_moves_probabilities(pa
     obs = engine.step(torch.tensor([[4, 2, 4, 4], [4, 2, 4, 4]]))["observation"]
     successors = engine.successor_observations()
     agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
-    q, bias = agent.action_preferences(obs, successors)
+    q, bias = preferences(agent, obs, successors)
     assert torch.equal(bias[..., 4], torch.zeros_like(bias[..., 4]))
     blocked = engine._blocked.view(-1, 5)[engine.cell]  # [E, A, 5]
     assert blocked.any()
@@ -256,7 +266,7 @@ def test_the_bias_can_rank_successors_by_their_cue_reward_plus_discounted_value(
     torch.manual_seed(0)
     agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
     agent.cue_values = torch.tensor([5.0, -5.0, -2.0])
-    _, bias = agent.action_preferences(obs, successors)
+    _, bias = preferences(agent, obs, successors)
     with torch.no_grad():
         _, v = agent.network(successors["patch"], successors["vector"])  # [E, 5, A]
     events = successors["vector"][..., CUE_COLUMNS]
@@ -265,7 +275,7 @@ def test_the_bias_can_rank_successors_by_their_cue_reward_plus_discounted_value(
     torch.testing.assert_close(bias, pavlovian_bias(ranked))
     by_value = dataclasses.replace(pav, successor_value="value")
     agent.config = dataclasses.replace(agent.config, pavlovian=by_value)
-    _, plain = agent.action_preferences(obs, successors)
+    _, plain = preferences(agent, obs, successors)
     torch.testing.assert_close(plain, pavlovian_bias(v))
     # The map: a gate cell's value holds the gate cue, a GPS-denied cell's the GPS-denied one.
     agent.config = dataclasses.replace(agent.config, pavlovian=pav)
@@ -476,8 +486,8 @@ def test_motivational_gate_scales_bias_and_learning_rate():
         },
         batch_size=[2, 5, A],
     )
-    _, bias_gated = agent.action_preferences(obs, successors)
-    _, bias_plain = plain.action_preferences(obs, successors)
+    _, bias_gated = preferences(agent, obs, successors)
+    _, bias_plain = preferences(plain, obs, successors)
     assert torch.allclose(bias_gated, 2.0 * bias_plain, atol=1e-6)
     batch = batch_of(6)
     batch["observation", "vector"] = torch.cat([batch["observation", "vector"], torch.zeros(6, A, 1)], -1)

@@ -9,6 +9,7 @@ from pavrl.agents.model_based import model_based_q, shift_patch
 from pavrl.config.agent import AgentConfig, ArbitrationConfig, ModelConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.training.config import load_config
+from pavrl.training.evaluate import StackedPolicy
 from pavrl.training.trainer import Trainer
 
 
@@ -128,8 +129,8 @@ def test_model_based_q_shapes_and_corrupted_model_lowers_w(paper_map):
     q_mb, spread = model_based_q(agent, obs, 0.99)
     assert q_mb.shape == (2, 4, 5) and spread.shape == (2, 4, 5) and (spread >= 0).all()
     agent.arbitrator.activate()
-    q_mf, _ = agent.action_preferences(obs, None)
-    assert q_mf.shape == (2, 4, 5)
+    q_hyb = StackedPolicy([agent]).preferences(obs, [0.0], None)
+    assert q_hyb.shape == (2, 4, 5)
 
 
 def test_imagined_transitions_never_enter_the_real_buffer(tmp_path):

@@ -9,13 +9,12 @@ import pytest
 import torch
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.stacked import StackedAgents
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
 from pavrl.training import lockstep
 from pavrl.training.config import load_config
 from pavrl.training.episodes import checkpoint_evaluations, evaluation_score
-from pavrl.training.evaluate import EvaluationPolicy, evaluate_greedy, evaluate_policies
+from pavrl.training.evaluate import EvaluationPolicy, StackedPolicy, evaluate_greedy, evaluate_policies
 from pavrl.training.lockstep import LockstepRun, LockstepTrainer
 
 #: Condition (iv) in small: the transition model, learned cues and learned arbitration.
@@ -46,11 +45,11 @@ def full_agents(count: int, engine: BatchedLocalization, config) -> list[Pavlovi
 
 
 def test_the_stacked_policy_ranks_what_each_agent_ranks_alone():
-    """StackedAgents.policy_preferences over K runs against each agent's own preferences
-    (PavlovianAgent.action_preferences, the plain arithmetic): Q_hyb through the learned
-    model's lookahead, the bias at the engine's or the model's successors, the runs that
-    are biased or mixed selected. Tolerance: float32 sums of a few hundred terms of size
-    <= |Q| ~ 1 round by about 1e-6 relative; the vmapped kernels sum in another order."""
+    """StackedAgents.policy_preferences over K runs (vmapped) against each agent's alone
+    (one run: its own tensors, the plain kernels): Q_hyb through the learned model's
+    lookahead, the bias at the engine's or the model's successors, the runs that are biased
+    or mixed selected. Tolerance: float32 sums of a few hundred terms of size <= |Q| ~ 1
+    round by about 1e-6 relative; the vmapped kernels sum in another order."""
     torch.set_num_threads(1)
     config = load_config("configs/smoke.yaml", FULL_AGENT)
     grid_map = map_from_spec(config.env.map)
@@ -59,23 +58,21 @@ def test_the_stacked_policy_ranks_what_each_agent_ranks_alone():
     for _ in range(5):  # off the starts
         observation = engine.step(torch.randint(0, 5, (4, engine.num_agents)))["observation"]
     agents = full_agents(3, engine, config)
-    assert [bool(a.arbitration_weight().mean() > 0.5) for a in agents] == [False, False, True]
-    stacked = StackedAgents(PavlovianAgent.for_engine(engine, config.agent), agents, trainable=False)
-    weight = torch.tensor([a.pavlovian_weight for a in agents])
-    weight[1] = 0.0  # one run unbiased: the biased ones are selected
-    cues = torch.stack([a.cue_values for a in agents])
-    stacked_observation = torch.stack([observation] * 3)
+    assert [bool(a.arbitrator.weight().mean() > 0.5) for a in agents] == [False, False, True]
+    weights = [a.pavlovian_weight for a in agents]
+    weights[1] = 0.0  # one run unbiased: the biased ones are selected
     successors = engine.successor_observations()
-    preference, _, _ = stacked.policy_preferences(
-        stacked_observation,
-        torch.ones(3, dtype=torch.bool),
-        weight,
-        cues,
-        lambda: torch.cat([successors] * 3),
+    together = StackedPolicy(agents).preferences(
+        torch.cat([observation] * 3), weights, lambda: torch.cat([successors] * 3)
     )
     for k, agent in enumerate(agents):
-        alone = agent.policy_preferences(observation, agent.successors(observation, engine), float(weight[k]))
-        torch.testing.assert_close(preference[k], alone, rtol=1e-5, atol=1e-5)
+        alone = StackedPolicy([agent]).preferences(observation, [weights[k]], lambda: successors)
+        torch.testing.assert_close(together[4 * k : 4 * (k + 1)], alone, rtol=1e-5, atol=1e-5)
+    # The bias is on where w_P is: run 1's preferences are its Q alone.
+    plain = StackedPolicy([agents[1]]).preferences(observation, [0.0], lambda: successors)
+    torch.testing.assert_close(together[4:8], plain, rtol=1e-5, atol=1e-5)
+    biased = StackedPolicy([agents[0]]).preferences(observation, [1.0], lambda: successors)
+    assert not torch.allclose(biased, together[:4])
 
 
 def test_policies_batched_play_what_each_plays_alone():

@@ -22,7 +22,7 @@ from pavrl.training.config import (
     with_fixed_schedules,
 )
 from pavrl.training.episodes import best_logged_score, evaluation_score
-from pavrl.training.evaluate import evaluate_greedy, load_agent, policy_of
+from pavrl.training.evaluate import InferenceAgent, evaluate_greedy, load_agent, policy_of
 from pavrl.training.metrics import EPISODE_COLUMNS
 from pavrl.training.trainer import Trainer
 
@@ -110,7 +110,9 @@ def test_train_writes_a_complete_run_and_evaluates(tmp_path):
     assert not hasattr(agent, "optimizer")
     observation = trainer.engine.reset()["observation"]
     successors = trainer.engine.successor_observations()
-    assert torch.equal(agent.act(observation, successors), trainer.agent.act(observation, successors, None))
+    assert torch.equal(
+        agent.act(observation, successors), InferenceAgent(trainer.agent).act(observation, successors)
+    )
     report = evaluate_greedy(agent, trainer.grid_map, config.env.task, episodes=3)
     assert set(report) >= {
         "success_rate",
@@ -190,7 +192,8 @@ def test_version_1_checkpoints_load_with_their_parameters_renamed(tmp_path, monk
     observation = trainer.engine.reset()["observation"]
     successors = trainer.engine.successor_observations()
     assert torch.equal(
-        load_agent(version_1).act(observation, successors), trainer.agent.act(observation, successors, None)
+        load_agent(version_1).act(observation, successors),
+        InferenceAgent(trainer.agent).act(observation, successors),
     )
 
 
@@ -433,8 +436,8 @@ def test_resume_and_evaluate_cover_the_model_based_parts(tmp_path):
     assert agent.agent.model is not None and agent.agent.arbitrator is not None
     observation = resumed.engine.reset()["observation"]
     assert torch.equal(
-        agent.act(observation, resumed.agent.successors(observation, resumed.engine)),
-        resumed.agent.act(observation, resumed.agent.successors(observation, resumed.engine), None),
+        agent.act(observation, env=resumed.engine),
+        InferenceAgent(resumed.agent).act(observation, env=resumed.engine),
     )
     with (first.run_dir / "metrics.csv").open() as handle:
         last = list(csv.DictReader(handle))[-1]
@@ -611,7 +614,7 @@ def test_evaluations_use_the_configured_network_and_temperature(tmp_path):
         assert all(torch.equal(weights[k], stored[entry][k]) for k in weights), network
     observation = trainer.engine.reset()["observation"]
     successors = trainer.engine.successor_observations()
-    expected = policy.act(observation, successors, None)
+    expected = InferenceAgent(policy).act(observation, successors)
     assert torch.equal(load_agent(last).act(observation, successors), expected)
 
 

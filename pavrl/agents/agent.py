@@ -19,7 +19,8 @@ Policy (per agent, softmax over the 5 actions):
 where s'_a is the successor under action a given by a one-step model (the engine's known
 kinematics, :meth:`BatchedLocalization.successor_observations`), and Q is Q_hyb = w Q_MB +
 (1 - w) Q_MF with arbitration. Hover and blocked moves have s'_a = s'_hover, hence zero
-bias; a state-only term would cancel in the softmax.
+bias; a state-only term would cancel in the softmax. The policy is computed, for one run
+or K, by :meth:`pavrl.agents.stacked.StackedAgents.policy_preferences`.
 
 Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`): the instrumental
 Huber TD loss on Double DQN targets, the Pavlovian TD loss on y_P, the transition model's
@@ -36,10 +37,10 @@ from tensordict import TensorDict
 from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
-from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
-from pavrl.agents.model_free import double_dqn_targets, select_actions, td_loss
+from pavrl.agents.model_based import model_based_q, model_based_q_taken
+from pavrl.agents.model_free import double_dqn_targets, td_loss
 from pavrl.agents.motivation import MotivationalGate
-from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_preferences, pavlovian_target
+from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -59,7 +60,9 @@ class PavlovianAgent(nn.Module):
 
     What trains it is the stacked learner (:mod:`pavrl.training.stacked_learner`): it holds
     the optimizer and steps the losses of :meth:`losses` and :meth:`planning_loss`, one run
-    or K on a run axis. The agent acts (:meth:`act`) for inference and evaluation.
+    or K on a run axis. It acts through
+    :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences` (training, evaluation
+    and inference alike: one acting path).
 
     Args:
         num_agents, patch_size, num_vector_features: observation layout of the engine.
@@ -121,78 +124,6 @@ class PavlovianAgent(nn.Module):
             config,
             patch_channels=engine.num_patch_channels,
         )
-
-    # ------------------------------------------------------------------ acting
-    @torch.no_grad()
-    def action_preferences(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Q [E, A, 5] (Q_hyb when arbitration is on, unless ``model_free``) and w_P * B_P
-        [E, A, 5] (zeros without successors or with w_P = 0); ``pavlovian_weight`` overrides
-        the agent's w_P now (:attr:`pavlovian_weight`)."""
-        q, _ = self.network(observation["patch"], observation["vector"])
-        w = None if model_free else self.arbitration_weight()
-        if w is not None and bool((w > 0).any()):
-            q_mb, _ = model_based_q(
-                self, observation, self.config.dqn.gamma, self.config.arbitration.lookahead_steps
-            )
-            q = hybrid_q(q_mb, q, w)
-        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
-        if successors is None or weight == 0.0:
-            return q, torch.zeros_like(q)
-        # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
-        gain = self.gate.pavlovian_gain(observation["vector"])
-        pav = self.config.pavlovian
-        return q, pavlovian_preferences(self.network, successors, weight, gain, q, pav, self.cue_values)
-
-    @torch.no_grad()
-    def state_values(self, observation: TensorDict) -> torch.Tensor:
-        """max_a Q(s, a) [E, A] of the online network: the instrumental state value (the
-        state-value cue baseline's V)."""
-        return self.network(observation["patch"], observation["vector"])[0].amax(-1)
-
-    @torch.no_grad()
-    def successors(self, observation: TensorDict, engine) -> TensorDict:
-        """Successor observations [E, 5, A] for the Pavlovian bias: the learned model's once
-        arbitration trusts it (w > 0.5 on average), the engine's known kinematics before."""
-        w = self.arbitration_weight()
-        if w is not None and float(w.mean()) > 0.5:
-            return model_successors(self, observation)
-        return engine.successor_observations()
-
-    def arbitration_weight(self) -> torch.Tensor | None:
-        """w [A], the share of Q_MB in the policy's values (None without arbitration)."""
-        return None if self.arbitrator is None else self.arbitrator.weight()
-
-    @torch.no_grad()
-    def act(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        tau: float | torch.Tensor | None,
-        generator: torch.Generator | None = None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> torch.Tensor:
-        """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
-        preference = self.policy_preferences(observation, successors, pavlovian_weight, model_free)
-        return select_actions(preference, tau, generator)
-
-    @torch.no_grad()
-    def policy_preferences(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> torch.Tensor:
-        """Q + w_P B_P [E, A, 5], what the policy's softmax or argmax ranks."""
-        q, bias = self.action_preferences(observation, successors, pavlovian_weight, model_free)
-        return q + bias
 
     # ------------------------------------------------------------------ learning
     def q_targets(

@@ -13,7 +13,8 @@ selection regardless of the instrumental values (algorithm_notes sections 2-3). 
 * **the bias** B_P(s, a) = U(s'_a) - U(s'_hover) over the successors s'_a, U(s') =
   r_P(s') + gamma_P V_P(s') or V_P(s') (:func:`successor_values`, :func:`pavlovian_bias`;
   channels weighted apart), weighted by w_P (and the motivational gate,
-  :mod:`pavrl.agents.motivation`) in the policy's preferences (:func:`pavlovian_preferences`).
+  :mod:`pavrl.agents.motivation`) in the policy's preferences
+  (:meth:`pavrl.agents.stacked.StackedAgents.policy_preferences`).
 
 Cue learning: Rescorla-Wagner association on the benefit of each cue (algorithm_notes
 section 3). Each time an agent arrives in a cell, its cue events x in {0, 1}^3 (entered
@@ -290,24 +291,3 @@ def successor_values(
         values = cue_reward + config.gamma * values
     weights = torch.tensor(channel_weights(config), dtype=values.dtype, device=values.device)
     return (values * weights).sum(dim=-1)
-
-
-def pavlovian_preferences(
-    network,
-    successors: TensorDict,
-    weight: float,
-    gain: torch.Tensor | float = 1.0,
-    q: torch.Tensor | None = None,
-    config: PavlovianConfig | None = None,
-    cue_values: torch.Tensor | None = None,
-):
-    """w_P * gain * B_P [..., A, 5] of ``network`` over ``successors`` [..., 5, A] (``gain``:
-    the motivational gate's factor, [..., A, 1] or 1; ``q``: see :func:`bias_term`;
-    ``config``: its ``bias_limit`` and ``successor_value``, None: the defaults; ``cue_values``
-    [3]: the run's, which ``successor_value`` "cue_and_value" needs)."""
-    config = config or PavlovianConfig()
-    latent = network.encoder(successors["patch"], successors["vector"])
-    values = successor_values(
-        config, network.pavlovian_channel_values(latent), successors["vector"], cue_values
-    )
-    return bias_term(pavlovian_bias(values), q, weight * gain, config.bias_limit)

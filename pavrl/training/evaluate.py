@@ -136,6 +136,7 @@ class InferenceAgent:
         self.config = config
         self.observation_shapes = observation_shapes
         self.pavlovian_weight = agent.pavlovian_weight
+        self._policy: StackedPolicy | None = None  # the deep agent's, made on the first act
 
     @torch.no_grad()
     def act(
@@ -157,11 +158,21 @@ class InferenceAgent:
         """
         team, names = team_observation(observation)
         weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
-        if successors is None and self.needs_successors(weight):
-            successors = self.agent.successors(
-                team, _engine_of(env, "the Pavlovian bias" if weight else "a tabular agent")
-            )
-        actions = self.agent.act(team, successors, None, pavlovian_weight=pavlovian_weight)
+
+        if isinstance(self.agent, PavlovianAgent):  # the deep agent's one acting path, one run
+            if self._policy is None:
+                self._policy = StackedPolicy([self.agent])
+
+            def engine_successors() -> TensorDict:  # (only where the bias is on)
+                if successors is not None:
+                    return successors
+                return _engine_of(env, "the Pavlovian bias").successor_observations()
+
+            actions = self._policy.preferences(team, [weight], engine_successors).argmax(dim=-1)
+        else:  # the tables act on the true cells
+            if successors is None:
+                successors = self.agent.successors(team, _engine_of(env, "a tabular agent"))
+            actions = self.agent.act(team, successors, None, pavlovian_weight=pavlovian_weight)
         if names is not None:
             return {name: int(actions[0, k]) for k, name in enumerate(names)}
         return actions
@@ -372,32 +383,41 @@ def evaluation_noise_keys(seed: int, episodes: int) -> torch.Tensor:
     return torch.tensor([stream_key(seed, EVALUATION_NOISE, env) for env in range(episodes)])
 
 
-def _deep_preferences(learners: list[PavlovianAgent], weights: list[float], engine, device):
-    """The preference function of deep ``learners`` (one run each, with w_P ``weights``)
-    evaluated at once: the deep agent's one acting path,
-    :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences`, over a run axis."""
-    template = learners[0]
-    if len(learners) > 1:  # a template of its own: the stack patches its encoder
-        template = copy.deepcopy(template)
-    encoder = template.config.network.encoder
-    stacked = StackedAgents(
-        template,
-        learners,
-        per_run_encoder=default_per_run_encoder(encoder, torch.device(device)),
-        trainable=False,
-    )
-    k = len(learners)
-    live = torch.ones(k, dtype=torch.bool, device=device)
-    weight = torch.tensor(weights, dtype=torch.float32, device=device)
-    cue_values = torch.stack([a.cue_values.to(device) for a in learners])
+class StackedPolicy:
+    """Deep agents' policies (one run each), acting at once through the deep agent's one
+    acting path, :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences` over a run
+    axis (one agent: its own tensors, unvmapped)."""
 
-    def preferences(observation: TensorDict) -> torch.Tensor:
-        preference, _, _ = stacked.policy_preferences(
-            observation.reshape(k, -1), live, weight, cue_values, engine.successor_observations
+    def __init__(self, learners: list[PavlovianAgent]) -> None:
+        template = learners[0]
+        if len(learners) > 1:  # a template of its own: the stack patches its encoder
+            template = copy.deepcopy(template)
+        device = next(template.network.parameters()).device
+        per_run = default_per_run_encoder(template.config.network.encoder, device)
+        self.stacked = StackedAgents(template, learners, per_run_encoder=per_run, trainable=False)
+        self.live = torch.ones(len(learners), dtype=torch.bool, device=device)
+        self.cue_values = torch.stack([a.cue_values.to(device) for a in learners])
+        self.device = device
+
+    @torch.no_grad()
+    def preferences(self, observation: TensorDict, weights: list[float], successors) -> torch.Tensor:
+        """Q (Q_hyb) + w_P B_P [K x N, A, 5] of observations [K x N] (run-major), run k's at
+        w_P ``weights[k]``; ``successors``: a function returning the engine's successor
+        observations [K x N, 5, A] (called only where a run is biased)."""
+        k = self.live.numel()
+        weight = torch.tensor(weights, dtype=torch.float32, device=self.device)
+        patch, vector = observation["patch"], observation["vector"]  # (a front end may batch agents)
+        by_run = TensorDict(
+            {
+                "patch": patch.reshape(k, -1, *patch.shape[1:]),
+                "vector": vector.reshape(k, -1, *vector.shape[1:]),
+            },
+            batch_size=[k, vector.shape[0] // k],
+        )
+        preference, _, _ = self.stacked.policy_preferences(
+            by_run, self.live, weight, self.cue_values, successors
         )
         return preference.reshape(-1, *preference.shape[2:])
-
-    return preferences
 
 
 @torch.no_grad()
@@ -454,7 +474,11 @@ def evaluate_policies(
     if any(p.site or p.slipping is not None for p in policies):
         engine.set_site(sites, slipping[owner])
     if deep:
-        preferences = _deep_preferences(learners, weights, engine, device)
+        policy = StackedPolicy(learners)
+
+        def preferences(observation: TensorDict) -> torch.Tensor:
+            return policy.preferences(observation, weights, engine.successor_observations)
+
     else:  # one policy of its own kind (the tables act on the true cells: successors always)
         other = learners[0]
         needs_state = weights[0] or getattr(other, "needs_state", False)

@@ -20,7 +20,7 @@ import torch
 
 from pavrl.envs.engine import BatchedLocalization
 from pavrl.envs.maps import map_from_spec
-from pavrl.training.evaluate import load_agent
+from pavrl.training.evaluate import StackedPolicy, load_agent
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
 parser.add_argument("checkpoint")
@@ -40,14 +40,15 @@ engine = BatchedLocalization(
     auto_reset=False,
 )
 generator = torch.Generator().manual_seed(config.train.seed + 1)
+policy = StackedPolicy([agent.agent])
 observation = engine.reset()["observation"]
 live = torch.ones(args.episodes, dtype=torch.bool)
 success = torch.zeros_like(live)
 same, steps, gaps, distances, downhill, uniform = 0, 0, [], [], [], []
 with torch.no_grad():
     while bool(live.any()):
-        q, bias = agent.agent.action_preferences(observation, None)
-        preference = q + bias  # [E, A, 5]
+        # The policy's preferences without successors: the bias off (these runs had none).
+        preference = policy.preferences(observation, [0.0], None)  # [E, A, 5]
         probs = torch.softmax(preference / args.temperature, dim=-1)
         actions = torch.multinomial(probs.reshape(-1, 5), 1, generator=generator).view(probs.shape[:-1])
         top = preference.topk(2, dim=-1).values
