@@ -61,7 +61,7 @@ def test_default_yaml_documents_every_key_at_its_default():
         (["agent.dqn.gamma=1.5"], "agent.dqn.gamma = 1.5 is outside the allowed range [0.0, 1.0]"),
         (["agent.dqn"], "malformed override 'agent.dqn'"),
         (["=3"], "malformed override"),
-        (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'fixed']"),
+        (["agent.pavlovian.cues.mode=sometimes"], "must be one of ['learned', 'innate']"),
         (["agent.network.position_octaves=17"], "agent.network.position_octaves = 17 is outside"),
         (["train.eval_temperature=-0.1"], "train.eval_temperature = -0.1 is outside"),
         (["train.eval_network=average"], "must be one of ['online', 'target', 'better']"),
