@@ -224,6 +224,17 @@ agent:
     # Weight of the aversive channel's bias, a factor of w_P (``channels`` "two"). Allowed: [0,
     # 1e+06].
     withdrawal_weight: 1.0
+    # "none": w_P as it is (or faded, ``fade_fraction``); "mf_reliability": each agent's w_P times 1 -
+    # chi, chi the model-free system's reliability, a Pearce-Hall running estimate from the RPEs of
+    # its updates, chi <- chi + gate_rate (1 - min(|RPE|, gate_rpe_max) / gate_rpe_max - chi), from 0:
+    # the bias strong while Q is unreliable and again after surprises, weak once Q predicts its
+    # returns (uncertainty-gated Pavlovian control, Mahajan et al. 2025). Combines with the fade.
+    gate: none
+    # Pearce-Hall rate of the gate's reliability (``gate`` "mf_reliability"). Allowed: [1e-08, 1].
+    gate_rate: 0.05
+    # |RPE| (return units) at which an update counts as fully surprising (``gate``). Allowed: [1e-08,
+    # 1e+09].
+    gate_rpe_max: 10.0
     # Discount of the Pavlovian value (short: the system is reflexive). Allowed: [0, 1].
     gamma: 0.7
     # Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups). Allowed:

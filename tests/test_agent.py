@@ -1,3 +1,4 @@
+import csv
 import dataclasses
 import math
 
@@ -13,6 +14,7 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
+from pavrl.training.config import load_config
 from pavrl.training.evaluate import StackedPolicy
 
 A, P, F = 4, 11, 20
@@ -534,6 +536,43 @@ def test_the_bias_limited_to_the_q_spread_reorders_no_further_than_q():
     # Row 0: |B_P| up to 4 against a spread of 2, halved; row 1: within its spread, kept.
     assert limited.tolist() == [[0.0, 4.0, -2.0, 1.0, 0.0], [0.0, 1.0, -1.0, 0.0, 0.0]]
     assert torch.equal(bias_term(bias, q, 2.0), 2.0 * bias)
+
+
+def test_the_gated_bias_is_strong_while_q_is_unreliable_and_fades_as_it_predicts(paper_map, tmp_path):
+    """gate=mf_reliability: w_P (1 - chi), chi a Pearce-Hall estimate from the updates' RPEs,
+    from 0; by hand, then in training (the logged gate falls as Q learns), in a checkpoint
+    and in inference (a fully reliable Q acts as w_P = 0)."""
+    from pavrl.agents.pavlovian import gated_weight, reliability_after, rpe_surprise
+    from pavrl.training.evaluate import InferenceAgent, load_agent
+    from pavrl.training.trainer import Trainer
+
+    pav = PavlovianConfig(gate="mf_reliability", gate_rate=0.5, gate_rpe_max=2.0)
+    rpe = torch.tensor([[1.0, -4.0], [0.0, 1.0]])
+    surprise = rpe_surprise(pav, rpe)  # |RPE| clipped at 2, over 2: [0.25, 0.75]
+    torch.testing.assert_close(surprise, torch.tensor([0.25, 0.75]))
+    chi = reliability_after(pav, torch.zeros(2), surprise)  # 0 + 0.5 (1 - s - 0)
+    torch.testing.assert_close(chi, torch.tensor([0.375, 0.125]))
+    torch.testing.assert_close(gated_weight(pav, 2.0, chi), torch.tensor([1.25, 1.75]))
+    torch.testing.assert_close(gated_weight(PavlovianConfig(), 2.0, chi), torch.tensor([2.0, 2.0]))
+    # Training: the gate's factor starts at 1 and falls as the updates' RPEs stay small.
+    config = load_config(
+        "configs/smoke.yaml",
+        [f"train.runs_dir={tmp_path}", "agent.pavlovian.gate=mf_reliability", "train.episodes=8"],
+    )
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    with (run_dir / "metrics.csv").open() as handle:
+        gate = [float(r["pavlovian_gate"]) for r in csv.DictReader(handle)]
+    assert gate[0] <= 1.0 and gate[-1] < gate[0] and all(0.0 <= g <= 1.0 for g in gate)
+    agent = load_agent(run_dir / "checkpoints" / "last.pt")
+    served = trainer.agent.pavlovian_reliability
+    assert served.shape == (4,) and bool((served > 0).all())
+    assert torch.equal(agent.agent.pavlovian_reliability, served)
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    agent.agent.pavlovian_reliability = torch.ones(4)  # Q fully reliable: no bias
+    gated = InferenceAgent(agent.agent).act(obs, env=engine)
+    torch.testing.assert_close(gated, agent.act(obs, pavlovian_weight=0.0))
 
 
 def test_the_pavlovian_weight_fades_linearly_over_its_fraction_of_training():

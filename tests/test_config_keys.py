@@ -65,6 +65,7 @@ FULL = (
 LEE = (*FULL[:-2], "agent.arbitration.mode=lee", "agent.arbitration.warmup_steps=0")
 FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=innate")
 TWO_CHANNELS = (*FIXED_CUES, "agent.pavlovian.channels=two", "agent.pavlovian.weight=30.0")
+GATED = (*TWO_CHANNELS, "agent.pavlovian.gate=mf_reliability")
 HARD_TARGET = ("agent.dqn.target_update=hard", "agent.dqn.target_period=5")
 MOTIVATION = ("env.task.battery_capacity=20", "agent.motivation.enabled=true", "agent.pavlovian.weight=1.0")
 
@@ -90,6 +91,9 @@ AGENT_KEYS = {
     # An untrained channel's bias is small: w_P large enough that its weight moves actions.
     "agent.pavlovian.approach_weight": (TWO_CHANNELS, "3.0"),
     "agent.pavlovian.withdrawal_weight": (TWO_CHANNELS, "3.0"),
+    "agent.pavlovian.gate": (TWO_CHANNELS, "mf_reliability"),
+    "agent.pavlovian.gate_rate": (GATED, "0.9"),
+    "agent.pavlovian.gate_rpe_max": (GATED, "0.01"),
     "agent.arbitration.rpe_max": (FULL, "0.1"),
     "agent.arbitration.spe_bins": (FULL, "[5.0, 10.0]"),  # an untrained model's errors are large
     "agent.arbitration.spe_window": (FULL, "5.0"),

@@ -129,6 +129,7 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
             "agent.pavlovian.successor_value=cue_and_value",  # each run's own cue values
             "agent.pavlovian.channels=two",  # approach and withdrawal, weighed apart
             "agent.pavlovian.withdrawal_weight=2.0",
+            "agent.pavlovian.gate=mf_reliability",  # each run's own reliability gates its w_P
         ],
         [
             "env.task.target_sites=[[30, 21], [30, 4]]",
@@ -157,7 +158,7 @@ def assert_same_parameters(alone: dict, together: dict, lr: float) -> None:
         "plain",
         "count bonus",
         "visit memory",
-        "fading prior, two channels",
+        "fading prior, two channels, gate",
         "moving target",
         "dyna",
         "full agent",

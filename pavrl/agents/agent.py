@@ -40,7 +40,7 @@ from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
 from pavrl.agents.model_based import model_based_q, model_based_q_taken
 from pavrl.agents.model_free import double_dqn_targets, td_loss
 from pavrl.agents.motivation import MotivationalGate
-from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target
+from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target, rpe_surprise
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -111,6 +111,9 @@ class PavlovianAgent(nn.Module):
         #: "cue_and_value"): the learner's, a checkpoint's for inference; until they are
         #: set, those a cue learner starts from (the innate ones, or no association yet).
         self.cue_values = cue_values_of(config.pavlovian.cues, torch.zeros(NUM_CUES))
+        #: Each agent's model-free reliability [A] that gates w_P (agent.pavlovian.gate): the
+        #: learner's, a checkpoint's for inference; 0 until it is set.
+        self.pavlovian_reliability = torch.zeros(num_agents)
         #: Gradient updates so far (the learner's count, as of the last export).
         self.updates = 0
 
@@ -195,6 +198,8 @@ class PavlovianAgent(nn.Module):
             "td_error": td_error.amax(dim=-1),
             "rpe": td_error,  # [B, A], the model-free reliability's evidence (chi_MF's)
         }
+        if self.config.pavlovian.gate != "none":  # the gate's evidence, [A]
+            losses["rpe_surprise"] = rpe_surprise(self.config.pavlovian, td_error)
         arbitrator = self.arbitrator
         if arbitrate is None:
             arbitrate = arbitrator is not None and bool(arbitrator.active)

@@ -75,6 +75,30 @@ def faded_weight(config: PavlovianConfig, episodes: int, total: int) -> float:
     return config.weight * fade_factor(config, episodes, total)
 
 
+def gated_weight(config: PavlovianConfig, weight, reliability: torch.Tensor) -> torch.Tensor:
+    """Each agent's w_P [..., A] of w_P ``weight`` (a number or [...]) and the model-free
+    reliability ``reliability`` [..., A] (``config.gate``): weight (1 - reliability), or
+    the weight itself without the gate."""
+    weight = torch.as_tensor(weight, dtype=reliability.dtype, device=reliability.device)
+    weight = weight.unsqueeze(-1) if weight.dim() else weight
+    if config.gate == "mf_reliability":
+        return weight * (1.0 - reliability)
+    return weight.expand_as(reliability)
+
+
+def reliability_after(
+    config: PavlovianConfig, reliability: torch.Tensor, surprise: torch.Tensor
+) -> torch.Tensor:
+    """The gate's model-free reliability [..., A] after one update whose surprise (mean
+    min(|RPE|, gate_rpe_max) / gate_rpe_max) is ``surprise`` [..., A]: a Pearce-Hall step."""
+    return reliability + config.gate_rate * (1.0 - surprise - reliability)
+
+
+def rpe_surprise(config: PavlovianConfig, rpe: torch.Tensor) -> torch.Tensor:
+    """The mean surprise [A] of a batch's reward prediction errors ``rpe`` [B, A]."""
+    return rpe.abs().clamp(max=config.gate_rpe_max).mean(dim=0) / config.gate_rpe_max
+
+
 def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") -> torch.Tensor:
     """w_P B_P [..., A, 5] from ``bias`` B_P and the instrumental values ``q`` [..., A, 5];
     ``limit`` "q_spread" scales B_P down, per agent and state, where its largest |B_P|

@@ -141,6 +141,17 @@ class PavlovianConfig:
     approach_weight: float = ranged(1.0, 0.0, 1e6)
     #: Weight of the aversive channel's bias, a factor of w_P (``channels`` "two").
     withdrawal_weight: float = ranged(1.0, 0.0, 1e6)
+    #: "none": w_P as it is (or faded, ``fade_fraction``); "mf_reliability": each agent's
+    #: w_P times 1 - chi, chi the model-free system's reliability, a Pearce-Hall running
+    #: estimate from the RPEs of its updates, chi <- chi + gate_rate (1 - min(|RPE|,
+    #: gate_rpe_max) / gate_rpe_max - chi), from 0: the bias strong while Q is unreliable
+    #: and again after surprises, weak once Q predicts its returns (uncertainty-gated
+    #: Pavlovian control, Mahajan et al. 2025). Combines with the fade.
+    gate: Literal["none", "mf_reliability"] = "none"
+    #: Pearce-Hall rate of the gate's reliability (``gate`` "mf_reliability").
+    gate_rate: float = ranged(0.05, 1e-8, 1.0)
+    #: |RPE| (return units) at which an update counts as fully surprising (``gate``).
+    gate_rpe_max: float = ranged(10.0, 1e-8, 1e9)
     #: Discount of the Pavlovian value (short: the system is reflexive).
     gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).

@@ -21,7 +21,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.pavlovian import checkpoint_cue_values, faded_weight, successor_values
+from pavrl.agents.pavlovian import checkpoint_cue_values, faded_weight, gated_weight, successor_values
 from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.agents.tabular import TabularAgent
 from pavrl.envs.config import LocalizationConfig
@@ -278,6 +278,8 @@ def load_agent(
     except (RuntimeError, KeyError) as error:
         raise CheckpointError(f"{state['path']}: network weights do not fit: {error}") from None
     agent.pavlovian_weight = _checkpoint_pavlovian_weight(config, state)
+    if "pavlovian_reliability" in state["agent"]:  # what gated w_P (agent.pavlovian.gate)
+        agent.pavlovian_reliability = torch.as_tensor(state["agent"]["pavlovian_reliability"]).float()
     agent = agent.to(device)
     if "cues" in state:  # the bias's cue rewards (agent.pavlovian.successor_value)
         agent.cue_values = checkpoint_cue_values(config.agent.pavlovian.cues, state["cues"]).to(device)
@@ -397,15 +399,22 @@ class StackedPolicy:
         self.stacked = StackedAgents(template, learners, per_run_encoder=per_run, trainable=False)
         self.live = torch.ones(len(learners), dtype=torch.bool, device=device)
         self.cue_values = torch.stack([a.cue_values.to(device) for a in learners])
+        self.learners = learners
         self.device = device
 
     @torch.no_grad()
     def preferences(self, observation: TensorDict, weights: list[float], successors) -> torch.Tensor:
         """Q (Q_hyb) + w_P B_P [K x N, A, 5] of observations [K x N] (run-major), run k's at
-        w_P ``weights[k]``; ``successors``: a function returning the engine's successor
-        observations [K x N, 5, A] (called only where a run is biased)."""
+        w_P ``weights[k]`` (gated by its model-free reliability where its config says so);
+        ``successors``: a function returning the engine's successor observations
+        [K x N, 5, A] (called only where a run is biased)."""
         k = self.live.numel()
-        weight = torch.tensor(weights, dtype=torch.float32, device=self.device)
+        weight = torch.stack(
+            [
+                gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(self.device))
+                for a, w in zip(self.learners, weights, strict=True)
+            ]
+        )
         patch, vector = observation["patch"], observation["vector"]  # (a front end may batch agents)
         by_run = TensorDict(
             {

@@ -40,6 +40,7 @@ EPISODE_COLUMNS: tuple[str, ...] = (
     "chi_mf",  # model-free reliability (Pearce-Hall on |RPE|), mean over agents
     "chi_mb",  # model-based reliability (Dirichlet on SPE), mean over agents
     "p_mb",  # Lee's P_MB, mean over agents
+    "pavlovian_gate",  # 1 - the model-free reliability gating w_P, mean over agents (agent.pavlovian.gate)
 )
 
 

@@ -35,6 +35,8 @@ from pavrl.agents.nstep import NStepWindow, stored_reward
 from pavrl.agents.pavlovian import (
     CueAssociation,
     fade_factor,
+    gated_weight,
+    reliability_after,
 )
 from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
@@ -275,6 +277,7 @@ def _rows(values: torch.Tensor) -> torch.Tensor:
 _COUNTERS = (
     "live",
     "pavlovian_weight",
+    "pavlovian_reliability",
     "episode_budget",
     "update_credit",
     "model_accuracy",
@@ -336,6 +339,8 @@ class StackedLearner(Learner):
         zeros = lambda dtype=torch.float32: torch.zeros(k, dtype=dtype, device=device)  # noqa: E731
         self.live = zeros(torch.bool)  # slots with a run
         self.pavlovian_weight = zeros()  # each run's agent.pavlovian.weight
+        # Each run's agents' model-free reliability that gates w_P (agent.pavlovian.gate).
+        self.pavlovian_reliability = torch.zeros(k, self.engine.num_agents, device=device)
         self.episode_budget = zeros(torch.long)  # each run's train.schedule_episodes
         self.update_credit = zeros(torch.float64)
         # Dyna's, per run: the model's running move-outcome accuracy (the planning gate), the
@@ -363,10 +368,12 @@ class StackedLearner(Learner):
         self.stacked.export(slot, agent)
         agent.cue_values = self.cues.values()[slot].clone()
         agent.updates = int(self.stacked.updates[slot])
+        agent.pavlovian_reliability = self.pavlovian_reliability[slot].clone()
         state = {
             "network": agent.network.state_dict(),
             "target_network": agent.target_network.state_dict(),
             "updates": int(self.stacked.updates[slot]),
+            "pavlovian_reliability": agent.pavlovian_reliability,
         }
         if agent.model is not None:
             state["model"] = agent.model.state_dict()
@@ -419,7 +426,11 @@ class StackedLearner(Learner):
         pav = self.config.agent.pavlovian
         k, e = self.num_slots, self.envs_per_run
         tau, episodes = self._per_slot(tau), self._per_slot(episodes)
-        weight = self.pavlovian_weight * fade_factor(pav, episodes, self.episode_budget)
+        weight = gated_weight(
+            pav,
+            self.pavlovian_weight * fade_factor(pav, episodes, self.episode_budget),
+            self.pavlovian_reliability,
+        )
         preference, q_mf, latent = self.stacked.policy_preferences(
             observation.reshape(k, e),
             self.live,
@@ -549,6 +560,11 @@ class StackedLearner(Learner):
             if key in self.losses:
                 self.losses[key] += value * on
         self.losses["count"] += on
+        if "rpe_surprise" in losses:  # the Pavlovian gate's reliability follows each run's RPEs
+            moved = reliability_after(
+                self.config.agent.pavlovian, self.pavlovian_reliability, losses["rpe_surprise"]
+            )
+            self.pavlovian_reliability = torch.where(active[:, None], moved, self.pavlovian_reliability)
         if "model_accuracy" in losses:  # the planning gate's running mean, over each run's updates
             self.model_accuracy += (
                 0.05 * (losses["model_accuracy"].double() - self.model_accuracy) * active.double()
@@ -649,12 +665,14 @@ class StackedLearner(Learner):
     # ------------------------------------------------------------------ bookkeeping
     def episode_columns(self) -> list[dict]:
         """Each slot's metrics.csv columns for episodes ending now: mean losses since its
-        previous rows (empty without an update since), the imagined count, and w, chi_MF,
-        chi_MB and P_MB (means over agents) with arbitration."""
+        previous rows (empty without an update since), the imagined count, w, chi_MF, chi_MB
+        and P_MB (means over agents) with arbitration, and the Pavlovian gate's factor."""
         count = self.losses["count"].tolist()
         sums = {key: value.tolist() for key, value in self.losses.items()}
         arbitration = self._arbitration_columns()
         generated = self.imagined_generated.tolist()
+        gated = self.config.agent.pavlovian.gate != "none"
+        gate = (1.0 - self.pavlovian_reliability).mean(dim=-1).tolist()
 
         def mean(key: str, slot: int) -> float | str:
             return sums[key][slot] / count[slot] if count[slot] else ""
@@ -666,6 +684,8 @@ class StackedLearner(Learner):
                 row.update(loss_model=mean("model", slot), model_accuracy=mean("model_accuracy", slot))
             if self.imagined is not None:
                 row["imagined_transitions"] = generated[slot]
+            if gated:
+                row["pavlovian_gate"] = gate[slot]
             columns.append(row | arbitration[slot])
         return columns
 
@@ -716,8 +736,9 @@ class StackedLearner(Learner):
 
     def load_state_dict(self, state: dict) -> None:
         self.stacked.load_state_dict(state["agent"])
-        for name in _COUNTERS:
-            getattr(self, name).copy_(state["counters"][name])
+        for name in _COUNTERS:  # (earlier checkpoints lack the newer ones: they start at 0)
+            if name in state["counters"]:
+                getattr(self, name).copy_(state["counters"][name])
         self.window.load_state_dict(state["window"])
         for key, value in state["losses"].items():
             self.losses[key].copy_(value)
