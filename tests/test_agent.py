@@ -1,3 +1,4 @@
+import csv
 import dataclasses
 import math
 
@@ -13,6 +14,8 @@ from pavrl.agents.stacked import StackedAgents
 from pavrl.config.agent import AgentConfig, CueConfig, NetworkConfig, PavlovianConfig
 from pavrl.envs import BatchedLocalization
 from pavrl.models.networks import POSITION_COLUMNS, AgentNetwork, position_fourier_features
+from pavrl.training.config import load_config
+from pavrl.training.evaluate import StackedPolicy
 
 A, P, F = 4, 11, 20
 
@@ -26,6 +29,15 @@ def observations(batch, seed=0):
         },
         batch_size=[batch],
     )
+
+
+def preferences(agent, observation, successors):
+    """(Q, w_P B_P) [E, A, 5] of ``agent`` at its own w_P, through the deep agent's one
+    acting path (one run); Q as the policy ranks it."""
+    policy = StackedPolicy([agent])
+    with_bias = policy.preferences(observation, [agent.pavlovian_weight], lambda: successors)
+    q = policy.preferences(observation, [0.0], lambda: successors)
+    return q, with_bias - q
 
 
 def test_network_shapes_and_gradients():
@@ -137,6 +149,43 @@ def test_double_dqn_and_pavlovian_targets_by_hand():
     assert (greedy_target >= target - 1e-6).all()
 
 
+def test_two_pavlovian_channels_learn_approach_and_withdrawal_apart_and_weigh_their_biases(paper_map):
+    """channels=two: the appetitive channel's TD target counts the positive cue outcomes,
+    the aversive one's the negative ones, each bootstrapped on its own channel; V_P is their
+    sum; the bias is approach_weight B_P+ + withdrawal_weight B_P-."""
+    pav = PavlovianConfig(channels="two", approach_weight=2.0, withdrawal_weight=0.5, successor_value="value")
+    agent = PavlovianAgent(A, P, F, AgentConfig(pavlovian=pav))
+    batch = batch_of(6)
+    cue_values = torch.tensor([5.0, -5.0, -2.0])
+    _, y = agent.targets(batch, cue_values)
+    assert y.shape == (6, A, 2)
+    nxt = batch["next_observation"]
+    with torch.no_grad():
+        latent = agent.target_network.encoder(nxt["patch"], nxt["vector"])
+        v_next = agent.target_network.pavlovian_channel_values(latent)  # [B, A, 2]
+    counts, discount = batch["cue_counts"], batch["pavlovian_discount"][:, None]
+    approach = counts[..., 0] * 5.0 + discount * v_next[..., 0]
+    withdrawal = counts[..., 1] * -5.0 + counts[..., 2] * -2.0 + discount * v_next[..., 1]
+    torch.testing.assert_close(y[..., 0], approach)
+    torch.testing.assert_close(y[..., 1], withdrawal)
+    with torch.no_grad():
+        channels = agent.network.pavlovian_channel_values(latent)
+        torch.testing.assert_close(agent.network.pavlovian_value(latent), channels.sum(dim=-1))
+    # The bias from the weighted channels at the engine's successors.
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    successors = engine.successor_observations()
+    agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
+    _, bias = preferences(agent, obs, successors)
+    with torch.no_grad():
+        values = agent.network.pavlovian_channel_values(
+            agent.network.encoder(successors["patch"], successors["vector"])
+        )  # [E, 5, A, 2]
+    expected = 2.0 * pavlovian_bias(values[..., 0]) + 0.5 * pavlovian_bias(values[..., 1])
+    torch.testing.assert_close(bias, expected)
+    assert not torch.allclose(bias, pavlovian_bias(values.sum(dim=-1)))  # the weights matter
+
+
 def test_advantage_learning_target_by_hand():
     """alpha widens the gaps: the target of a non-greedy action (under the target network at s)
     loses alpha times its gap to the greedy one, and the greedy action's target is Double DQN's."""
@@ -183,7 +232,7 @@ def test_pavlovian_bias_is_zero_for_hover_and_blocked_and_moves_probabilities(pa
     obs = engine.step(torch.tensor([[4, 2, 4, 4], [4, 2, 4, 4]]))["observation"]
     successors = engine.successor_observations()
     agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=PavlovianConfig(weight=1.0)))
-    q, bias = agent.action_preferences(obs, successors)
+    q, bias = preferences(agent, obs, successors)
     assert torch.equal(bias[..., 4], torch.zeros_like(bias[..., 4]))
     blocked = engine._blocked.view(-1, 5)[engine.cell]  # [E, A, 5]
     assert blocked.any()
@@ -219,7 +268,7 @@ def test_the_bias_can_rank_successors_by_their_cue_reward_plus_discounted_value(
     torch.manual_seed(0)
     agent = PavlovianAgent.for_engine(engine, AgentConfig(pavlovian=pav))
     agent.cue_values = torch.tensor([5.0, -5.0, -2.0])
-    _, bias = agent.action_preferences(obs, successors)
+    _, bias = preferences(agent, obs, successors)
     with torch.no_grad():
         _, v = agent.network(successors["patch"], successors["vector"])  # [E, 5, A]
     events = successors["vector"][..., CUE_COLUMNS]
@@ -228,7 +277,7 @@ def test_the_bias_can_rank_successors_by_their_cue_reward_plus_discounted_value(
     torch.testing.assert_close(bias, pavlovian_bias(ranked))
     by_value = dataclasses.replace(pav, successor_value="value")
     agent.config = dataclasses.replace(agent.config, pavlovian=by_value)
-    _, plain = agent.action_preferences(obs, successors)
+    _, plain = preferences(agent, obs, successors)
     torch.testing.assert_close(plain, pavlovian_bias(v))
     # The map: a gate cell's value holds the gate cue, a GPS-denied cell's the GPS-denied one.
     agent.config = dataclasses.replace(agent.config, pavlovian=pav)
@@ -252,8 +301,8 @@ def test_a_checkpoints_cue_values_read_from_either_format():
     cues.weights += torch.tensor([[1.0, -2.0, 50.0]])
     assert torch.equal(checkpoint_cue_values(config, cues.state_dict()), cues.values())
     assert torch.equal(checkpoint_cue_values(config, {"values": cues.values()}), cues.values())
-    fixed = CueConfig(mode="fixed")
-    assert checkpoint_cue_values(fixed, cues.state_dict()).tolist() == list(fixed.fixed_values)
+    fixed = CueConfig(mode="innate")
+    assert checkpoint_cue_values(fixed, cues.state_dict()).tolist() == list(fixed.innate_values)
 
 
 def test_temperature_schedule_matches_the_paper():
@@ -297,8 +346,8 @@ def test_nstep_window_returns_by_hand():
     assert float(first["reward"][0, 0]) == pytest.approx(1 + 0.5 * 2 + 0.25 * 4)
     assert float(first["bootstrap_discount"][0]) == 0.0
     assert float(first["next_observation", "vector"][0, 0, 0]) == 3  # the terminal observation
-    # Cues of o0, o1, o2 discounted by 0.25^k, plus the terminal o3 at 0.25^3.
-    expected = torch.tensor([0, 0, 1]) + 0.25 * torch.tensor([1, 0, 0]) + 0.25**3 * torch.tensor([0, 1, 1])
+    # Cues of the arrivals o1, o2, o3 (the terminal one) discounted by 0.25^k; not o0's.
+    expected = torch.tensor([1, 0, 0]) + 0.25 * torch.tensor([0, 0, 0]) + 0.25**2 * torch.tensor([0, 1, 1])
     assert torch.allclose(first["cue_counts"][0, 0], expected.float())
     assert float(first["pavlovian_discount"][0]) == 0.0
     # Its first step's own data, unchanged by the push that reused its slot of the window.
@@ -311,6 +360,7 @@ def test_nstep_window_returns_by_hand():
     assert float(second["observation", "vector"][0, 0, 0]) == 1
     assert float(second["next_observation", "vector"][0, 0, 0]) == 3  # the episode's terminal one
     assert float(second["step_next_vector"][0, 0, 0]) == 2
+    assert torch.allclose(second["cue_counts"][0, 0], 0.25 * torch.tensor([0.0, 1.0, 1.0]))
 
 
 def test_nstep_window_bootstraps_when_not_terminal():
@@ -393,7 +443,7 @@ def test_cue_learner_of_several_runs_equals_one_learner_per_run(baseline):
 
 
 def test_fixed_cue_values_are_the_papers():
-    learner = CueAssociation(CueConfig(mode="fixed"), 2, 2, 0.99, torch.device("cpu"))
+    learner = CueAssociation(CueConfig(mode="innate"), 2, 2, 0.99, torch.device("cpu"))
     assert learner.values().tolist() == [5.0, -5.0, -2.0]
     learner.observe(torch.ones(2, 2, 3), torch.ones(2, 2), torch.zeros(2, dtype=torch.bool))
     assert learner.values().tolist() == [5.0, -5.0, -2.0]
@@ -438,8 +488,8 @@ def test_motivational_gate_scales_bias_and_learning_rate():
         },
         batch_size=[2, 5, A],
     )
-    _, bias_gated = agent.action_preferences(obs, successors)
-    _, bias_plain = plain.action_preferences(obs, successors)
+    _, bias_gated = preferences(agent, obs, successors)
+    _, bias_plain = preferences(plain, obs, successors)
     assert torch.allclose(bias_gated, 2.0 * bias_plain, atol=1e-6)
     batch = batch_of(6)
     batch["observation", "vector"] = torch.cat([batch["observation", "vector"], torch.zeros(6, A, 1)], -1)
@@ -486,6 +536,43 @@ def test_the_bias_limited_to_the_q_spread_reorders_no_further_than_q():
     # Row 0: |B_P| up to 4 against a spread of 2, halved; row 1: within its spread, kept.
     assert limited.tolist() == [[0.0, 4.0, -2.0, 1.0, 0.0], [0.0, 1.0, -1.0, 0.0, 0.0]]
     assert torch.equal(bias_term(bias, q, 2.0), 2.0 * bias)
+
+
+def test_the_gated_bias_is_strong_while_q_is_unreliable_and_fades_as_it_predicts(paper_map, tmp_path):
+    """gate=mf_reliability: w_P (1 - chi), chi a Pearce-Hall estimate from the updates' RPEs,
+    from 0; by hand, then in training (the logged gate falls as Q learns), in a checkpoint
+    and in inference (a fully reliable Q acts as w_P = 0)."""
+    from pavrl.agents.pavlovian import gated_weight, reliability_after, rpe_surprise
+    from pavrl.training.evaluate import InferenceAgent, load_agent
+    from pavrl.training.trainer import Trainer
+
+    pav = PavlovianConfig(gate="mf_reliability", gate_rate=0.5, gate_rpe_max=2.0)
+    rpe = torch.tensor([[1.0, -4.0], [0.0, 1.0]])
+    surprise = rpe_surprise(pav, rpe)  # |RPE| clipped at 2, over 2: [0.25, 0.75]
+    torch.testing.assert_close(surprise, torch.tensor([0.25, 0.75]))
+    chi = reliability_after(pav, torch.zeros(2), surprise)  # 0 + 0.5 (1 - s - 0)
+    torch.testing.assert_close(chi, torch.tensor([0.375, 0.125]))
+    torch.testing.assert_close(gated_weight(pav, 2.0, chi), torch.tensor([1.25, 1.75]))
+    torch.testing.assert_close(gated_weight(PavlovianConfig(), 2.0, chi), torch.tensor([2.0, 2.0]))
+    # Training: the gate's factor starts at 1 and falls as the updates' RPEs stay small.
+    config = load_config(
+        "configs/smoke.yaml",
+        [f"train.runs_dir={tmp_path}", "agent.pavlovian.gate=mf_reliability", "train.episodes=8"],
+    )
+    trainer = Trainer(config)
+    run_dir = trainer.train()
+    with (run_dir / "metrics.csv").open() as handle:
+        gate = [float(r["pavlovian_gate"]) for r in csv.DictReader(handle)]
+    assert gate[0] <= 1.0 and gate[-1] < gate[0] and all(0.0 <= g <= 1.0 for g in gate)
+    agent = load_agent(run_dir / "checkpoints" / "last.pt")
+    served = trainer.agent.pavlovian_reliability
+    assert served.shape == (4,) and bool((served > 0).all())
+    assert torch.equal(agent.agent.pavlovian_reliability, served)
+    engine = BatchedLocalization(paper_map, num_envs=2, seed=0)
+    obs = engine.reset()["observation"]
+    agent.agent.pavlovian_reliability = torch.ones(4)  # Q fully reliable: no bias
+    gated = InferenceAgent(agent.agent).act(obs, env=engine)
+    torch.testing.assert_close(gated, agent.act(obs, pavlovian_weight=0.0))
 
 
 def test_the_pavlovian_weight_fades_linearly_over_its_fraction_of_training():

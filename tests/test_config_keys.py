@@ -63,7 +63,9 @@ FULL = (
     "agent.arbitration.warmup_steps=0",
 )
 LEE = (*FULL[:-2], "agent.arbitration.mode=lee", "agent.arbitration.warmup_steps=0")
-FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=fixed")
+FIXED_CUES = ("agent.pavlovian.weight=1.0", "agent.pavlovian.cues.mode=innate")
+TWO_CHANNELS = (*FIXED_CUES, "agent.pavlovian.channels=two", "agent.pavlovian.weight=30.0")
+GATED = (*TWO_CHANNELS, "agent.pavlovian.gate=mf_reliability")
 HARD_TARGET = ("agent.dqn.target_update=hard", "agent.dqn.target_period=5")
 MOTIVATION = ("env.task.battery_capacity=20", "agent.motivation.enabled=true", "agent.pavlovian.weight=1.0")
 
@@ -75,7 +77,7 @@ AGENT_KEYS = {
     "agent.dqn.target_update": (("agent.dqn.target_period=5",), "hard"),
     "agent.dqn.target_period": (HARD_TARGET, "3"),
     "agent.pavlovian.detach_encoder": (FULL, "false"),
-    "agent.pavlovian.cues.fixed_values": (FIXED_CUES, "[1.0, -1.0, -0.5]"),
+    "agent.pavlovian.cues.innate_values": (FIXED_CUES, "[1.0, -1.0, -0.5]"),
     "agent.pavlovian.cues.learning_fraction": ((*FULL, "train.episodes=6"), "1.0"),
     "agent.pavlovian.cues.scale": (FULL, "4.0"),
     "agent.pavlovian.cues.max_abs": (FULL, "0.001"),
@@ -84,7 +86,14 @@ AGENT_KEYS = {
     "agent.arbitration.lookahead_steps": (FULL, "2"),
     "agent.arbitration.pearce_hall_rate": (FULL, "0.5"),
     "agent.arbitration.rpe_source": (FULL, "episode"),
-    "agent.pavlovian.successor_value": (FIXED_CUES, "cue_and_value"),  # learned ones start at 0
+    "agent.pavlovian.successor_value": (FIXED_CUES, "value"),  # learned ones start at 0
+    "agent.pavlovian.channels": (FIXED_CUES, "two"),
+    # An untrained channel's bias is small: w_P large enough that its weight moves actions.
+    "agent.pavlovian.approach_weight": (TWO_CHANNELS, "3.0"),
+    "agent.pavlovian.withdrawal_weight": (TWO_CHANNELS, "3.0"),
+    "agent.pavlovian.gate": (TWO_CHANNELS, "mf_reliability"),
+    "agent.pavlovian.gate_rate": (GATED, "0.9"),
+    "agent.pavlovian.gate_rpe_max": (GATED, "0.01"),
     "agent.arbitration.rpe_max": (FULL, "0.1"),
     "agent.arbitration.spe_bins": (FULL, "[5.0, 10.0]"),  # an untrained model's errors are large
     "agent.arbitration.spe_window": (FULL, "5.0"),

@@ -14,12 +14,13 @@ Each module lives in its own place, and this class wires them together:
 Policy (per agent, softmax over the 5 actions):
 
     pi(a | s) ∝ exp((Q(s, a) + w_P * B_P(s, a)) / tau),
-    B_P(s, a) = V_P(s'_a) - V_P(s'_hover),
+    B_P(s, a) = U(s'_a) - U(s'_hover),   U(s') = r_P(s') + gamma_P V_P(s')  (or V_P(s')),
 
 where s'_a is the successor under action a given by a one-step model (the engine's known
 kinematics, :meth:`BatchedLocalization.successor_observations`), and Q is Q_hyb = w Q_MB +
 (1 - w) Q_MF with arbitration. Hover and blocked moves have s'_a = s'_hover, hence zero
-bias; a state-only term would cancel in the softmax.
+bias; a state-only term would cancel in the softmax. The policy is computed, for one run
+or K, by :meth:`pavrl.agents.stacked.StackedAgents.policy_preferences`.
 
 Learning, from n-step team transitions (see :mod:`pavrl.agents.nstep`): the instrumental
 Huber TD loss on Double DQN targets, the Pavlovian TD loss on y_P, the transition model's
@@ -36,10 +37,10 @@ from tensordict import TensorDict
 from torch import nn
 
 from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
-from pavrl.agents.model_based import model_based_q, model_based_q_taken, model_successors
-from pavrl.agents.model_free import double_dqn_targets, select_actions, td_loss
+from pavrl.agents.model_based import model_based_q, model_based_q_taken
+from pavrl.agents.model_free import double_dqn_targets, td_loss
 from pavrl.agents.motivation import MotivationalGate
-from pavrl.agents.pavlovian import pavlovian_preferences, pavlovian_target
+from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target, rpe_surprise
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -59,7 +60,9 @@ class PavlovianAgent(nn.Module):
 
     What trains it is the stacked learner (:mod:`pavrl.training.stacked_learner`): it holds
     the optimizer and steps the losses of :meth:`losses` and :meth:`planning_loss`, one run
-    or K on a run axis. The agent acts (:meth:`act`) for inference and evaluation.
+    or K on a run axis. It acts through
+    :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences` (training, evaluation
+    and inference alike: one acting path).
 
     Args:
         num_agents, patch_size, num_vector_features: observation layout of the engine.
@@ -85,6 +88,7 @@ class PavlovianAgent(nn.Module):
             config.network,
             detach_pavlovian=config.pavlovian.detach_encoder,
             patch_channels=patch_channels,
+            pavlovian_channels=2 if config.pavlovian.channels == "two" else 1,
         )
         self.target_network = copy.deepcopy(self.network).requires_grad_(False)
         self.model: TransitionEnsemble | None = None
@@ -104,8 +108,12 @@ class PavlovianAgent(nn.Module):
         #: (:func:`~pavrl.agents.pavlovian.faded_weight`).
         self.pavlovian_weight = config.pavlovian.weight
         #: The cue values [3] the bias's cue rewards use (agent.pavlovian.successor_value
-        #: "cue_and_value"): the learner's, a checkpoint's for inference.
-        self.cue_values: torch.Tensor | None = None
+        #: "cue_and_value"): the learner's, a checkpoint's for inference; until they are
+        #: set, those a cue learner starts from (the innate ones, or no association yet).
+        self.cue_values = cue_values_of(config.pavlovian.cues, torch.zeros(NUM_CUES))
+        #: Each agent's model-free reliability [A] that gates w_P (agent.pavlovian.gate): the
+        #: learner's, a checkpoint's for inference; 0 until it is set.
+        self.pavlovian_reliability = torch.zeros(num_agents)
         #: Gradient updates so far (the learner's count, as of the last export).
         self.updates = 0
 
@@ -120,85 +128,14 @@ class PavlovianAgent(nn.Module):
             patch_channels=engine.num_patch_channels,
         )
 
-    # ------------------------------------------------------------------ acting
-    @torch.no_grad()
-    def action_preferences(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> tuple[torch.Tensor, torch.Tensor]:
-        """Q [E, A, 5] (Q_hyb when arbitration is on, unless ``model_free``) and w_P * B_P
-        [E, A, 5] (zeros without successors or with w_P = 0); ``pavlovian_weight`` overrides
-        the agent's w_P now (:attr:`pavlovian_weight`)."""
-        q, _ = self.network(observation["patch"], observation["vector"])
-        w = None if model_free else self.arbitration_weight()
-        if w is not None and bool((w > 0).any()):
-            q_mb, _ = model_based_q(
-                self, observation, self.config.dqn.gamma, self.config.arbitration.lookahead_steps
-            )
-            q = hybrid_q(q_mb, q, w)
-        weight = self.pavlovian_weight if pavlovian_weight is None else pavlovian_weight
-        if successors is None or weight == 0.0:
-            return q, torch.zeros_like(q)
-        # The motivational gate: more reflexive (Pavlovian) as the battery runs out.
-        gain = self.gate.pavlovian_gain(observation["vector"])
-        pav = self.config.pavlovian
-        return q, pavlovian_preferences(self.network, successors, weight, gain, q, pav, self.cue_values)
-
-    @torch.no_grad()
-    def state_values(self, observation: TensorDict) -> torch.Tensor:
-        """max_a Q(s, a) [E, A] of the online network: the instrumental state value (the
-        state-value cue baseline's V)."""
-        return self.network(observation["patch"], observation["vector"])[0].amax(-1)
-
-    @torch.no_grad()
-    def successors(self, observation: TensorDict, engine) -> TensorDict:
-        """Successor observations [E, 5, A] for the Pavlovian bias: the learned model's once
-        arbitration trusts it (w > 0.5 on average), the engine's known kinematics before."""
-        w = self.arbitration_weight()
-        if w is not None and float(w.mean()) > 0.5:
-            return model_successors(self, observation)
-        return engine.successor_observations()
-
-    def arbitration_weight(self) -> torch.Tensor | None:
-        """w [A], the share of Q_MB in the policy's values (None without arbitration)."""
-        return None if self.arbitrator is None else self.arbitrator.weight()
-
-    @torch.no_grad()
-    def act(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        tau: float | torch.Tensor | None,
-        generator: torch.Generator | None = None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> torch.Tensor:
-        """Actions [E, A]: softmax of (Q + w_P B_P) / tau, or its argmax when ``tau`` is None."""
-        preference = self.policy_preferences(observation, successors, pavlovian_weight, model_free)
-        return select_actions(preference, tau, generator)
-
-    @torch.no_grad()
-    def policy_preferences(
-        self,
-        observation: TensorDict,
-        successors: TensorDict | None,
-        pavlovian_weight: float | None = None,
-        model_free: bool = False,
-    ) -> torch.Tensor:
-        """Q + w_P B_P [E, A, 5], what the policy's softmax or argmax ranks."""
-        q, bias = self.action_preferences(observation, successors, pavlovian_weight, model_free)
-        return q + bias
-
     # ------------------------------------------------------------------ learning
     def q_targets(
         self, batch: TensorDict, alpha: float | torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Double DQN targets y [B, A] (:func:`~pavrl.agents.model_free.double_dqn_targets`,
-        with this agent's shaping option) and Vbar_P(s') [B, A]. ``alpha``: advantage
-        learning's alpha now (a tensor under vmap); None: ``dqn.advantage_learning``."""
+        with this agent's shaping option) and the Pavlovian channels' Vbar_P(s') [B, A, C].
+        ``alpha``: advantage learning's alpha now (a tensor under vmap); None:
+        ``dqn.advantage_learning``."""
         if alpha is None:
             alpha = self.config.dqn.advantage_learning
         shaping = self.config.pavlovian.shaping
@@ -209,7 +146,7 @@ class PavlovianAgent(nn.Module):
         self, batch: TensorDict, cue_values: torch.Tensor, alpha: float | torch.Tensor | None = None
     ) -> tuple[torch.Tensor, torch.Tensor]:
         """Double DQN targets y (advantage learning at ``alpha``, as in :meth:`q_targets`) and
-        Pavlovian TD targets y_P = cue_counts . v + gamma_P^K Vbar_P(s')."""
+        each Pavlovian channel's TD target y_P = cue_counts . v + gamma_P^K Vbar_P(s') [B, A, C]."""
         target, v_next_target = self.q_targets(batch, alpha)
         return target, pavlovian_target(batch, cue_values, v_next_target)
 
@@ -239,7 +176,7 @@ class PavlovianAgent(nn.Module):
         (None: this agent's own count; under vmap each run's, a tensor)."""
         obs = batch["observation"]
         latent = self.network.encoder(obs["patch"], obs["vector"])
-        q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_value(latent)
+        q, v_pavlovian = self.network.q_values(latent), self.network.pavlovian_channel_values(latent)
         target, pavlovian_target = self.targets(batch, cue_values, alpha)
         instrumental, td_error = self._q_loss(q, batch, target)
         weights = batch.get("_weight", None)  # importance weights of prioritized replay
@@ -261,6 +198,8 @@ class PavlovianAgent(nn.Module):
             "td_error": td_error.amax(dim=-1),
             "rpe": td_error,  # [B, A], the model-free reliability's evidence (chi_MF's)
         }
+        if self.config.pavlovian.gate != "none":  # the gate's evidence, [A]
+            losses["rpe_surprise"] = rpe_surprise(self.config.pavlovian, td_error)
         arbitrator = self.arbitrator
         if arbitrate is None:
             arbitrate = arbitrator is not None and bool(arbitrator.active)

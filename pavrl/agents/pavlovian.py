@@ -4,13 +4,17 @@ The paper's Pavlovian system assigns values to radio cues and lets them bias act
 selection regardless of the instrumental values (algorithm_notes sections 2-3). Here:
 
 * **cue values** v (entered gate, entered GPS-denied, NLOS): learned by
-  :class:`CueAssociation` (below) or the paper's fixed ones;
+  :class:`CueAssociation` (below), or the paper's innate ones;
 * **V_P**, the Pavlovian state value: the network's Pavlovian head
   (:meth:`pavrl.models.networks.AgentNetwork.pavlovian_value`), trained by TD on the cue
-  reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s');
-* **the bias** B_P(s, a) = V_P(s'_a) - V_P(s'_hover) over the successors s'_a
-  (:func:`pavlovian_bias`), weighted by w_P (and the motivational gate,
-  :mod:`pavrl.agents.motivation`) in the policy's preferences (:func:`pavlovian_preferences`).
+  reward x . v to :func:`pavlovian_target` y_P = cue_counts . v + gamma_P^K Vbar_P(s'),
+  cue_counts those of the arrivals after s (V_P(s) predicts what follows s); one value, or
+  an appetitive and an aversive channel (``channels`` "two");
+* **the bias** B_P(s, a) = U(s'_a) - U(s'_hover) over the successors s'_a, U(s') =
+  r_P(s') + gamma_P V_P(s') or V_P(s') (:func:`successor_values`, :func:`pavlovian_bias`;
+  channels weighted apart), weighted by w_P (and the motivational gate,
+  :mod:`pavrl.agents.motivation`) in the policy's preferences
+  (:meth:`pavrl.agents.stacked.StackedAgents.policy_preferences`).
 
 Cue learning: Rescorla-Wagner association on the benefit of each cue (algorithm_notes
 section 3). Each time an agent arrives in a cell, its cue events x in {0, 1}^3 (entered
@@ -71,6 +75,30 @@ def faded_weight(config: PavlovianConfig, episodes: int, total: int) -> float:
     return config.weight * fade_factor(config, episodes, total)
 
 
+def gated_weight(config: PavlovianConfig, weight, reliability: torch.Tensor) -> torch.Tensor:
+    """Each agent's w_P [..., A] of w_P ``weight`` (a number or [...]) and the model-free
+    reliability ``reliability`` [..., A] (``config.gate``): weight (1 - reliability), or
+    the weight itself without the gate."""
+    weight = torch.as_tensor(weight, dtype=reliability.dtype, device=reliability.device)
+    weight = weight.unsqueeze(-1) if weight.dim() else weight
+    if config.gate == "mf_reliability":
+        return weight * (1.0 - reliability)
+    return weight.expand_as(reliability)
+
+
+def reliability_after(
+    config: PavlovianConfig, reliability: torch.Tensor, surprise: torch.Tensor
+) -> torch.Tensor:
+    """The gate's model-free reliability [..., A] after one update whose surprise (mean
+    min(|RPE|, gate_rpe_max) / gate_rpe_max) is ``surprise`` [..., A]: a Pearce-Hall step."""
+    return reliability + config.gate_rate * (1.0 - surprise - reliability)
+
+
+def rpe_surprise(config: PavlovianConfig, rpe: torch.Tensor) -> torch.Tensor:
+    """The mean surprise [A] of a batch's reward prediction errors ``rpe`` [B, A]."""
+    return rpe.abs().clamp(max=config.gate_rpe_max).mean(dim=0) / config.gate_rpe_max
+
+
 def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") -> torch.Tensor:
     """w_P B_P [..., A, 5] from ``bias`` B_P and the instrumental values ``q`` [..., A, 5];
     ``limit`` "q_spread" scales B_P down, per agent and state, where its largest |B_P|
@@ -83,10 +111,10 @@ def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") 
 
 
 def cue_values_of(config: CueConfig, weights: torch.Tensor) -> torch.Tensor:
-    """Cue values [..., 3] of association ``weights`` [..., 3]: the fixed ones, or the
+    """Cue values [..., 3] of association ``weights`` [..., 3]: the innate ones, or the
     scaled and clipped weights."""
-    if config.mode == "fixed":
-        return torch.tensor(config.fixed_values, device=weights.device).expand_as(weights)
+    if config.mode == "innate":
+        return torch.tensor(config.innate_values, device=weights.device).expand_as(weights)
     return (config.scale * weights).clamp(-config.max_abs, config.max_abs)
 
 
@@ -134,7 +162,7 @@ class CueAssociation:
             torch.zeros(h, num_envs, num_agents, device=device) if self.state_baseline else None
         )
         self.slot = 0
-        self.frozen = torch.full((runs,), config.mode == "fixed", device=device)
+        self.frozen = torch.full((runs,), config.mode == "innate", device=device)
 
     def values(self) -> torch.Tensor:
         """Cue values v [3] ([R, 3] with ``num_runs``) used for the Pavlovian reward."""
@@ -149,7 +177,7 @@ class CueAssociation:
         """Forget everything of the runs in bool mask ``runs`` [R] (a new run in a lockstep slot)."""
         self.weights[runs] = 0.0
         self.baseline[runs] = 0.0
-        self.frozen[runs] = self.config.mode == "fixed"
+        self.frozen[runs] = self.config.mode == "innate"
         envs = runs.repeat_interleave(self.open.shape[1] // runs.numel())
         self.open[:, envs] = False
 
@@ -241,10 +269,28 @@ class CueAssociation:
         self.slot = int(state["slot"])
 
 
+def channel_cue_values(cue_values: torch.Tensor, channels: int) -> torch.Tensor:
+    """The cue values each Pavlovian channel learns from, [..., 3, C] of ``cue_values``
+    [..., 3]: all of them (one channel), or the positive ones (the appetitive channel) and
+    the negative ones (the aversive channel)."""
+    if channels == 1:
+        return cue_values.unsqueeze(-1)
+    return torch.stack([cue_values.clamp(min=0.0), cue_values.clamp(max=0.0)], dim=-1)
+
+
+def channel_weights(config: PavlovianConfig) -> tuple[float, ...]:
+    """Each Pavlovian channel's weight in the bias (``channels``): 1 for the one value, or
+    (``approach_weight``, ``withdrawal_weight``)."""
+    return (config.approach_weight, config.withdrawal_weight) if config.channels == "two" else (1.0,)
+
+
 def pavlovian_target(batch: TensorDict, cue_values: torch.Tensor, next_value: torch.Tensor) -> torch.Tensor:
-    """y_P [B, A] = cue_counts . v + gamma_P^K Vbar_P(s') of n-step transitions ``batch`` [B],
-    with cue values ``cue_values`` [3] and the target network's V_P(s') ``next_value`` [B, A]."""
-    return batch["cue_counts"] @ cue_values + batch["pavlovian_discount"][:, None] * next_value
+    """y_P [B, A, C] = cue_counts . v_c + gamma_P^K Vbar_P,c(s') of n-step transitions
+    ``batch`` [B] for each channel c, with cue values ``cue_values`` [3] (split by
+    :func:`channel_cue_values`) and the target network's channel values at s',
+    ``next_value`` [B, A, C]."""
+    values = channel_cue_values(cue_values, next_value.shape[-1])
+    return batch["cue_counts"] @ values + batch["pavlovian_discount"][:, None, None] * next_value
 
 
 def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
@@ -256,32 +302,16 @@ def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
 def successor_values(
     config: PavlovianConfig, values: torch.Tensor, vector: torch.Tensor, cue_values: torch.Tensor | None
 ) -> torch.Tensor:
-    """What the bias ranks the successors by [..., 5, A] (``config.successor_value``): their
-    V_P ``values`` [..., 5, A], or r_P(s') + gamma_P V_P(s'), r_P the cue events of the
-    successors' observation vectors [..., 5, A, F] times ``cue_values`` (broadcast against
-    [..., 5, A, 3])."""
-    if config.successor_value == "value":
-        return values
-    if cue_values is None:
-        raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
-    cue_reward = (vector[..., CUE_COLUMNS] * cue_values).sum(dim=-1)
-    return cue_reward + config.gamma * values
-
-
-def pavlovian_preferences(
-    network,
-    successors: TensorDict,
-    weight: float,
-    gain: torch.Tensor | float = 1.0,
-    q: torch.Tensor | None = None,
-    config: PavlovianConfig | None = None,
-    cue_values: torch.Tensor | None = None,
-):
-    """w_P * gain * B_P [..., A, 5] of ``network`` over ``successors`` [..., 5, A] (``gain``:
-    the motivational gate's factor, [..., A, 1] or 1; ``q``: see :func:`bias_term`;
-    ``config``: its ``bias_limit`` and ``successor_value``, None: the defaults; ``cue_values``
-    [3]: the run's, which ``successor_value`` "cue_and_value" needs)."""
-    config = config or PavlovianConfig()
-    latent = network.encoder(successors["patch"], successors["vector"])
-    values = successor_values(config, network.pavlovian_value(latent), successors["vector"], cue_values)
-    return bias_term(pavlovian_bias(values), q, weight * gain, config.bias_limit)
+    """What the bias ranks the successors by [..., 5, A]: the channels' values ``values``
+    [..., 5, A, C] weighted by :func:`channel_weights` and summed, each channel's value
+    being (``config.successor_value``) its V_P, or r_P(s') + gamma_P V_P(s'), r_P the cue
+    events of the successors' observation vectors [..., 5, A, F] times the channel's cue
+    values (``cue_values`` broadcast against [..., 5, A, 3])."""
+    if config.successor_value != "value":
+        if cue_values is None:
+            raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
+        channel_values = channel_cue_values(cue_values.to(values.device), values.shape[-1])  # [..., 3, C]
+        cue_reward = (vector[..., CUE_COLUMNS].unsqueeze(-1) * channel_values).sum(dim=-2)
+        values = cue_reward + config.gamma * values
+    weights = torch.tensor(channel_weights(config), dtype=values.dtype, device=values.device)
+    return (values * weights).sum(dim=-1)

@@ -82,11 +82,14 @@ class DQNConfig:
 class CueConfig:
     """How the Pavlovian system values the radio cues (entered gate, entered GPS-denied, NLOS)."""
 
-    #: "learned": Rescorla-Wagner association of each cue with the instrumental outcome that
-    #: follows it (algorithm_notes section 3); "fixed": the paper's values below.
-    mode: Literal["learned", "fixed"] = "learned"
-    #: The paper's cue values (entered gate, entered GPS-denied, NLOS step) for mode "fixed".
-    fixed_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
+    #: "learned": the paper's learned association, Rescorla-Wagner association of each cue
+    #: with the instrumental outcome that follows it (algorithm_notes section 3); "innate":
+    #: unconditioned values, the paper's cue outcomes below, which V_P's TD on the cue
+    #: stream predicts from the start (configs stored before this name said "fixed").
+    mode: Literal["learned", "innate"] = "learned"
+    #: The innate cue values (entered gate, entered GPS-denied, NLOS step; the paper's) of
+    #: mode "innate".
+    innate_values: tuple[float, float, float] = (5.0, -5.0, -2.0)
     #: Fraction of the training episodes during which cue values are learned (then frozen).
     learning_fraction: float = ranged(0.1, 0.0, 1.0)
     #: Outcome horizon H: an exposure's outcome is the discounted instrumental return of the next H steps.
@@ -122,12 +125,33 @@ class PavlovianConfig:
     #: scaled down to that spread, so that w_P = 1 reorders the actions at most as far as Q
     #: separates them.
     bias_limit: Literal["none", "q_spread"] = "none"
-    #: What the bias ranks an agent's successors s' by: "value", V_P(s') (algorithm_notes
-    #: section 2: B_P = V_P(s') - V_P(s)); "cue_and_value", r_P(s') + gamma V_P(s'), the cue
-    #: reward of arriving at s' (its arrival's cue events times the cue values) plus its
-    #: discounted value: V_P(s') alone lacks the cue of s' itself, which V_P's target counts
-    #: in the state before it.
-    successor_value: Literal["value", "cue_and_value"] = "value"
+    #: What the bias ranks an agent's successors s' by: "cue_and_value", r_P(s') + gamma_P
+    #: V_P(s'), the cue reward of arriving at s' (its arrival's cue events times the cue
+    #: values) plus the discounted value of what follows (V_P(s) predicts the cue outcomes
+    #: after s, not those of arriving in s: pavrl/agents/nstep.py); "value", V_P(s') alone
+    #: (algorithm_notes section 2: B_P = V_P(s') - V_P(s)), blind to the arrival's own cue.
+    successor_value: Literal["value", "cue_and_value"] = "cue_and_value"
+    #: "one": one Pavlovian value V_P of every cue outcome; "two": an appetitive value of the
+    #: positive cue outcomes (approach) and an aversive one of the negative ones
+    #: (withdrawal), each learned by its own TD on its part of the cue stream, with its own
+    #: weight in the bias: B_P = approach_weight B_P+ + withdrawal_weight B_P- (both weights
+    #: 1: the one-value bias, TD being linear in the cue outcomes), V_P their sum.
+    channels: Literal["one", "two"] = "one"
+    #: Weight of the appetitive channel's bias, a factor of w_P (``channels`` "two").
+    approach_weight: float = ranged(1.0, 0.0, 1e6)
+    #: Weight of the aversive channel's bias, a factor of w_P (``channels`` "two").
+    withdrawal_weight: float = ranged(1.0, 0.0, 1e6)
+    #: "none": w_P as it is (or faded, ``fade_fraction``); "mf_reliability": each agent's
+    #: w_P times 1 - chi, chi the model-free system's reliability, a Pearce-Hall running
+    #: estimate from the RPEs of its updates, chi <- chi + gate_rate (1 - min(|RPE|,
+    #: gate_rpe_max) / gate_rpe_max - chi), from 0: the bias strong while Q is unreliable
+    #: and again after surprises, weak once Q predicts its returns (uncertainty-gated
+    #: Pavlovian control, Mahajan et al. 2025). Combines with the fade.
+    gate: Literal["none", "mf_reliability"] = "none"
+    #: Pearce-Hall rate of the gate's reliability (``gate`` "mf_reliability").
+    gate_rate: float = ranged(0.05, 1e-8, 1.0)
+    #: |RPE| (return units) at which an update counts as fully surprising (``gate``).
+    gate_rpe_max: float = ranged(10.0, 1e-8, 1e9)
     #: Discount of the Pavlovian value (short: the system is reflexive).
     gamma: float = ranged(0.7, 0.0, 1.0)
     #: Adam learning rate of the Pavlovian head (it shares the optimizer's parameter groups).
