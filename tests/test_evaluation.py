@@ -44,6 +44,17 @@ def full_agents(count: int, engine: BatchedLocalization, config) -> list[Pavlovi
     return agents
 
 
+def assert_same_report(alone: dict, batched: dict) -> None:
+    """The same evaluation: its episodes' outcomes exactly, its action gaps (floats of the
+    networks' arithmetic, which batched kernels round in another order) to 1e-4."""
+    assert alone.keys() == batched.keys()
+    for key, value in alone.items():
+        if isinstance(value, float) and "gap" in key:
+            assert math.isclose(value, batched[key], rel_tol=1e-4, abs_tol=1e-5), key
+        else:
+            assert value == batched[key], key
+
+
 def test_the_stacked_policy_ranks_what_each_agent_ranks_alone():
     """StackedAgents.policy_preferences over K runs (vmapped) against each agent's alone
     (one run: its own tensors, the plain kernels): Q_hyb through the learned model's
@@ -86,11 +97,12 @@ def test_policies_batched_play_what_each_plays_alone():
     grid_map = map_from_spec(config.env.map)
     task = dataclasses.replace(config.env.task, max_steps=40)
     engine = BatchedLocalization(grid_map, num_envs=1, config=task)
-    agents = full_agents(3, engine, config)
+    agents = full_agents(4, engine, config)  # MIN_STACKED_NETWORKS: one stacked rollout
     policies = [
         EvaluationPolicy(agents[0], 3, seed=0, temperature=1.0),
         EvaluationPolicy(agents[1], 3, seed=7, temperature=1.0, pavlovian_weight=0.0, site=1),
         EvaluationPolicy(agents[2], 3, seed=9, temperature=1.0, slipping=False),
+        EvaluationPolicy(agents[3], 3, seed=4, temperature=1.0),
     ]
     together = evaluate_policies(policies, grid_map, task)
     for policy, batched in zip(policies, together, strict=True):
@@ -105,15 +117,32 @@ def test_policies_batched_play_what_each_plays_alone():
             site=policy.site,
             slipping=policy.slipping,
         )
-        assert alone.keys() == batched.keys()
-        for key, value in alone.items():
-            if isinstance(value, float) and "gap" in key:
-                assert math.isclose(value, batched[key], rel_tol=1e-4, abs_tol=1e-5), key
-            else:
-                assert value == batched[key], key
+        assert_same_report(alone, batched)
     assert together[1]["target_site"] == 1 and together[1]["pavlovian_weight"] == 0.0
     # The policies really differ (seeds, sites and weights reach their episodes).
-    assert len({(r["mean_steps"], r["mean_final_peb_m"]) for r in together}) == 3
+    assert len({(r["mean_steps"], r["mean_final_peb_m"]) for r in together}) == 4
+
+
+def test_a_networks_policies_share_its_slot_and_play_what_each_plays_alone():
+    """One network's policies with and without the bias play in one slot of the stack (its
+    envs' own w_P): each report is the one it gets alone, and out of order they come back
+    in the order given."""
+    torch.set_num_threads(1)
+    config = load_config("configs/smoke.yaml", FULL_AGENT)
+    grid_map = map_from_spec(config.env.map)
+    task = dataclasses.replace(config.env.task, max_steps=30)
+    engine = BatchedLocalization(grid_map, num_envs=1, config=task)
+    agent, other = full_agents(2, engine, config)
+    policies = [
+        EvaluationPolicy(agent, 2, seed=1),
+        EvaluationPolicy(other, 2, seed=3),
+        EvaluationPolicy(agent, 2, seed=1, pavlovian_weight=0.0),
+        EvaluationPolicy(other, 2, seed=3, pavlovian_weight=0.0),
+    ]
+    together = evaluate_policies(policies, grid_map, task)
+    for policy, report in zip(policies, together, strict=True):
+        assert_same_report(evaluate_policies([policy], grid_map, task)[0], report)
+    assert [r["pavlovian_weight"] for r in together] == [0.5, 1.5, 0.0, 0.0]
 
 
 def test_evaluate_policies_refuses_what_it_cannot_batch():

@@ -515,8 +515,8 @@ class StackedAgents:
         training's softmax and every evaluation's argmax rank these.
 
         ``live`` [K] bool: the runs acted for (the others' Q_MB and B_P are not computed);
-        ``pavlovian_weight`` [K], or [K, A] per agent: each run's w_P now (faded and gated
-        where they are; 0: no bias);
+        ``pavlovian_weight`` [K], [K, A] per agent or [K, E, A] per env and agent: each
+        run's w_P now (faded and gated where they are; 0: no bias);
         ``cue_values`` [K, 3]: each run's cue values; ``successors``: a function returning
         the engine's successor observations [K x E, 5, A] (called only when some run is
         biased): V_P is read at the learned model's successors instead once a run's
@@ -536,7 +536,11 @@ class StackedAgents:
         preference = q
         # V_P at the 5 x A successors of every env (most of acting's cost), only for the
         # runs whose w_P is not 0.
-        biased = (live & (pavlovian_weight != 0).reshape(k, -1).any(dim=-1)).nonzero().squeeze(-1)
+        # w_P as [K, 1 or E, 1 or A]: per run, per agent, or per env and agent.
+        pavlovian_weight = (
+            pavlovian_weight.reshape(k, 1, -1) if pavlovian_weight.dim() < 3 else pavlovian_weight
+        )
+        biased = (live & (pavlovian_weight != 0).flatten(1).any(dim=-1)).nonzero().squeeze(-1)
         if biased.numel():
             every = biased.numel() == k  # every run biased (one run's case): no selection
             engine_successors = successors()
@@ -553,8 +557,7 @@ class StackedAgents:
             )
             # The motivational gate: more reflexive (Pavlovian) as each agent's battery runs out.
             vector = observation["vector"] if every else observation["vector"][biased]
-            weight = pavlovian_weight[biased].reshape(len(biased), 1, -1, 1)  # [R, 1, 1 or A, 1]
-            weight = weight * self.template.gate.pavlovian_gain(vector)
+            weight = pavlovian_weight[biased].unsqueeze(-1) * self.template.gate.pavlovian_gain(vector)
             bias = bias_term(pavlovian_bias(values), q if every else q[biased], weight, pav.bias_limit)
             preference = preference + bias if every else preference.index_add(0, biased, bias)
         return preference, q_mf, latent

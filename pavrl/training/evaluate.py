@@ -402,19 +402,25 @@ class StackedPolicy:
         self.learners = learners
         self.device = device
 
-    @torch.no_grad()
-    def preferences(self, observation: TensorDict, weights: list[float], successors) -> torch.Tensor:
-        """Q (Q_hyb) + w_P B_P [K x N, A, 5] of observations [K x N] (run-major), run k's at
-        w_P ``weights[k]`` (gated by its model-free reliability where its config says so);
-        ``successors``: a function returning the engine's successor observations
-        [K x N, 5, A] (called only where a run is biased)."""
-        k = self.live.numel()
-        weight = torch.stack(
+    def gated_weights(self, weights: list[float]) -> torch.Tensor:
+        """Each run's agents' w_P [K, A] of runs' w_P ``weights`` (:func:`gated_weight`)."""
+        return torch.stack(
             [
                 gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(self.device))
                 for a, w in zip(self.learners, weights, strict=True)
             ]
         )
+
+    @torch.no_grad()
+    def preferences(self, observation: TensorDict, weights, successors) -> torch.Tensor:
+        """Q (Q_hyb) + w_P B_P [K x N, A, 5] of observations [K x N] (run-major): run k's at
+        w_P ``weights[k]`` (a list of numbers, each gated by its agent's model-free
+        reliability where its config says so), or at the w_P [K, N, A] of every env and
+        agent (already gated: :meth:`gated_weights`); ``successors``: a function returning
+        the engine's successor observations [K x N, 5, A] (called only where a run is
+        biased)."""
+        k = self.live.numel()
+        weight = weights if isinstance(weights, torch.Tensor) else self.gated_weights(weights)
         patch, vector = observation["patch"], observation["vector"]  # (a front end may batch agents)
         by_run = TensorDict(
             {
@@ -429,6 +435,12 @@ class StackedPolicy:
         return preference.reshape(-1, *preference.shape[2:])
 
 
+#: The fewest distinct networks whose evaluations share one stacked rollout: below it each
+#: network's plays one of its own, faster than vmap over so few (measured on the paper
+#: task's condition (iv): 2 networks 0.88x, 4 1.10x, 8 2.14x the rollouts one at a time).
+MIN_STACKED_NETWORKS = 4
+
+
 @torch.no_grad()
 def evaluate_policies(
     policies: list[EvaluationPolicy],
@@ -440,18 +452,38 @@ def evaluate_policies(
     """Evaluate ``policies`` in one batched rollout (every policy's episodes are envs of one
     engine, the deep policies' networks one stack); return each policy's report, as
     :func:`evaluate_greedy` gives it. Deep policies batch when they play the same number of
-    episodes; a tabular one is evaluated alone. A policy's episodes are what it plays
-    alone, up to the rounding of the batched networks' arithmetic."""
+    episodes and each network acts in as many of them; a tabular one is evaluated alone.
+    Policies of one network (e.g. with and without the bias) share its slot of the stack;
+    fewer than :data:`MIN_STACKED_NETWORKS` networks play one rollout each. A policy's
+    episodes are what it plays alone, up to the rounding of the stacked networks'
+    arithmetic."""
     if not policies:
         return []
     learners = [p.agent.agent if isinstance(p.agent, InferenceAgent) else p.agent for p in policies]
     deep = all(isinstance(a, PavlovianAgent) for a in learners)
     sizes = [p.episodes for p in policies]
-    if len(policies) > 1 and (not deep or len(set(sizes)) > 1):
+    networks = list({id(a): a for a in learners}.values())  # each network once, in order
+    slot = [next(k for k, n in enumerate(networks) if n is a) for a in learners]
+    shares = [slot.count(k) for k in range(len(networks))]
+    if len(policies) > 1 and (not deep or len(set(sizes)) > 1 or len(set(shares)) > 1):
         raise ValueError(
-            "policies evaluated at once must all be deep and play the same number of episodes, "
-            f"got {[type(a).__name__ for a in learners]} with {sizes} episodes"
+            "policies evaluated at once must all be deep, play the same number of episodes and "
+            f"share their networks alike, got {[type(a).__name__ for a in learners]} with {sizes} "
+            f"episodes, {shares} policies per network"
         )
+    order = sorted(range(len(policies)), key=slot.__getitem__)  # network-major, stable
+    groups = None
+    if 1 < len(networks) < MIN_STACKED_NETWORKS:  # each network's policies apart
+        groups = [[i for i in order if slot[i] == k] for k in range(len(networks))]
+    elif order != list(range(len(policies))):  # each network's envs contiguous
+        groups = [order]
+    if groups is not None:
+        reports: list[dict[str, Any]] = [{}] * len(policies)
+        for group in groups:
+            played = evaluate_policies([policies[i] for i in group], grid_map, task, device, record)
+            for i, report in zip(group, played, strict=True):
+                reports[i] = report
+        return reports
     temperatures = [p.temperature for p in policies]
     if len({t is None for t in temperatures}) > 1:
         raise ValueError(
@@ -483,10 +515,17 @@ def evaluate_policies(
     if any(p.site or p.slipping is not None for p in policies):
         engine.set_site(sites, slipping[owner])
     if deep:
-        policy = StackedPolicy(learners)
+        policy = StackedPolicy(networks)
+        gated = torch.stack(  # each policy's agents' w_P [P, A], then each env's [K, N, A]
+            [
+                gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(device))
+                for a, w in zip(learners, weights, strict=True)
+            ]
+        )
+        env_weights = gated[owner].reshape(len(networks), -1, gated.shape[-1])
 
         def preferences(observation: TensorDict) -> torch.Tensor:
-            return policy.preferences(observation, weights, engine.successor_observations)
+            return policy.preferences(observation, env_weights, engine.successor_observations)
 
     else:  # one policy of its own kind (the tables act on the true cells: successors always)
         other = learners[0]
