@@ -121,7 +121,7 @@ def test_ctrl_c_and_sigterm_end_in_one_line_keep_the_checkpoint_and_release_the_
 
     command = [sys.executable, str(ROOT / "train.py"), "--config", str(SMOKE), f"train.runs_dir={tmp_path}"]
     budget = [
-        "train.episodes=400",
+        "train.episodes=100000",  # far more than it can train before the signal
         "train.checkpoint_every=2",
         "train.eval_episodes=1",
         "env.task.max_steps=20",

@@ -126,7 +126,7 @@ def test_policies_batched_play_what_each_plays_alone():
 def test_a_networks_policies_share_its_slot_and_play_what_each_plays_alone():
     """One network's policies with and without the bias play in one slot of the stack (its
     envs' own w_P): each report is the one it gets alone, and out of order they come back
-    in the order given."""
+    in the order given; a network with fewer policies than another is padded."""
     torch.set_num_threads(1)
     config = load_config("configs/smoke.yaml", FULL_AGENT)
     grid_map = map_from_spec(config.env.map)
@@ -138,11 +138,12 @@ def test_a_networks_policies_share_its_slot_and_play_what_each_plays_alone():
         EvaluationPolicy(other, 2, seed=3),
         EvaluationPolicy(agent, 2, seed=1, pavlovian_weight=0.0),
         EvaluationPolicy(other, 2, seed=3, pavlovian_weight=0.0),
+        EvaluationPolicy(other, 2, seed=5, pavlovian_weight=0.2),  # other has one more: padded
     ]
     together = evaluate_policies(policies, grid_map, task)
     for policy, report in zip(policies, together, strict=True):
         assert_same_report(evaluate_policies([policy], grid_map, task)[0], report)
-    assert [r["pavlovian_weight"] for r in together] == [0.5, 1.5, 0.0, 0.0]
+    assert [r["pavlovian_weight"] for r in together] == [0.5, 1.5, 0.0, 0.0, 0.2]
 
 
 def test_evaluate_policies_refuses_what_it_cannot_batch():

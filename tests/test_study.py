@@ -443,11 +443,17 @@ def test_pavlovian_value_map_is_the_networks_value_at_each_cell(paper_map):
     values = pavlovian_values(agent, paper_map, task)
     assert values.shape == (4, paper_map.height, paper_map.width)
     assert np.isnan(values[:, paper_map.obstacles]).all() and not np.isnan(values[:, paper_map.free]).any()
-    # At its start cell, an agent's value is the network's on the (noise-free) first observation.
+    # At its start cell, an agent's value is the network's on the (noise-free) first
+    # observation, with the cell's own arrival events (a gate's, a GPS-denied area's, NLOS).
+    from pavrl.envs.engine import CUE_COLUMNS
+
     observation = engine.observe(engine.state())
-    with torch.no_grad():
-        _, v = agent.network(observation["patch"], observation["vector"])
     for k, (x, y) in enumerate(paper_map.starts):
+        arrival = [paper_map.gates[y, x], paper_map.gps_denied[y, x], not paper_map.los[y, x]]
+        vector = observation["vector"].clone()
+        vector[0, k, CUE_COLUMNS] = torch.tensor(arrival, dtype=vector.dtype)
+        with torch.no_grad():
+            _, v = agent.network(observation["patch"], vector)
         assert values[k, y, x] == pytest.approx(float(v[0, k]), abs=1e-6)
 
 

@@ -452,7 +452,8 @@ def evaluate_policies(
     """Evaluate ``policies`` in one batched rollout (every policy's episodes are envs of one
     engine, the deep policies' networks one stack); return each policy's report, as
     :func:`evaluate_greedy` gives it. Deep policies batch when they play the same number of
-    episodes and each network acts in as many of them; a tabular one is evaluated alone.
+    episodes (a network with fewer policies than another plays copies of its first in the
+    spare envs); a tabular one is evaluated alone.
     Policies of one network (e.g. with and without the bias) share its slot of the stack;
     fewer than :data:`MIN_STACKED_NETWORKS` networks play one rollout each. A policy's
     episodes are what it plays alone, up to the rounding of the stacked networks'
@@ -465,12 +466,16 @@ def evaluate_policies(
     networks = list({id(a): a for a in learners}.values())  # each network once, in order
     slot = [next(k for k, n in enumerate(networks) if n is a) for a in learners]
     shares = [slot.count(k) for k in range(len(networks))]
-    if len(policies) > 1 and (not deep or len(set(sizes)) > 1 or len(set(shares)) > 1):
+    if len(policies) > 1 and (not deep or len(set(sizes)) > 1):
         raise ValueError(
-            "policies evaluated at once must all be deep, play the same number of episodes and "
-            f"share their networks alike, got {[type(a).__name__ for a in learners]} with {sizes} "
-            f"episodes, {shares} policies per network"
+            "policies evaluated at once must all be deep and play the same number of episodes, "
+            f"got {[type(a).__name__ for a in learners]} with {sizes} episodes"
         )
+    if len(set(shares)) > 1:  # every network as many policies (copies of its first), reports dropped
+        padding = [
+            policies[slot.index(k)] for k, share in enumerate(shares) for _ in range(max(shares) - share)
+        ]
+        return evaluate_policies([*policies, *padding], grid_map, task, device, record)[: len(policies)]
     order = sorted(range(len(policies)), key=slot.__getitem__)  # network-major, stable
     groups = None
     if 1 < len(networks) < MIN_STACKED_NETWORKS:  # each network's policies apart
