@@ -86,7 +86,7 @@ AGENT_KEYS = {
     "agent.arbitration.lookahead_steps": (FULL, "2"),
     "agent.arbitration.pearce_hall_rate": (FULL, "0.5"),
     "agent.arbitration.rpe_source": (FULL, "episode"),
-    "agent.pavlovian.successor_value": (FIXED_CUES, "value"),  # learned ones start at 0
+    "agent.pavlovian.successor_value": (FIXED_CUES, "cue_and_value"),  # learned ones start at 0
     "agent.pavlovian.channels": (FIXED_CUES, "two"),
     # An untrained channel's bias is small: w_P large enough that its weight moves actions.
     "agent.pavlovian.approach_weight": (TWO_CHANNELS, "3.0"),

@@ -14,7 +14,7 @@ Each module lives in its own place, and this class wires them together:
 Policy (per agent, softmax over the 5 actions):
 
     pi(a | s) ∝ exp((Q(s, a) + w_P * B_P(s, a)) / tau),
-    B_P(s, a) = U(s'_a) - U(s'_hover),   U(s') = r_P(s') + gamma_P V_P(s')  (or V_P(s')),
+    B_P(s, a) = U(s'_a) - U(s'_hover),   U(s') = V_P(s')  (or r_P(s') + gamma_P V_P(s')),
 
 where s'_a is the successor under action a given by a one-step model (the engine's known
 kinematics, :meth:`BatchedLocalization.successor_observations`), and Q is Q_hyb = w Q_MB +

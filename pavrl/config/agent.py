@@ -125,12 +125,12 @@ class PavlovianConfig:
     #: scaled down to that spread, so that w_P = 1 reorders the actions at most as far as Q
     #: separates them.
     bias_limit: Literal["none", "q_spread"] = "none"
-    #: What the bias ranks an agent's successors s' by: "cue_and_value", r_P(s') + gamma_P
+    #: What the bias ranks an agent's successors s' by: "value", V_P(s') (algorithm_notes
+    #: section 2: B_P = V_P(s') - V_P(s); V_P(s) predicts the cue outcomes after s, not
+    #: those of arriving in s: pavrl/agents/nstep.py); "cue_and_value", r_P(s') + gamma_P
     #: V_P(s'), the cue reward of arriving at s' (its arrival's cue events times the cue
-    #: values) plus the discounted value of what follows (V_P(s) predicts the cue outcomes
-    #: after s, not those of arriving in s: pavrl/agents/nstep.py); "value", V_P(s') alone
-    #: (algorithm_notes section 2: B_P = V_P(s') - V_P(s)), blind to the arrival's own cue.
-    successor_value: Literal["value", "cue_and_value"] = "cue_and_value"
+    #: values) plus the discounted value of what follows.
+    successor_value: Literal["value", "cue_and_value"] = "value"
     #: "one": one Pavlovian value V_P of every cue outcome; "two": an appetitive value of the
     #: positive cue outcomes (approach) and an aversive one of the negative ones
     #: (withdrawal), each learned by its own TD on its part of the cue stream, with its own
