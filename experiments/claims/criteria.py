@@ -47,7 +47,12 @@ COMPETENT = 0.9
 ALPHA = 0.05
 #: The studies of each regime, in the order of the attempts.
 STUDIES = {
-    "stationary": ["stationary", "stationary_fading", "stationary_fading_one_learner", "stationary_successor"],
+    "stationary": [
+        "stationary",
+        "stationary_fading",
+        "stationary_fading_one_learner",
+        "stationary_successor",
+    ],
     "sparse": ["sparse", "sparse_fading"],
     "hazard": ["hazard", "hazard_fading"],
     "nonstationary": ["nonstationary", "nonstationary_arbitration", "nonstationary_reliability"],
