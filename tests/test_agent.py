@@ -542,15 +542,16 @@ def test_the_gated_bias_is_strong_while_q_is_unreliable_and_fades_as_it_predicts
     """gate=mf_reliability: w_P (1 - chi), chi a Pearce-Hall estimate from the updates' RPEs,
     from 0; by hand, then in training (the logged gate falls as Q learns), in a checkpoint
     and in inference (a fully reliable Q acts as w_P = 0)."""
-    from pavrl.agents.pavlovian import gated_weight, reliability_after, rpe_surprise
+    from pavrl.agents.arbitration import pearce_hall_after, rpe_surprise
+    from pavrl.agents.pavlovian import gated_weight
     from pavrl.training.evaluate import InferenceAgent, load_agent
     from pavrl.training.trainer import Trainer
 
     pav = PavlovianConfig(gate="mf_reliability", gate_rate=0.5, gate_rpe_max=2.0)
     rpe = torch.tensor([[1.0, -4.0], [0.0, 1.0]])
-    surprise = rpe_surprise(pav, rpe)  # |RPE| clipped at 2, over 2: [0.25, 0.75]
+    surprise = rpe_surprise(rpe, pav.gate_rpe_max)  # |RPE| clipped at 2, over 2: [0.25, 0.75]
     torch.testing.assert_close(surprise, torch.tensor([0.25, 0.75]))
-    chi = reliability_after(pav, torch.zeros(2), surprise)  # 0 + 0.5 (1 - s - 0)
+    chi = pearce_hall_after(torch.zeros(2), surprise, pav.gate_rate)  # 0 + 0.5 (1 - s - 0)
     torch.testing.assert_close(chi, torch.tensor([0.375, 0.125]))
     torch.testing.assert_close(gated_weight(pav, 2.0, chi), torch.tensor([1.25, 1.75]))
     torch.testing.assert_close(gated_weight(PavlovianConfig(), 2.0, chi), torch.tensor([2.0, 2.0]))

@@ -36,11 +36,11 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
-from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after
+from pavrl.agents.arbitration import Arbitrator, hybrid_q, kl_weight_after, rpe_surprise
 from pavrl.agents.model_based import model_based_q, model_based_q_taken
 from pavrl.agents.model_free import double_dqn_targets, td_loss
 from pavrl.agents.motivation import MotivationalGate
-from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target, rpe_surprise
+from pavrl.agents.pavlovian import NUM_CUES, cue_values_of, pavlovian_target
 from pavrl.config.agent import AgentConfig
 from pavrl.envs.engine import PATCH_CHANNELS, BatchedLocalization
 from pavrl.envs.geometry import NUM_ACTIONS
@@ -199,7 +199,7 @@ class PavlovianAgent(nn.Module):
             "rpe": td_error,  # [B, A], the model-free reliability's evidence (chi_MF's)
         }
         if self.config.pavlovian.gate != "none":  # the gate's evidence, [A]
-            losses["rpe_surprise"] = rpe_surprise(self.config.pavlovian, td_error)
+            losses["rpe_surprise"] = rpe_surprise(td_error, self.config.pavlovian.gate_rpe_max)
         arbitrator = self.arbitrator
         if arbitrate is None:
             arbitrate = arbitrator is not None and bool(arbitrator.active)

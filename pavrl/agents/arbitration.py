@@ -33,9 +33,21 @@ from torch import nn
 from pavrl.config.agent import ArbitrationConfig
 
 
+def pearce_hall_after(reliability: torch.Tensor, surprise: torch.Tensor, rate: float) -> torch.Tensor:
+    """A reliability [..., A] after one Pearce-Hall step at ``rate`` toward 1 - ``surprise``
+    [..., A] (in [0, 1]): chi_MF's, and the Pavlovian gate's (agent.pavlovian.gate)."""
+    return reliability + rate * (1.0 - surprise - reliability)
+
+
+def rpe_surprise(rpe: torch.Tensor, rpe_max: float) -> torch.Tensor:
+    """The mean surprise [A] of a batch's reward prediction errors ``rpe`` [B, A]:
+    min(|RPE|, rpe_max) / rpe_max."""
+    return rpe.abs().clamp(max=rpe_max).mean(dim=0) / rpe_max
+
+
 def chi_mf_after(config: ArbitrationConfig, chi_mf: torch.Tensor, surprise: torch.Tensor) -> torch.Tensor:
     """chi_MF [..., A] after one Pearce-Hall step toward 1 - ``surprise`` [..., A] (in [0, 1])."""
-    return chi_mf + config.pearce_hall_rate * (1.0 - surprise - chi_mf)
+    return pearce_hall_after(chi_mf, surprise, config.pearce_hall_rate)
 
 
 class EpisodeSurprise:
@@ -193,9 +205,7 @@ class Arbitrator(nn.Module):
         with ``rpe_source`` "episode" the kept one (replayed batches are no evidence then)."""
         if self.config.rpe_source == "episode":
             return self.chi_mf.clone()
-        d_max = self.config.rpe_max
-        surprise = rpe.abs().clamp(max=d_max).mean(dim=0) / d_max
-        return chi_mf_after(self.config, self.chi_mf, surprise)
+        return chi_mf_after(self.config, self.chi_mf, rpe_surprise(rpe, self.config.rpe_max))
 
     @torch.no_grad()
     def observe_rpe(self, rpe: torch.Tensor) -> None:

@@ -86,19 +86,6 @@ def gated_weight(config: PavlovianConfig, weight, reliability: torch.Tensor) -> 
     return weight.expand_as(reliability)
 
 
-def reliability_after(
-    config: PavlovianConfig, reliability: torch.Tensor, surprise: torch.Tensor
-) -> torch.Tensor:
-    """The gate's model-free reliability [..., A] after one update whose surprise (mean
-    min(|RPE|, gate_rpe_max) / gate_rpe_max) is ``surprise`` [..., A]: a Pearce-Hall step."""
-    return reliability + config.gate_rate * (1.0 - surprise - reliability)
-
-
-def rpe_surprise(config: PavlovianConfig, rpe: torch.Tensor) -> torch.Tensor:
-    """The mean surprise [A] of a batch's reward prediction errors ``rpe`` [B, A]."""
-    return rpe.abs().clamp(max=config.gate_rpe_max).mean(dim=0) / config.gate_rpe_max
-
-
 def bias_term(bias: torch.Tensor, q: torch.Tensor, weight, limit: str = "none") -> torch.Tensor:
     """w_P B_P [..., A, 5] from ``bias`` B_P and the instrumental values ``q`` [..., A, 5];
     ``limit`` "q_spread" scales B_P down, per agent and state, where its largest |B_P|
@@ -300,7 +287,7 @@ def pavlovian_bias(successor_values: torch.Tensor) -> torch.Tensor:
 
 
 def successor_values(
-    config: PavlovianConfig, values: torch.Tensor, vector: torch.Tensor, cue_values: torch.Tensor | None
+    config: PavlovianConfig, values: torch.Tensor, vector: torch.Tensor, cue_values: torch.Tensor
 ) -> torch.Tensor:
     """What the bias ranks the successors by [..., 5, A]: the channels' values ``values``
     [..., 5, A, C] weighted by :func:`channel_weights` and summed, each channel's value
@@ -308,8 +295,6 @@ def successor_values(
     events of the successors' observation vectors [..., 5, A, F] times the channel's cue
     values (``cue_values`` broadcast against [..., 5, A, 3])."""
     if config.successor_value != "value":
-        if cue_values is None:
-            raise ValueError("agent.pavlovian.successor_value=cue_and_value needs the cue values")
         channel_values = channel_cue_values(cue_values.to(values.device), values.shape[-1])  # [..., 3, C]
         cue_reward = (vector[..., CUE_COLUMNS].unsqueeze(-1) * channel_values).sum(dim=-2)
         values = cue_reward + config.gamma * values

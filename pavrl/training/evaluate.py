@@ -385,6 +385,17 @@ def evaluation_noise_keys(seed: int, episodes: int) -> torch.Tensor:
     return torch.tensor([stream_key(seed, EVALUATION_NOISE, env) for env in range(episodes)])
 
 
+def gated_weights(learners: list[PavlovianAgent], weights: list[float], device) -> torch.Tensor:
+    """Each agent's w_P [L, A] of each learner's w_P ``weights[l]``, gated by its model-free
+    reliability where its config says so (:func:`~pavrl.agents.pavlovian.gated_weight`)."""
+    return torch.stack(
+        [
+            gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(device))
+            for a, w in zip(learners, weights, strict=True)
+        ]
+    )
+
+
 class StackedPolicy:
     """Deep agents' policies (one run each), acting at once through the deep agent's one
     acting path, :meth:`~pavrl.agents.stacked.StackedAgents.policy_preferences` over a run
@@ -403,13 +414,8 @@ class StackedPolicy:
         self.device = device
 
     def gated_weights(self, weights: list[float]) -> torch.Tensor:
-        """Each run's agents' w_P [K, A] of runs' w_P ``weights`` (:func:`gated_weight`)."""
-        return torch.stack(
-            [
-                gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(self.device))
-                for a, w in zip(self.learners, weights, strict=True)
-            ]
-        )
+        """Each run's agents' w_P [K, A] of runs' w_P ``weights`` (:func:`gated_weights`)."""
+        return gated_weights(self.learners, weights, self.device)
 
     @torch.no_grad()
     def preferences(self, observation: TensorDict, weights, successors) -> torch.Tensor:
@@ -471,6 +477,14 @@ def evaluate_policies(
             "policies evaluated at once must all be deep and play the same number of episodes, "
             f"got {[type(a).__name__ for a in learners]} with {sizes} episodes"
         )
+    temperatures = [p.temperature for p in policies]
+    if len({t is None for t in temperatures}) > 1:
+        raise ValueError(
+            f"policies evaluated at once are all argmax or all softmax, got temperatures {temperatures}"
+        )
+    for t in temperatures:
+        if t is not None and not t > 0:
+            raise ValueError(f"the evaluation temperature must be > 0, got {t}")
     if len(set(shares)) > 1:  # every network as many policies (copies of its first), reports dropped
         padding = [
             policies[slot.index(k)] for k, share in enumerate(shares) for _ in range(max(shares) - share)
@@ -489,14 +503,6 @@ def evaluate_policies(
             for i, report in zip(group, played, strict=True):
                 reports[i] = report
         return reports
-    temperatures = [p.temperature for p in policies]
-    if len({t is None for t in temperatures}) > 1:
-        raise ValueError(
-            f"policies evaluated at once are all argmax or all softmax, got temperatures {temperatures}"
-        )
-    for t in temperatures:
-        if t is not None and not t > 0:
-            raise ValueError(f"the evaluation temperature must be > 0, got {t}")
     weights = [
         a.pavlovian_weight if p.pavlovian_weight is None else p.pavlovian_weight
         for p, a in zip(policies, learners, strict=True)
@@ -521,12 +527,7 @@ def evaluate_policies(
         engine.set_site(sites, slipping[owner])
     if deep:
         policy = StackedPolicy(networks)
-        gated = torch.stack(  # each policy's agents' w_P [P, A], then each env's [K, N, A]
-            [
-                gated_weight(a.config.pavlovian, w, a.pavlovian_reliability.to(device))
-                for a, w in zip(learners, weights, strict=True)
-            ]
-        )
+        gated = gated_weights(learners, weights, device)  # each policy's [P, A], each env's [K, N, A]
         env_weights = gated[owner].reshape(len(networks), -1, gated.shape[-1])
 
         def preferences(observation: TensorDict) -> torch.Tensor:

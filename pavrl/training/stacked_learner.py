@@ -28,7 +28,7 @@ import torch
 from tensordict import TensorDict
 
 from pavrl.agents.agent import PavlovianAgent
-from pavrl.agents.arbitration import EpisodeSurprise, reliability_mb
+from pavrl.agents.arbitration import EpisodeSurprise, pearce_hall_after, reliability_mb
 from pavrl.agents.model_based import imagined_step
 from pavrl.agents.model_free import advantage_alpha
 from pavrl.agents.nstep import NStepWindow, stored_reward
@@ -36,7 +36,6 @@ from pavrl.agents.pavlovian import (
     CueAssociation,
     fade_factor,
     gated_weight,
-    reliability_after,
 )
 from pavrl.agents.stacked import StackedAgents, default_per_run_encoder
 from pavrl.envs.engine import CUE_COLUMNS, BatchedLocalization
@@ -561,9 +560,8 @@ class StackedLearner(Learner):
                 self.losses[key] += value * on
         self.losses["count"] += on
         if "rpe_surprise" in losses:  # the Pavlovian gate's reliability follows each run's RPEs
-            moved = reliability_after(
-                self.config.agent.pavlovian, self.pavlovian_reliability, losses["rpe_surprise"]
-            )
+            rate = self.config.agent.pavlovian.gate_rate
+            moved = pearce_hall_after(self.pavlovian_reliability, losses["rpe_surprise"], rate)
             self.pavlovian_reliability = torch.where(active[:, None], moved, self.pavlovian_reliability)
         if "model_accuracy" in losses:  # the planning gate's running mean, over each run's updates
             self.model_accuracy += (
